@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.16)
+project(rba VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Ceres templates compile slowly: reuse objects across clean builds when ccache exists.
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+option(RBA_BUILD_TESTS "Build the tests" ON)
+option(RBA_BUILD_TOOLS "Build the command-line tools" ON)
+option(RBA_BUILD_BENCHMARKS "Build the benchmarks" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
+find_package(glog REQUIRED)
+
+# Warnings on; never -march=native (Debian's Ceres is built for the generic x86-64 ABI).
+add_compile_options(-Wall -Wextra)
+
+include(GNUInstallDirs)
+add_subdirectory(rba)
+if(RBA_BUILD_TOOLS)
+  find_package(gflags REQUIRED)
+  add_subdirectory(tools)
+endif()
+if(RBA_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(test)
+endif()
+if(RBA_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(benchmarks)
+endif()
+
+# Installation with an exported package: find_package(rba) then link rba::rba.
+include(CMakePackageConfigHelpers)
+install(EXPORT rbaTargets NAMESPACE rba:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+configure_package_config_file(cmake/rbaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)

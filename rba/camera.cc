@@ -1,0 +1,101 @@
+#include "rba/camera.h"
+
+#include <glog/logging.h>
+
+namespace rba {
+
+const char* CameraModelName(CameraModel model) {
+  switch (model) {
+    case CameraModel::kPinholeRadTan:
+      return "pinhole_radtan";
+    case CameraModel::kBal:
+      return "bal";
+  }
+  return "unknown";
+}
+
+bool Camera::Project(const Eigen::Vector3d& p_camera, Eigen::Vector2d* pixel) const {
+  switch (model) {
+    case CameraModel::kPinholeRadTan:
+      CHECK_EQ(params.size(), size_t{PinholeRadTanModel::kNumParams});
+      PinholeRadTanModel::Project(params.data(), p_camera, pixel->data());
+      return PinholeRadTanModel::InFront(p_camera);
+    case CameraModel::kBal:
+      CHECK_EQ(params.size(), size_t{BalModel::kNumParams});
+      BalModel::Project(params.data(), p_camera, pixel->data());
+      return BalModel::InFront(p_camera);
+  }
+  return false;
+}
+
+void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vector3d& p,
+                                              double* uv, double* d_uv_d_p,
+                                              double* d_uv_d_params) {
+  const double iz = 1.0 / p(2);
+  const double x = p(0) * iz;
+  const double y = p(1) * iz;
+  const double r2 = x * x + y * y;
+  const double radial = 1.0 + r2 * (k[4] + k[5] * r2);
+  const double xd = x * radial + 2.0 * k[6] * x * y + k[7] * (r2 + 2.0 * x * x);
+  const double yd = y * radial + k[6] * (r2 + 2.0 * y * y) + 2.0 * k[7] * x * y;
+  uv[0] = k[0] * xd + k[2];
+  uv[1] = k[1] * yd + k[3];
+  if (d_uv_d_p != nullptr) {
+    const double dradial_dr2 = k[4] + 2.0 * k[5] * r2;
+    // d(xd, yd) / d(x, y).
+    const double a = radial + 2.0 * x * x * dradial_dr2 + 2.0 * k[6] * y + 6.0 * k[7] * x;
+    const double b = 2.0 * x * y * dradial_dr2 + 2.0 * k[6] * x + 2.0 * k[7] * y;
+    const double c = 2.0 * x * y * dradial_dr2 + 2.0 * k[6] * x + 2.0 * k[7] * y;
+    const double d = radial + 2.0 * y * y * dradial_dr2 + 6.0 * k[6] * y + 2.0 * k[7] * x;
+    // d(x, y) / dp = [iz, 0, -x iz; 0, iz, -y iz].
+    d_uv_d_p[0] = k[0] * a * iz;
+    d_uv_d_p[1] = k[0] * b * iz;
+    d_uv_d_p[2] = -k[0] * (a * x + b * y) * iz;
+    d_uv_d_p[3] = k[1] * c * iz;
+    d_uv_d_p[4] = k[1] * d * iz;
+    d_uv_d_p[5] = -k[1] * (c * x + d * y) * iz;
+  }
+  if (d_uv_d_params != nullptr) {
+    double* du = d_uv_d_params;
+    double* dv = d_uv_d_params + kNumParams;
+    du[0] = xd, du[1] = 0.0, du[2] = 1.0, du[3] = 0.0;
+    dv[0] = 0.0, dv[1] = yd, dv[2] = 0.0, dv[3] = 1.0;
+    du[4] = k[0] * x * r2, dv[4] = k[1] * y * r2;
+    du[5] = k[0] * x * r2 * r2, dv[5] = k[1] * y * r2 * r2;
+    du[6] = k[0] * 2.0 * x * y, dv[6] = k[1] * (r2 + 2.0 * y * y);
+    du[7] = k[0] * (r2 + 2.0 * x * x), dv[7] = k[1] * 2.0 * x * y;
+  }
+}
+
+void BalModel::ProjectWithJacobians(const double* k, const Eigen::Vector3d& p, double* uv,
+                                    double* d_uv_d_p, double* d_uv_d_params) {
+  const double iz = 1.0 / p(2);
+  const double x = -p(0) * iz;
+  const double y = -p(1) * iz;
+  const double r2 = x * x + y * y;
+  const double distortion = 1.0 + r2 * (k[1] + k[2] * r2);
+  uv[0] = k[0] * distortion * x;
+  uv[1] = k[0] * distortion * y;
+  if (d_uv_d_p != nullptr) {
+    const double dd_dr2 = k[1] + 2.0 * k[2] * r2;
+    const double a = k[0] * (distortion + 2.0 * x * x * dd_dr2);
+    const double b = k[0] * 2.0 * x * y * dd_dr2;
+    const double d = k[0] * (distortion + 2.0 * y * y * dd_dr2);
+    // d(x, y) / dp = [-iz, 0, -x iz; 0, -iz, -y iz].
+    d_uv_d_p[0] = -a * iz;
+    d_uv_d_p[1] = -b * iz;
+    d_uv_d_p[2] = -(a * x + b * y) * iz;
+    d_uv_d_p[3] = -b * iz;
+    d_uv_d_p[4] = -d * iz;
+    d_uv_d_p[5] = -(b * x + d * y) * iz;
+  }
+  if (d_uv_d_params != nullptr) {
+    double* du = d_uv_d_params;
+    double* dv = d_uv_d_params + kNumParams;
+    du[0] = distortion * x, dv[0] = distortion * y;
+    du[1] = k[0] * r2 * x, dv[1] = k[0] * r2 * y;
+    du[2] = k[0] * r2 * r2 * x, dv[2] = k[0] * r2 * r2 * y;
+  }
+}
+
+}  // namespace rba
