@@ -59,6 +59,7 @@ class Map {
                       double sigma = 1.0);
 
   KeyframeId root() const { return keyframes_.empty() ? kInvalidKeyframe : 0; }
+  size_t num_cameras() const { return cameras_.size(); }
   size_t num_keyframes() const { return keyframes_.size(); }
   size_t num_landmarks() const { return landmarks_.size(); }
   size_t num_measurements() const { return measurements_.size(); }

@@ -1,1 +1,12 @@
+include(GoogleTest)
+function(rba_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE rba::rba GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE RBA_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
 
+rba_test(se3_test rba/se3_test.cc)
+rba_test(chain_reprojection_error_test rba/chain_reprojection_error_test.cc)
+rba_test(keyframe_tree_test rba/keyframe_tree_test.cc)

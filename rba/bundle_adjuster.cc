@@ -1,0 +1,285 @@
+#include "rba/bundle_adjuster.h"
+
+#include <chrono>
+#include <memory>
+#include <sstream>
+
+#include <ceres/ceres.h>
+#include <glog/logging.h>
+
+#include "rba/chain_reprojection_error.h"
+#include "rba/keyframe_tree.h"
+
+namespace rba {
+namespace {
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+template <typename Model>
+ceres::CostFunction* MakeCost(JacobianType type, const Measurement& z,
+                              const std::vector<bool>& inverse) {
+  if (type == JacobianType::kAutomatic) {
+    return ChainReprojectionFunctor<Model>::Create(z.pixel, z.sigma, inverse);
+  }
+  return ChainReprojectionCost<Model>::Create(z.pixel, z.sigma, inverse);
+}
+
+ceres::CostFunction* MakeCost(CameraModel model, JacobianType type, const Measurement& z,
+                              const std::vector<bool>& inverse) {
+  switch (model) {
+    case CameraModel::kPinholeRadTan:
+      return MakeCost<PinholeRadTanModel>(type, z, inverse);
+    case CameraModel::kBal:
+      return MakeCost<BalModel>(type, z, inverse);
+  }
+  LOG(FATAL) << "unknown camera model";
+  return nullptr;
+}
+
+std::unique_ptr<ceres::LossFunction> MakeLoss(LossType type, double scale) {
+  switch (type) {
+    case LossType::kNone:
+      return nullptr;
+    case LossType::kHuber:
+      return std::make_unique<ceres::HuberLoss>(scale);
+    case LossType::kCauchy:
+      return std::make_unique<ceres::CauchyLoss>(scale);
+  }
+  return nullptr;
+}
+
+bool IsSchur(ceres::LinearSolverType type) {
+  return type == ceres::SPARSE_SCHUR || type == ceres::DENSE_SCHUR ||
+         type == ceres::ITERATIVE_SCHUR;
+}
+
+}  // namespace
+
+bool ParseLossType(const std::string& name, LossType* out) {
+  if (name == "none") *out = LossType::kNone;
+  else if (name == "huber") *out = LossType::kHuber;
+  else if (name == "cauchy") *out = LossType::kCauchy;
+  else return false;
+  return true;
+}
+
+bool ParseJacobianType(const std::string& name, JacobianType* out) {
+  if (name == "analytic") *out = JacobianType::kAnalytic;
+  else if (name == "automatic") *out = JacobianType::kAutomatic;
+  else return false;
+  return true;
+}
+
+const char* LossTypeName(LossType loss) {
+  switch (loss) {
+    case LossType::kNone:
+      return "none";
+    case LossType::kHuber:
+      return "huber";
+    case LossType::kCauchy:
+      return "cauchy";
+  }
+  return "unknown";
+}
+
+BundleAdjusterOptions::BundleAdjusterOptions() {
+  solver.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver.max_num_iterations = 50;
+  solver.num_threads = 1;
+  solver.logging_type = ceres::SILENT;  // A library never prints; callers read the summary.
+}
+
+bool BundleAdjusterOptions::Check(std::string* error) const {
+  if (!(loss_scale > 0.0)) {
+    *error = "loss_scale must be > 0, got " + std::to_string(loss_scale);
+    return false;
+  }
+  std::string message;
+  if (!solver.IsValid(&message)) {
+    *error = "solver options: " + message;
+    return false;
+  }
+  return true;
+}
+
+KeyframeId ScaleAnchor(const Map& map) {
+  if (map.num_keyframes() == 0) return kInvalidKeyframe;
+  const auto& children = map.keyframe(map.root()).children;
+  if (children.empty()) return kInvalidKeyframe;
+  return *std::min_element(children.begin(), children.end());
+}
+
+std::string AdjustmentSummary::BriefReport() const {
+  std::ostringstream out;
+  out << "cost " << initial_cost << " -> " << final_cost << ", " << iterations
+      << " iterations, " << solve_seconds << " s, rms " << rms_reprojection_px << " px, "
+      << num_keyframes << " keyframes, " << num_landmarks << " landmarks, " << num_residuals
+      << " residuals: " << termination;
+  return out.str();
+}
+
+bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
+            AdjustmentSummary* summary, std::string* error) {
+  CHECK(map != nullptr);
+  CHECK(summary != nullptr);
+  CHECK(error != nullptr);
+  if (!options.Check(error)) return false;
+  const auto setup_start = std::chrono::steady_clock::now();
+  *summary = AdjustmentSummary();
+
+  std::vector<size_t> measurements;
+  if (selection.all_measurements) {
+    for (size_t m = 0; m < map->num_measurements(); ++m) {
+      if (!map->measurements()[m].outlier) measurements.push_back(m);
+    }
+  } else {
+    for (size_t m : selection.measurements) {
+      if (m >= map->num_measurements()) {
+        *error = "selection: measurement index " + std::to_string(m) + " out of range [0, " +
+                 std::to_string(map->num_measurements()) + ")";
+        return false;
+      }
+    }
+    measurements = selection.measurements;
+  }
+
+  // The problem's own copies of the parameters.
+  std::vector<Vector6d> twists(map->num_keyframes());
+  for (KeyframeId k = 0; k < twists.size(); ++k) twists[k] = map->keyframe(k).twist_parent_keyframe;
+  std::vector<Eigen::Vector3d> points(map->num_landmarks());
+  for (LandmarkId i = 0; i < points.size(); ++i) points[i] = map->landmark(i).position;
+  std::vector<std::vector<double>> intrinsics;
+  for (const Camera& camera : map->cameras()) intrinsics.push_back(camera.params);
+
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  // Residual blocks are only added, never removed: skip the bookkeeping that removal needs.
+  problem_options.enable_fast_removal = false;
+  ceres::Problem problem(problem_options);
+  const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options.loss, options.loss_scale);
+
+  std::vector<char> keyframe_used(map->num_keyframes(), 0);
+  std::vector<char> landmark_used(map->num_landmarks(), 0);
+  std::vector<char> camera_used(map->num_cameras(), 0);
+  std::vector<double*> blocks;
+  std::vector<bool> inverse;
+  for (size_t index : measurements) {
+    const Measurement& z = map->measurements()[index];
+    const Landmark& landmark = map->landmark(z.landmark);
+    const CameraId camera = map->keyframe(z.keyframe).camera;
+    const std::vector<ChainLink> chain = Chain(*map, z.keyframe, landmark.reference);
+    blocks.clear();
+    inverse.clear();
+    blocks.push_back(intrinsics[camera].data());
+    blocks.push_back(points[z.landmark].data());
+    for (const ChainLink& link : chain) {
+      blocks.push_back(twists[link.keyframe].data());
+      inverse.push_back(link.inverse);
+      keyframe_used[link.keyframe] = 1;
+    }
+    problem.AddResidualBlock(MakeCost(map->camera(camera).model, options.jacobian, z, inverse),
+                             loss.get(), blocks);
+    landmark_used[z.landmark] = 1;
+    camera_used[camera] = 1;
+  }
+  for (KeyframeId k : selection.constant_keyframes) {
+    if (k < keyframe_used.size() && keyframe_used[k]) {
+      problem.SetParameterBlockConstant(twists[k].data());
+      keyframe_used[k] = 0;  // Not written back.
+    }
+  }
+  for (LandmarkId i : selection.constant_landmarks) {
+    if (i < landmark_used.size() && landmark_used[i]) {
+      problem.SetParameterBlockConstant(points[i].data());
+      landmark_used[i] = 0;
+    }
+  }
+  for (CameraId c = 0; c < camera_used.size(); ++c) {
+    if (camera_used[c] && !options.optimize_intrinsics) {
+      problem.SetParameterBlockConstant(intrinsics[c].data());
+      camera_used[c] = 0;
+    }
+  }
+  const KeyframeId anchor = ScaleAnchor(*map);
+  if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
+      twists[anchor].head<3>().norm() > 0.0) {
+    problem.SetManifold(twists[anchor].data(),
+                        new ceres::ProductManifold<ceres::SphereManifold<3>,
+                                                   ceres::EuclideanManifold<3>>());
+  }
+
+  ceres::Solver::Options solver_options = options.solver;
+  if (IsSchur(solver_options.linear_solver_type) && !solver_options.linear_solver_ordering) {
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    for (LandmarkId i = 0; i < points.size(); ++i) {
+      if (problem.HasParameterBlock(points[i].data())) ordering->AddElementToGroup(points[i].data(), 0);
+    }
+    for (KeyframeId k = 0; k < twists.size(); ++k) {
+      if (problem.HasParameterBlock(twists[k].data())) ordering->AddElementToGroup(twists[k].data(), 1);
+    }
+    for (auto& block : intrinsics) {
+      if (problem.HasParameterBlock(block.data())) ordering->AddElementToGroup(block.data(), 1);
+    }
+    solver_options.linear_solver_ordering = ordering;
+  }
+  summary->setup_seconds = SecondsSince(setup_start);
+
+  const auto solve_start = std::chrono::steady_clock::now();
+  ceres::Solve(solver_options, &problem, &summary->ceres);
+  summary->solve_seconds = SecondsSince(solve_start);
+  const ceres::Solver::Summary& s = summary->ceres;
+  summary->initial_cost = s.initial_cost;
+  summary->final_cost = s.final_cost;
+  summary->iterations = s.num_successful_steps + s.num_unsuccessful_steps;
+  summary->termination = s.message;
+  summary->converged = s.termination_type == ceres::CONVERGENCE;
+  summary->num_residuals = s.num_residual_blocks;
+  if (!s.IsSolutionUsable()) {
+    *error = "solve failed: " + s.message;
+    return false;
+  }
+
+  for (KeyframeId k = 0; k < twists.size(); ++k) {
+    if (keyframe_used[k]) {
+      map->mutable_twist(k) = twists[k];
+      ++summary->num_keyframes;
+    }
+  }
+  for (LandmarkId i = 0; i < points.size(); ++i) {
+    if (landmark_used[i]) {
+      map->mutable_position(i) = points[i];
+      ++summary->num_landmarks;
+    }
+  }
+  for (CameraId c = 0; c < camera_used.size(); ++c) {
+    if (camera_used[c]) map->mutable_camera(c).params = intrinsics[c];
+  }
+  summary->rms_reprojection_px = ComputeReprojectionStats(*map, &measurements).rms_px;
+  return true;
+}
+
+ReprojectionStats ComputeReprojectionStats(const Map& map,
+                                           const std::vector<size_t>* measurements) {
+  ReprojectionStats stats;
+  auto add = [&](const Measurement& z) {
+    const Landmark& landmark = map.landmark(z.landmark);
+    const Eigen::Vector3d p = map.T_a_b(z.keyframe, landmark.reference) * landmark.position;
+    Eigen::Vector2d uv;
+    if (!map.camera(map.keyframe(z.keyframe).camera).Project(p, &uv)) ++stats.behind_camera;
+    stats.sum_squared_px += (uv - z.pixel).squaredNorm();
+    ++stats.count;
+  };
+  if (measurements != nullptr) {
+    for (size_t m : *measurements) add(map.measurements()[m]);
+  } else {
+    for (const Measurement& z : map.measurements()) {
+      if (!z.outlier) add(z);
+    }
+  }
+  if (stats.count > 0) stats.rms_px = std::sqrt(stats.sum_squared_px / stats.count);
+  return stats;
+}
+
+}  // namespace rba

@@ -1,0 +1,96 @@
+// Bundle adjustment of a Map (or a selection of it) with Ceres, in whatever tree the map has:
+// a relative-frame map gives relative-frame BA (RBA), and a global-frame map (star tree, see
+// ToGlobalFrame) gives the classical global-frame BA, with the same residuals, camera, loss and
+// ceres::Solver::Options, so that the two can be compared like for like.
+//
+// Gauge: the root keyframe has no parameters (its pose is the identity). Monocular problems
+// also have a free scale; with fix_scale the translational part rho of the twist of the scale
+// anchor (the lowest-id child of the root, the same keyframe in both frames when keyframes
+// were added in order) keeps its norm, through a sphere manifold on that 3-vector.
+//
+// Each call builds its own ceres::Problem on its own copies of the parameters and writes the
+// results back into the map when the solve ends, so a caller may hold other copies meanwhile.
+#ifndef RBA_BUNDLE_ADJUSTER_H_
+#define RBA_BUNDLE_ADJUSTER_H_
+
+#include <string>
+#include <vector>
+
+#include <ceres/solver.h>
+
+#include "rba/map.h"
+
+namespace rba {
+
+enum class LossType { kNone, kHuber, kCauchy };
+enum class JacobianType { kAnalytic, kAutomatic };
+
+bool ParseLossType(const std::string& name, LossType* out);
+bool ParseJacobianType(const std::string& name, JacobianType* out);
+const char* LossTypeName(LossType loss);
+
+struct BundleAdjusterOptions {
+  BundleAdjusterOptions();
+
+  // Passed to Ceres as is, except that a Schur ordering (landmarks eliminated first) is set
+  // when the linear solver is a Schur type and no ordering was given.
+  ceres::Solver::Options solver;
+  LossType loss = LossType::kHuber;
+  double loss_scale = 1.0;  // In units of sigma (the residual is already divided by it).
+  JacobianType jacobian = JacobianType::kAnalytic;
+  bool optimize_intrinsics = false;
+  bool fix_scale = true;
+
+  // False, with the field and value at fault in *error, if an option is invalid.
+  bool Check(std::string* error) const;
+};
+
+// What a problem contains. By default: every inlier measurement, every keyframe and landmark
+// they touch, nothing held constant but the intrinsics (unless optimize_intrinsics).
+struct ProblemSelection {
+  // Indices into map.measurements(); empty means all measurements not flagged as outliers.
+  std::vector<size_t> measurements;
+  bool all_measurements = true;
+  // Held constant (their values enter the residuals but are not changed).
+  std::vector<KeyframeId> constant_keyframes;
+  std::vector<LandmarkId> constant_landmarks;
+};
+
+struct AdjustmentSummary {
+  double initial_cost = 0.0;  // Ceres cost: 1/2 sum of robustified squared residuals.
+  double final_cost = 0.0;
+  int iterations = 0;         // Successful and unsuccessful steps.
+  double solve_seconds = 0.0; // Wall time of ceres::Solve, problem construction excluded.
+  double setup_seconds = 0.0; // Building the problem.
+  double rms_reprojection_px = 0.0;  // Final, over the selected measurements, in pixels.
+  int num_residuals = 0;
+  int num_keyframes = 0;      // Keyframes whose twists were optimised.
+  int num_landmarks = 0;
+  bool converged = false;     // Ceres reported CONVERGENCE.
+  std::string termination;    // Why it stopped (Ceres' message).
+  ceres::Solver::Summary ceres;
+
+  std::string BriefReport() const;
+};
+
+// Adjusts the selected part of the map in place. Returns false with a message if the options
+// are invalid or the solve failed (the map is then left as it was).
+bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
+            AdjustmentSummary* summary, std::string* error);
+
+// Reprojection statistics of a map over its inlier measurements (or the given ones).
+struct ReprojectionStats {
+  size_t count = 0;
+  double sum_squared_px = 0.0;  // Sum over measurements of |predicted - measured|^2, pixels^2.
+  double rms_px = 0.0;          // sqrt(sum_squared_px / count).
+  size_t behind_camera = 0;
+};
+ReprojectionStats ComputeReprojectionStats(const Map& map,
+                                           const std::vector<size_t>* measurements = nullptr);
+
+// The lowest-id child of the root, whose |rho| fixes the scale; kInvalidKeyframe if none.
+KeyframeId ScaleAnchor(const Map& map);
+
+}  // namespace rba
+
+#endif  // RBA_BUNDLE_ADJUSTER_H_
