@@ -1,8 +1,12 @@
 add_library(rba
+  bal_io.cc
+  bundle_adjuster.cc
   camera.cc
   keyframe_tree.cc
+  scale_anchor_manifold.cc
   map.cc
   se3.cc
+  synthetic_scene.cc
 )
 add_library(rba::rba ALIAS rba)
 target_include_directories(rba PUBLIC

@@ -9,6 +9,7 @@
 
 #include "rba/chain_reprojection_error.h"
 #include "rba/keyframe_tree.h"
+#include "rba/scale_anchor_manifold.h"
 
 namespace rba {
 namespace {
@@ -19,20 +20,20 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
 
 template <typename Model>
 ceres::CostFunction* MakeCost(JacobianType type, const Measurement& z,
-                              const std::vector<bool>& inverse) {
+                              const std::vector<bool>& inverse, int intrinsics_size) {
   if (type == JacobianType::kAutomatic) {
-    return ChainReprojectionFunctor<Model>::Create(z.pixel, z.sigma, inverse);
+    return ChainReprojectionFunctor<Model>::Create(z.pixel, z.sigma, inverse, intrinsics_size);
   }
-  return ChainReprojectionCost<Model>::Create(z.pixel, z.sigma, inverse);
+  return ChainReprojectionCost<Model>::Create(z.pixel, z.sigma, inverse, intrinsics_size);
 }
 
 ceres::CostFunction* MakeCost(CameraModel model, JacobianType type, const Measurement& z,
-                              const std::vector<bool>& inverse) {
+                              const std::vector<bool>& inverse, int intrinsics_size) {
   switch (model) {
     case CameraModel::kPinholeRadTan:
-      return MakeCost<PinholeRadTanModel>(type, z, inverse);
+      return MakeCost<PinholeRadTanModel>(type, z, inverse, intrinsics_size);
     case CameraModel::kBal:
-      return MakeCost<BalModel>(type, z, inverse);
+      return MakeCost<BalModel>(type, z, inverse, intrinsics_size);
   }
   LOG(FATAL) << "unknown camera model";
   return nullptr;
@@ -150,8 +151,13 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   for (KeyframeId k = 0; k < twists.size(); ++k) twists[k] = map->keyframe(k).twist_parent_keyframe;
   std::vector<Eigen::Vector3d> points(map->num_landmarks());
   for (LandmarkId i = 0; i < points.size(); ++i) points[i] = map->landmark(i).position;
+  // Optimised intrinsics shorter than a twist are padded to 6 unused-tail values, so that every
+  // camera block has size 6 and Ceres picks its specialised (2,3,6) Schur eliminator.
   std::vector<std::vector<double>> intrinsics;
-  for (const Camera& camera : map->cameras()) intrinsics.push_back(camera.params);
+  for (const Camera& camera : map->cameras()) {
+    intrinsics.push_back(camera.params);
+    if (options.optimize_intrinsics && intrinsics.back().size() < 6) intrinsics.back().resize(6, 0.0);
+  }
 
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -179,7 +185,8 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
       inverse.push_back(link.inverse);
       keyframe_used[link.keyframe] = 1;
     }
-    problem.AddResidualBlock(MakeCost(map->camera(camera).model, options.jacobian, z, inverse),
+    problem.AddResidualBlock(MakeCost(map->camera(camera).model, options.jacobian, z, inverse,
+                                      static_cast<int>(intrinsics[camera].size())),
                              loss.get(), blocks);
     landmark_used[z.landmark] = 1;
     camera_used[camera] = 1;
@@ -205,9 +212,7 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   const KeyframeId anchor = ScaleAnchor(*map);
   if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
       twists[anchor].head<3>().norm() > 0.0) {
-    problem.SetManifold(twists[anchor].data(),
-                        new ceres::ProductManifold<ceres::SphereManifold<3>,
-                                                   ceres::EuclideanManifold<3>>());
+    problem.SetManifold(twists[anchor].data(), new ScaleAnchorManifold());
   }
 
   ceres::Solver::Options solver_options = options.solver;
@@ -232,7 +237,8 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   const ceres::Solver::Summary& s = summary->ceres;
   summary->initial_cost = s.initial_cost;
   summary->final_cost = s.final_cost;
-  summary->iterations = s.num_successful_steps + s.num_unsuccessful_steps;
+  // Ceres lists iteration 0 (the starting point) among its iterations.
+  summary->iterations = s.iterations.empty() ? 0 : static_cast<int>(s.iterations.size()) - 1;
   summary->termination = s.message;
   summary->converged = s.termination_type == ceres::CONVERGENCE;
   summary->num_residuals = s.num_residual_blocks;
@@ -254,7 +260,10 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     }
   }
   for (CameraId c = 0; c < camera_used.size(); ++c) {
-    if (camera_used[c]) map->mutable_camera(c).params = intrinsics[c];
+    if (camera_used[c]) {
+      std::vector<double>& params = map->mutable_camera(c).params;
+      std::copy_n(intrinsics[c].begin(), params.size(), params.begin());
+    }
   }
   summary->rms_reprojection_px = ComputeReprojectionStats(*map, &measurements).rms_px;
   return true;

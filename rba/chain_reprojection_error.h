@@ -7,7 +7,9 @@
 // L = exp(xi)^-1) and descend from it to k (L = exp(xi)). The local root carries no parameters.
 // Residual in units of sigma (pixels / sigma).
 //
-// Parameter blocks, in order: the observing camera's intrinsics (Model::kNumParams), the
+// Parameter blocks, in order: the observing camera's intrinsics (Model::kNumParams values,
+// optionally padded with unused entries to intrinsics_block_size, so that an optimised
+// intrinsics block can be as large as a twist and Ceres sees one camera block size), the
 // landmark (3, in k's coordinates), then one twist [rho; phi] (6) per link, in chain order.
 // A global-frame problem is the same residual with a single inverse link (the star tree).
 //
@@ -27,6 +29,7 @@
 #include <ceres/cost_function.h>
 #include <ceres/dynamic_autodiff_cost_function.h>
 #include <Eigen/Core>
+#include <glog/logging.h>
 
 #include "rba/se3.h"
 
@@ -54,10 +57,11 @@ class ChainReprojectionFunctor {
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& pixel, double sigma,
-                                     const std::vector<bool>& inverse) {
+                                     const std::vector<bool>& inverse,
+                                     int intrinsics_block_size = Model::kNumParams) {
     auto* cost = new ceres::DynamicAutoDiffCostFunction<ChainReprojectionFunctor, 8>(
         new ChainReprojectionFunctor(pixel, sigma, inverse));
-    cost->AddParameterBlock(Model::kNumParams);
+    cost->AddParameterBlock(intrinsics_block_size);
     cost->AddParameterBlock(3);
     for (size_t m = 0; m < inverse.size(); ++m) cost->AddParameterBlock(6);
     cost->SetNumResiduals(2);
@@ -73,18 +77,24 @@ class ChainReprojectionFunctor {
 template <typename Model>
 class ChainReprojectionCost final : public ceres::CostFunction {
  public:
-  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, std::vector<bool> inverse)
-      : pixel_(pixel), inv_sigma_(1.0 / sigma), inverse_(std::move(inverse)) {
+  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, std::vector<bool> inverse,
+                        int intrinsics_block_size = Model::kNumParams)
+      : pixel_(pixel),
+        inv_sigma_(1.0 / sigma),
+        inverse_(std::move(inverse)),
+        intrinsics_block_size_(intrinsics_block_size) {
+    CHECK_GE(intrinsics_block_size, Model::kNumParams);
     set_num_residuals(2);
     std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
-    sizes->push_back(Model::kNumParams);
+    sizes->push_back(intrinsics_block_size);
     sizes->push_back(3);
     sizes->insert(sizes->end(), inverse_.size(), 6);
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& pixel, double sigma,
-                                     const std::vector<bool>& inverse) {
-    return new ChainReprojectionCost(pixel, sigma, inverse);
+                                     const std::vector<bool>& inverse,
+                                     int intrinsics_block_size = Model::kNumParams) {
+    return new ChainReprojectionCost(pixel, sigma, inverse, intrinsics_block_size);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
@@ -97,6 +107,7 @@ class ChainReprojectionCost final : public ceres::CostFunction {
   Eigen::Vector2d pixel_;
   double inv_sigma_;
   std::vector<bool> inverse_;
+  int intrinsics_block_size_;
 };
 
 template <typename Model>
@@ -128,16 +139,24 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
 
   double uv[2];
   RowMajor23 d_uv_d_p;
+  double d_uv_d_intrinsics[2 * Model::kNumParams];
   const bool want_jacobians = jacobians != nullptr;
   Model::ProjectWithJacobians(parameters[0], q[0], uv,
                               want_jacobians ? d_uv_d_p.data() : nullptr,
-                              want_jacobians && jacobians[0] != nullptr ? jacobians[0] : nullptr);
+                              want_jacobians && jacobians[0] != nullptr ? d_uv_d_intrinsics
+                                                                        : nullptr);
   residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
   residuals[1] = (uv[1] - pixel_(1)) * inv_sigma_;
   if (!want_jacobians) return true;
 
   if (jacobians[0] != nullptr) {
-    for (int i = 0; i < 2 * Model::kNumParams; ++i) jacobians[0][i] *= inv_sigma_;
+    for (int r = 0; r < 2; ++r) {
+      double* row = jacobians[0] + r * intrinsics_block_size_;
+      for (int c = 0; c < intrinsics_block_size_; ++c) {
+        row[c] = c < Model::kNumParams ? d_uv_d_intrinsics[r * Model::kNumParams + c] * inv_sigma_
+                                       : 0.0;
+      }
+    }
   }
   // M = d r / d q_m, carried down the chain: M_0 = d r / d p_j, M_{m+1} = M_m * R(A_m).
   RowMajor23 M = d_uv_d_p * inv_sigma_;

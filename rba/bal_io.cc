@@ -1,0 +1,489 @@
+#include "rba/bal_io.h"
+
+#include <fcntl.h>
+#include <glog/logging.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string_view>
+#include <vector>
+
+#include "rba/camera.h"
+
+namespace rba {
+namespace {
+
+// Counts above this are rejected: ids are 32-bit and no real problem comes near.
+constexpr long long kMaxCount = 1LL << 31;
+
+constexpr const char* kObservationFields = "'camera_index point_index x y'";
+constexpr const char* kCameraParameterNames[9] = {"rotation[0]",
+                                                  "rotation[1]",
+                                                  "rotation[2]",
+                                                  "translation[0]",
+                                                  "translation[1]",
+                                                  "translation[2]",
+                                                  "f",
+                                                  "k1",
+                                                  "k2"};
+constexpr const char* kPointCoordinateNames[3] = {"X", "Y", "Z"};
+
+bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+bool IsSpace(char c) { return IsBlank(c) || c == '\n'; }
+
+// A token for an error message: quoted, shortened, with unprintable bytes replaced.
+std::string Quote(std::string_view token) {
+  constexpr size_t kMaxShown = 40;
+  std::string out = "'";
+  for (size_t i = 0; i < token.size() && i < kMaxShown; ++i) {
+    const unsigned char c = static_cast<unsigned char>(token[i]);
+    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
+  }
+  if (token.size() > kMaxShown) out += "...";
+  out += "'";
+  return out;
+}
+
+// A cursor over the whole file text that counts lines. The text is a std::string, so that it
+// is NUL-terminated and std::strtod / std::strtoll stop at its end.
+class Scanner {
+ public:
+  explicit Scanner(const std::string& text) : p_(text.c_str()), end_(text.c_str() + text.size()) {}
+
+  int line() const { return line_; }
+  bool AtEnd() const { return p_ == end_; }
+
+  // Skips blanks on the current line.
+  void SkipBlanks() {
+    while (p_ != end_ && IsBlank(*p_)) ++p_;
+  }
+  // Skips all whitespace, blank lines included.
+  void SkipWhitespace() {
+    while (p_ != end_ && IsSpace(*p_)) {
+      if (*p_ == '\n') ++line_;
+      ++p_;
+    }
+  }
+  // True when only blanks remain on the current line (or the text has ended).
+  bool AtEndOfLine() {
+    SkipBlanks();
+    return p_ == end_ || *p_ == '\n';
+  }
+  // Moves past the end of the current line; call when AtEndOfLine().
+  void NextLine() {
+    if (p_ != end_) {
+      ++p_;
+      ++line_;
+    }
+  }
+  // The run of non-whitespace characters at the cursor (empty at a line end).
+  std::string_view Token() {
+    const char* begin = p_;
+    while (p_ != end_ && !IsSpace(*p_)) ++p_;
+    return std::string_view(begin, static_cast<size_t>(p_ - begin));
+  }
+
+ private:
+  const char* p_;
+  const char* end_;
+  int line_ = 1;
+};
+
+enum class NumberStatus { kOk, kNotANumber, kNotFinite };
+
+// Parses a whole token as a double. The token lies in a NUL-terminated buffer and is followed
+// by whitespace or the end, so strtod cannot read past it.
+NumberStatus ParseDouble(std::string_view token, double* value) {
+  char* end = nullptr;
+  *value = std::strtod(token.data(), &end);
+  if (token.empty() || end != token.data() + token.size()) return NumberStatus::kNotANumber;
+  if (!std::isfinite(*value)) return NumberStatus::kNotFinite;
+  return NumberStatus::kOk;
+}
+
+// Parses a whole token as a decimal integer; false if it is not one or does not fit.
+bool ParseInteger(std::string_view token, long long* value) {
+  if (token.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  *value = std::strtoll(token.data(), &end, 10);
+  return end == token.data() + token.size() && errno != ERANGE;
+}
+
+struct Observation {
+  uint32_t camera;
+  uint32_t point;
+  Eigen::Vector2d pixel;
+};
+
+class BalParser {
+ public:
+  BalParser(const std::string& path, const std::string& text) : path_(path), scanner_(text) {
+    // No allocation from the header alone beyond what the file could hold: a corrupt header
+    // must give an error, not an out-of-memory abort.
+    max_reserve_ = text.size() / 2 + 1;
+  }
+
+  bool Parse(BalScene* scene) {
+    if (!ParseHeader() || !ParseObservations() || !ParseCameras() || !ParsePoints() ||
+        !ParseEnd()) {
+      return false;
+    }
+    Build(scene);
+    return true;
+  }
+
+  const std::string& error() const { return error_; }
+
+ private:
+  bool Fail(int line, const std::string& what) {
+    error_ = path_ + ":" + std::to_string(line) + ": " + what;
+    return false;
+  }
+
+  std::string Counts() const {
+    return "the header claims " + std::to_string(num_cameras_) + " cameras, " +
+           std::to_string(num_points_) + " points and " + std::to_string(num_observations_) +
+           " observations";
+  }
+
+  bool ParseHeader() {
+    static constexpr const char* kNames[3] = {"num_cameras", "num_points", "num_observations"};
+    static constexpr const char* kExpected =
+        "expected the header 'num_cameras num_points num_observations'";
+    scanner_.SkipWhitespace();
+    if (scanner_.AtEnd()) return Fail(scanner_.line(), std::string("empty file: ") + kExpected);
+    const int line = scanner_.line();
+    long long counts[3];
+    for (int i = 0; i < 3; ++i) {
+      if (scanner_.AtEndOfLine()) {
+        return Fail(line, "header has " + std::to_string(i) + " field(s), " + kExpected);
+      }
+      const std::string_view token = scanner_.Token();
+      if (!ParseInteger(token, &counts[i]) || counts[i] < 0) {
+        return Fail(line, std::string("header: ") + kNames[i] + " " + Quote(token) +
+                              " is not a non-negative integer; " + kExpected);
+      }
+      if (counts[i] >= kMaxCount) {
+        return Fail(line, std::string("header: ") + kNames[i] + " " + std::to_string(counts[i]) +
+                              " is too large");
+      }
+    }
+    if (!scanner_.AtEndOfLine()) {
+      return Fail(line,
+                  "header: unexpected extra field " + Quote(scanner_.Token()) + "; " + kExpected);
+    }
+    scanner_.NextLine();
+    num_cameras_ = counts[0];
+    num_points_ = counts[1];
+    num_observations_ = counts[2];
+    if (num_cameras_ == 0) {
+      return Fail(line, "header: num_cameras is 0; a BAL problem needs at least one camera");
+    }
+    return true;
+  }
+
+  // Reads an index field of an observation line, in [0, limit).
+  bool ParseIndex(int line, long long ordinal, const char* name, long long limit,
+                  std::string_view token, uint32_t* index) {
+    const std::string where = "observation " + std::to_string(ordinal) + " of " +
+                              std::to_string(num_observations_) + ": ";
+    long long value = 0;
+    if (!ParseInteger(token, &value)) {
+      return Fail(line, where + name + " " + Quote(token) + " is not an integer");
+    }
+    if (value < 0) {
+      return Fail(line, where + "negative " + name + " " + std::to_string(value));
+    }
+    if (value >= limit) {
+      return Fail(line, where + name + " " + std::to_string(value) + " out of range [0, " +
+                            std::to_string(limit) + ")");
+    }
+    *index = static_cast<uint32_t>(value);
+    return true;
+  }
+
+  bool ParseObservations() {
+    static constexpr const char* kNames[4] = {"camera index", "point index", "x coordinate",
+                                              "y coordinate"};
+    observations_.reserve(static_cast<size_t>(
+        std::min<long long>(num_observations_, static_cast<long long>(max_reserve_))));
+    for (long long j = 1; j <= num_observations_; ++j) {
+      scanner_.SkipWhitespace();
+      const int line = scanner_.line();
+      const std::string where =
+          "observation " + std::to_string(j) + " of " + std::to_string(num_observations_);
+      if (scanner_.AtEnd()) {
+        return Fail(line, "unexpected end of file: expected " + where + " " + kObservationFields +
+                              "; the file is truncated (" + Counts() + ")");
+      }
+      std::string_view tokens[4];
+      for (int i = 0; i < 4; ++i) {
+        if (scanner_.AtEndOfLine()) {
+          if (scanner_.AtEnd()) {
+            return Fail(line, "unexpected end of file in " + where + ": missing the " + kNames[i] +
+                                  "; the file is truncated");
+          }
+          return Fail(line, where + ": expected 4 fields " + kObservationFields + ", found " +
+                                std::to_string(i) + " (" + Counts() + ")");
+        }
+        tokens[i] = scanner_.Token();
+      }
+      if (!scanner_.AtEndOfLine()) {
+        return Fail(line, where + ": unexpected extra field " + Quote(scanner_.Token()) +
+                              "; expected 4 fields " + kObservationFields);
+      }
+      scanner_.NextLine();
+      Observation obs;
+      if (!ParseIndex(line, j, kNames[0], num_cameras_, tokens[0], &obs.camera) ||
+          !ParseIndex(line, j, kNames[1], num_points_, tokens[1], &obs.point)) {
+        return false;
+      }
+      for (int i = 0; i < 2; ++i) {
+        switch (ParseDouble(tokens[2 + i], &obs.pixel[i])) {
+          case NumberStatus::kOk:
+            break;
+          case NumberStatus::kNotANumber:
+            return Fail(line, where + ": " + kNames[2 + i] + " " + Quote(tokens[2 + i]) +
+                                  " is not a number");
+          case NumberStatus::kNotFinite:
+            return Fail(line, where + ": " + kNames[2 + i] + " " + Quote(tokens[2 + i]) +
+                                  " is not a finite number");
+        }
+      }
+      observations_.push_back(obs);
+    }
+    return true;
+  }
+
+  // Reads `count` numbers laid out with any whitespace; `what` names number i for messages.
+  template <typename Describe>
+  bool ParseNumbers(long long count, std::vector<double>* values, Describe&& what) {
+    values->reserve(
+        static_cast<size_t>(std::min<long long>(count, static_cast<long long>(max_reserve_))));
+    for (long long i = 0; i < count; ++i) {
+      scanner_.SkipWhitespace();
+      const int line = scanner_.line();
+      if (scanner_.AtEnd()) {
+        return Fail(line, "unexpected end of file: expected " + what(i) +
+                              "; the file is truncated (" + Counts() + ")");
+      }
+      const std::string_view token = scanner_.Token();
+      double value = 0.0;
+      switch (ParseDouble(token, &value)) {
+        case NumberStatus::kOk:
+          break;
+        case NumberStatus::kNotANumber:
+          return Fail(line, what(i) + ": " + Quote(token) + " is not a number");
+        case NumberStatus::kNotFinite:
+          return Fail(line, what(i) + ": " + Quote(token) + " is not a finite number");
+      }
+      values->push_back(value);
+    }
+    return true;
+  }
+
+  bool ParseCameras() {
+    return ParseNumbers(9 * num_cameras_, &camera_values_, [this](long long i) {
+      return "camera " + std::to_string(i / 9) + " (of " + std::to_string(num_cameras_) +
+             ") parameter " + kCameraParameterNames[i % 9];
+    });
+  }
+
+  bool ParsePoints() {
+    return ParseNumbers(3 * num_points_, &point_values_, [this](long long i) {
+      return "point " + std::to_string(i / 3) + " (of " + std::to_string(num_points_) +
+             ") coordinate " + kPointCoordinateNames[i % 3];
+    });
+  }
+
+  bool ParseEnd() {
+    scanner_.SkipWhitespace();
+    if (scanner_.AtEnd()) return true;
+    const int line = scanner_.line();
+    return Fail(line, "unexpected content " + Quote(scanner_.Token()) +
+                          " after the last point coordinate (" + Counts() + ")");
+  }
+
+  void Build(BalScene* scene) const {
+    std::vector<Rigid3d> T_world_camera(static_cast<size_t>(num_cameras_));
+    for (size_t k = 0; k < T_world_camera.size(); ++k) {
+      const double* c = &camera_values_[9 * k];
+      Rigid3d T_camera_world;
+      T_camera_world.R = ExpSO3(Eigen::Vector3d(c[0], c[1], c[2]));
+      T_camera_world.t = Eigen::Vector3d(c[3], c[4], c[5]);
+      T_world_camera[k] = T_camera_world.Inverse();
+    }
+    BalScene out;
+    out.T_world_root = T_world_camera[0];
+    const Rigid3d T_root_world = out.T_world_root.Inverse();
+    for (size_t k = 0; k < T_world_camera.size(); ++k) {
+      const double* c = &camera_values_[9 * k];
+      const CameraId camera = out.map.AddCamera(Camera::Bal(c[6], c[7], c[8]));
+      if (k == 0) {
+        out.map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero(), camera);
+      } else {
+        out.map.AddKeyframe(0, LogSE3(T_root_world * T_world_camera[k]), camera);
+      }
+    }
+    for (long long i = 0; i < num_points_; ++i) {
+      const double* x = &point_values_[3 * static_cast<size_t>(i)];
+      out.map.AddLandmark(0, T_root_world * Eigen::Vector3d(x[0], x[1], x[2]));
+    }
+    for (const Observation& obs : observations_) {
+      out.map.AddMeasurement(obs.point, obs.camera, obs.pixel, 1.0);
+    }
+    *scene = std::move(out);
+  }
+
+  const std::string& path_;
+  Scanner scanner_;
+  size_t max_reserve_ = 0;
+  std::string error_;
+  long long num_cameras_ = 0;
+  long long num_points_ = 0;
+  long long num_observations_ = 0;
+  std::vector<Observation> observations_;
+  std::vector<double> camera_values_;
+  std::vector<double> point_values_;
+};
+
+bool SetError(std::string* error, const std::string& message) {
+  if (error != nullptr) *error = message;
+  return false;
+}
+
+bool ReadWholeFile(const std::string& path, std::string* text, std::string* error) {
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) {
+    return SetError(error, path + ": cannot open for reading: " + std::strerror(errno));
+  }
+  text->clear();
+  char buffer[1 << 16];
+  size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof(buffer), file)) > 0) text->append(buffer, n);
+  const bool failed = std::ferror(file) != 0;
+  const int read_errno = errno;
+  std::fclose(file);
+  if (failed) return SetError(error, path + ": read error: " + std::strerror(read_errno));
+  return true;
+}
+
+}  // namespace
+
+bool ReadBal(const std::string& path, BalScene* scene, std::string* error) {
+  CHECK(scene != nullptr);
+  std::string text;
+  if (!ReadWholeFile(path, &text, error)) return false;
+  BalParser parser(path, text);
+  if (!parser.Parse(scene)) return SetError(error, parser.error());
+  return true;
+}
+
+bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
+              std::string* error) {
+  if (map.num_keyframes() == 0) {
+    return SetError(error, path + ": cannot write a map with no keyframes as a BAL file");
+  }
+  if (!T_world_root.R.allFinite() || !T_world_root.t.allFinite()) {
+    return SetError(error, path + ": T_world_root is not finite");
+  }
+  // Everything is computed and checked before the file is created.
+  std::vector<Rigid3d> T_camera_world(map.num_keyframes());
+  std::vector<Rigid3d> T_world_keyframe(map.num_keyframes());
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    const Camera& camera = map.camera(map.keyframe(k).camera);
+    if (camera.model != CameraModel::kBal || camera.params.size() != 3) {
+      return SetError(error, path + ": keyframe " + std::to_string(k) + " uses camera " +
+                                 std::to_string(map.keyframe(k).camera) + " of model '" +
+                                 CameraModelName(camera.model) +
+                                 "'; a BAL file holds only 'bal' cameras");
+    }
+    T_world_keyframe[k] = T_world_root * map.T_root_keyframe(k);
+    T_camera_world[k] = T_world_keyframe[k].Inverse();
+    if (!T_camera_world[k].R.allFinite() || !T_camera_world[k].t.allFinite() ||
+        !std::all_of(camera.params.begin(), camera.params.end(),
+                     [](double v) { return std::isfinite(v); })) {
+      return SetError(error, path + ": keyframe " + std::to_string(k) +
+                                 " has a non-finite pose or camera parameter");
+    }
+  }
+  std::vector<Eigen::Vector3d> points(map.num_landmarks());
+  for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
+    const Landmark& landmark = map.landmark(i);
+    // Same as T_world_root * map.PositionInRoot(i), with the keyframe poses computed once.
+    points[i] = T_world_keyframe[landmark.reference] * landmark.position;
+    if (!points[i].allFinite()) {
+      return SetError(error, path + ": landmark " + std::to_string(i) + " is not finite");
+    }
+  }
+  for (size_t j = 0; j < map.num_measurements(); ++j) {
+    if (!map.measurements()[j].pixel.allFinite()) {
+      return SetError(error, path + ": measurement " + std::to_string(j) + " is not finite");
+    }
+  }
+
+  std::string temp_path = path + ".tmp.XXXXXX";
+  const int fd = mkstemp(temp_path.data());
+  if (fd < 0) {
+    return SetError(error, path + ": cannot create the temporary file '" + temp_path +
+                               "': " + std::strerror(errno));
+  }
+  fchmod(fd, 0644);  // mkstemp creates 0600; a BAL file is not secret.
+  std::FILE* file = fdopen(fd, "w");
+  if (file == nullptr) {
+    const int saved = errno;
+    close(fd);
+    unlink(temp_path.c_str());
+    return SetError(error, path + ": cannot open the temporary file '" + temp_path +
+                               "': " + std::strerror(saved));
+  }
+  std::fprintf(file, "%zu %zu %zu\n", map.num_keyframes(), map.num_landmarks(),
+               map.num_measurements());
+  for (const Measurement& m : map.measurements()) {
+    std::fprintf(file, "%u %u %.17g %.17g\n", m.keyframe, m.landmark, m.pixel.x(), m.pixel.y());
+  }
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    const Eigen::Vector3d rotation = LogSO3(T_camera_world[k].R);
+    const Eigen::Vector3d& t = T_camera_world[k].t;
+    const std::vector<double>& params = map.camera(map.keyframe(k).camera).params;
+    const double values[9] = {rotation.x(), rotation.y(), rotation.z(), t.x(),    t.y(),
+                              t.z(),        params[0],    params[1],    params[2]};
+    for (double v : values) std::fprintf(file, "%.17g\n", v);
+  }
+  for (const Eigen::Vector3d& x : points) {
+    std::fprintf(file, "%.17g\n%.17g\n%.17g\n", x.x(), x.y(), x.z());
+  }
+  bool ok = std::fflush(file) == 0 && std::ferror(file) == 0;
+  int saved = errno;
+  if (ok && fsync(fileno(file)) != 0) {
+    ok = false;
+    saved = errno;
+  }
+  if (std::fclose(file) != 0 && ok) {
+    ok = false;
+    saved = errno;
+  }
+  if (!ok) {
+    unlink(temp_path.c_str());
+    return SetError(error, path + ": write error on the temporary file '" + temp_path +
+                               "': " + std::strerror(saved));
+  }
+  if (std::rename(temp_path.c_str(), path.c_str()) != 0) {
+    saved = errno;
+    unlink(temp_path.c_str());
+    return SetError(error, path + ": cannot rename the temporary file '" + temp_path +
+                               "' to it: " + std::strerror(saved));
+  }
+  return true;
+}
+
+}  // namespace rba

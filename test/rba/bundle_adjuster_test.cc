@@ -1,0 +1,231 @@
+#include "rba/bundle_adjuster.h"
+
+#include <random>
+
+#include <glog/logging.h>
+#include <gtest/gtest.h>
+
+#include "rba/keyframe_tree.h"
+#include "rba/synthetic_scene.h"
+
+namespace rba {
+namespace {
+
+BundleAdjusterOptions TightOptions() {
+  BundleAdjusterOptions options;
+  options.solver.max_num_iterations = 200;
+  options.solver.function_tolerance = 1e-14;
+  options.solver.gradient_tolerance = 1e-14;
+  options.solver.parameter_tolerance = 1e-14;
+  return options;
+}
+
+double PositionRmse(const Map& map, const std::vector<Rigid3d>& truth) {
+  double sum = 0.0;
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    sum += (map.T_root_keyframe(k).t - truth[k].t).squaredNorm();
+  }
+  return std::sqrt(sum / map.num_keyframes());
+}
+
+// Two keyframes looking at a cloud; half of the landmarks are stored in keyframe 1, so the
+// relative problem is parameterised differently from the global one.
+Map TwoKeyframeScene() {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Map map;
+  const Camera camera = Camera::PinholeRadTan(500, 500, 320, 240, -0.1, 0.01);
+  map.AddCamera(camera);
+  map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  Vector6d xi;
+  xi << 0.5, 0.05, -0.02, 0.02, -0.1, 0.03;
+  map.AddKeyframe(0, xi);
+  const Rigid3d T_0_1 = ExpSE3(xi);
+  for (int i = 0; i < 80; ++i) {
+    const Eigen::Vector3d p0(1.5 * u(rng), 1.0 * u(rng), 4.0 + u(rng));
+    const KeyframeId ref = i % 2;
+    const Eigen::Vector3d p_ref = ref == 0 ? p0 : Eigen::Vector3d(T_0_1.Inverse() * p0);
+    const LandmarkId id = map.AddLandmark(ref, p_ref + 0.05 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    Eigen::Vector2d uv;
+    CHECK(camera.Project(p0, &uv)) << i;
+    map.AddMeasurement(id, 0, uv + Eigen::Vector2d(noise(rng), noise(rng)));
+    CHECK(camera.Project(T_0_1.Inverse() * p0, &uv));
+    map.AddMeasurement(id, 1, uv + Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  // Start away from the truth.
+  map.mutable_twist(1) += (Vector6d() << 0.0, 0.02, 0.01, 0.01, -0.01, 0.005).finished();
+  return map;
+}
+
+TEST(BundleAdjusterTest, TwoKeyframesGiveTheSameSolutionInBothFrames) {
+  Map relative = TwoKeyframeScene();
+  Map global = ToGlobalFrame(relative);
+  ASSERT_EQ(relative.landmark(1).reference, 1u);
+  ASSERT_EQ(global.landmark(1).reference, 0u);
+  std::string error;
+  AdjustmentSummary rs, gs;
+  ASSERT_TRUE(Adjust(TightOptions(), ProblemSelection(), &relative, &rs, &error)) << error;
+  ASSERT_TRUE(Adjust(TightOptions(), ProblemSelection(), &global, &gs, &error)) << error;
+  EXPECT_NEAR(rs.initial_cost, gs.initial_cost, 1e-9 * gs.initial_cost);
+  EXPECT_LT(rs.final_cost, 0.5 * rs.initial_cost);
+  EXPECT_NEAR(rs.final_cost, gs.final_cost, 1e-9 * gs.final_cost);
+  const Rigid3d a = relative.T_root_keyframe(1);
+  const Rigid3d b = global.T_root_keyframe(1);
+  EXPECT_LT((a.R - b.R).norm(), 1e-7);
+  EXPECT_LT((a.t - b.t).norm(), 1e-7);
+  for (LandmarkId i = 0; i < relative.num_landmarks(); ++i) {
+    EXPECT_LT((relative.PositionInRoot(i) - global.landmark(i).position).norm(), 1e-6) << i;
+  }
+}
+
+TEST(BundleAdjusterTest, ScaleAnchorKeepsItsNorm) {
+  Map map = TwoKeyframeScene();
+  const double before = map.keyframe(1).twist_parent_keyframe.head<3>().norm();
+  std::string error;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(TightOptions(), ProblemSelection(), &map, &summary, &error)) << error;
+  EXPECT_EQ(ScaleAnchor(map), 1u);
+  EXPECT_NEAR(map.keyframe(1).twist_parent_keyframe.head<3>().norm(), before, 1e-12);
+}
+
+TEST(BundleAdjusterTest, ConstantBlocksAreNotChanged) {
+  Map map = TwoKeyframeScene();
+  const Map before = map;
+  ProblemSelection selection;
+  selection.constant_keyframes = {1};
+  selection.constant_landmarks = {0, 3};
+  std::string error;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(TightOptions(), selection, &map, &summary, &error)) << error;
+  EXPECT_EQ(map.keyframe(1).twist_parent_keyframe, before.keyframe(1).twist_parent_keyframe);
+  EXPECT_EQ(map.landmark(0).position, before.landmark(0).position);
+  EXPECT_EQ(map.landmark(3).position, before.landmark(3).position);
+  EXPECT_NE(map.landmark(2).position, before.landmark(2).position);
+  EXPECT_EQ(summary.num_keyframes, 0);
+  EXPECT_EQ(summary.num_landmarks, 78);
+}
+
+TEST(BundleAdjusterTest, BadInputIsReportedNotCrashed) {
+  Map map = TwoKeyframeScene();
+  std::string error;
+  AdjustmentSummary summary;
+  ProblemSelection selection;
+  selection.all_measurements = false;
+  selection.measurements = {0, 1000};
+  EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
+  EXPECT_EQ(error, "selection: measurement index 1000 out of range [0, 160)");
+  BundleAdjusterOptions bad = TightOptions();
+  bad.loss_scale = -1.0;
+  EXPECT_FALSE(Adjust(bad, ProblemSelection(), &map, &summary, &error));
+  EXPECT_EQ(error, "loss_scale must be > 0, got -1.000000");
+  bad = TightOptions();
+  bad.solver.max_num_iterations = -3;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("solver options:"), std::string::npos) << error;
+}
+
+struct SceneCase {
+  SyntheticTrajectory trajectory;
+  const char* name;
+};
+
+class SyntheticConvergenceTest : public ::testing::TestWithParam<SceneCase> {
+ protected:
+  // Perturbs the scene, adjusts it in both frames, returns the keyframe position errors.
+  void Solve(double pixel_noise, double outlier_fraction, double* relative_error,
+             double* global_error, double* start_error) {
+    SyntheticSceneOptions scene_options;
+    scene_options.trajectory = GetParam().trajectory;
+    scene_options.num_keyframes = 30;
+    scene_options.pixel_noise = pixel_noise;
+    scene_options.outlier_fraction = outlier_fraction;
+    scene_options.seed = 3;
+    std::string error;
+    ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene_, &error)) << error;
+    relative_ = scene_.map;
+    PerturbMap(0.01, 0.02, 0.05, 17, &relative_);
+    global_ = ToGlobalFrame(relative_);
+    *start_error = PositionRmse(relative_, scene_.T_world_keyframe);
+    BundleAdjusterOptions options;
+    options.solver.max_num_iterations = 100;
+    options.solver.function_tolerance = 1e-12;
+    options.solver.parameter_tolerance = 1e-12;
+    ASSERT_TRUE(Adjust(options, ProblemSelection(), &relative_, &relative_summary_, &error))
+        << error;
+    ASSERT_TRUE(Adjust(options, ProblemSelection(), &global_, &global_summary_, &error)) << error;
+    *relative_error = PositionRmse(relative_, scene_.T_world_keyframe);
+    *global_error = PositionRmse(global_, scene_.T_world_keyframe);
+  }
+
+  SyntheticScene scene_;
+  Map relative_, global_;
+  AdjustmentSummary relative_summary_, global_summary_;
+};
+
+// Without noise, both frames return to the ground truth from a perturbed start (the gauge,
+// root and |rho| of the scale anchor, is the ground truth's, so no alignment is needed).
+TEST_P(SyntheticConvergenceTest, NoiseFreeBothFramesReturnToGroundTruth) {
+  double relative_error, global_error, start_error;
+  Solve(0.0, 0.0, &relative_error, &global_error, &start_error);
+  EXPECT_GT(start_error, 1e-3);
+  EXPECT_LT(relative_error, 1e-6) << GetParam().name;
+  EXPECT_LT(global_error, 1e-6) << GetParam().name;
+  EXPECT_LT(relative_summary_.rms_reprojection_px, 1e-6);
+}
+
+// With 0.5 px noise and 2 percent outliers under a Huber loss, both frames reach the same
+// total reprojection error within 0.1 percent, inliers end at the noise level, and the
+// keyframes stay within a few centimetres of the truth (the estimate itself drifts in scale
+// from the 0.2 m anchor baseline over a 6 m path).
+TEST_P(SyntheticConvergenceTest, NoisyBothFramesAgreeAndStayNearGroundTruth) {
+  double relative_error, global_error, start_error;
+  Solve(0.5, 0.02, &relative_error, &global_error, &start_error);
+  EXPECT_NEAR(relative_summary_.final_cost, global_summary_.final_cost,
+              1e-3 * global_summary_.final_cost)
+      << GetParam().name;
+  EXPECT_LT(relative_error, 0.1) << GetParam().name;
+  EXPECT_LT(std::abs(relative_error - global_error), 1e-3) << GetParam().name;
+  std::vector<size_t> inliers;
+  for (size_t m = 0; m < scene_.outlier.size(); ++m) {
+    if (!scene_.outlier[m]) inliers.push_back(m);
+  }
+  // 2D residual RMS of pure noise is sqrt(2) * 0.5 px; the fit absorbs a little of it.
+  const double rms = ComputeReprojectionStats(relative_, &inliers).rms_px;
+  EXPECT_LT(rms, 0.5 * std::sqrt(2.0)) << GetParam().name;
+  EXPECT_GT(rms, 0.5 * std::sqrt(2.0) * 0.8) << GetParam().name;
+}
+
+INSTANTIATE_TEST_SUITE_P(Trajectories, SyntheticConvergenceTest,
+                         ::testing::Values(SceneCase{SyntheticTrajectory::kExplore, "explore"},
+                                           SceneCase{SyntheticTrajectory::kLoop, "loop"},
+                                           SceneCase{SyntheticTrajectory::kTurn90, "turn90"}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+TEST(BundleAdjusterTest, AnalyticAndAutomaticJacobiansSolveAlike) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 12;
+  scene_options.seed = 8;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  Map analytic = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 4, &analytic);
+  Map automatic = analytic;
+  BundleAdjusterOptions options;
+  options.solver.max_num_iterations = 20;
+  AdjustmentSummary as, bs;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &analytic, &as, &error)) << error;
+  options.jacobian = JacobianType::kAutomatic;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &automatic, &bs, &error)) << error;
+  EXPECT_EQ(as.iterations, bs.iterations);
+  EXPECT_NEAR(as.final_cost, bs.final_cost, 1e-8 * as.final_cost);
+  for (KeyframeId k = 1; k < analytic.num_keyframes(); ++k) {
+    EXPECT_LT((analytic.keyframe(k).twist_parent_keyframe -
+               automatic.keyframe(k).twist_parent_keyframe).norm(),
+              1e-7);
+  }
+}
+
+}  // namespace
+}  // namespace rba

@@ -1,0 +1,102 @@
+#include "tools/json_report.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+
+namespace rba {
+namespace {
+
+std::string Quote(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buffer[8];
+          std::snprintf(buffer, sizeof(buffer), "\\u%04x", c);
+          out += buffer;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
+void JsonReport::SetRaw(const std::string& key, std::string json_value) {
+  for (auto& entry : entries_) {
+    if (entry.first == key) {
+      entry.second = std::move(json_value);
+      return;
+    }
+  }
+  entries_.emplace_back(key, std::move(json_value));
+}
+
+void JsonReport::Set(const std::string& key, double value) {
+  if (!std::isfinite(value)) {
+    SetRaw(key, "null");  // JSON has no NaN or infinity.
+    return;
+  }
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.17g", value);
+  SetRaw(key, buffer);
+}
+
+void JsonReport::Set(const std::string& key, long long value) { SetRaw(key, std::to_string(value)); }
+
+void JsonReport::Set(const std::string& key, bool value) { SetRaw(key, value ? "true" : "false"); }
+
+void JsonReport::Set(const std::string& key, const std::string& value) { SetRaw(key, Quote(value)); }
+
+std::string JsonReport::ToString() const {
+  std::ostringstream out;
+  out << "{\n";
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    out << "  " << Quote(entries_[i].first) << ": " << entries_[i].second
+        << (i + 1 < entries_.size() ? ",\n" : "\n");
+  }
+  out << "}\n";
+  return out.str();
+}
+
+bool JsonReport::Write(const std::string& path, std::string* error) const {
+  return WriteFileAtomically(path, ToString(), error);
+}
+
+bool WriteFileAtomically(const std::string& path, const std::string& contents,
+                         std::string* error) {
+  const std::string temporary = path + ".tmp";
+  FILE* file = std::fopen(temporary.c_str(), "wb");
+  if (file == nullptr) {
+    *error = "cannot write " + path + ": " + std::strerror(errno);
+    return false;
+  }
+  const bool written = std::fwrite(contents.data(), 1, contents.size(), file) == contents.size();
+  const bool closed = std::fclose(file) == 0;
+  if (!written || !closed || std::rename(temporary.c_str(), path.c_str()) != 0) {
+    *error = "cannot write " + path + ": " + std::strerror(errno);
+    std::remove(temporary.c_str());
+    return false;
+  }
+  return true;
+}
+
+}  // namespace rba

@@ -1,0 +1,38 @@
+// A flat JSON report (ordered keys, numbers, strings, booleans) that every tool writes through,
+// so that reports share one format. Written to a temporary file and renamed into place, so a
+// failed run never leaves a half-written report.
+#ifndef TOOLS_JSON_REPORT_H_
+#define TOOLS_JSON_REPORT_H_
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rba {
+
+class JsonReport {
+ public:
+  void Set(const std::string& key, double value);
+  void Set(const std::string& key, int value) { Set(key, static_cast<long long>(value)); }
+  void Set(const std::string& key, long long value);
+  void Set(const std::string& key, size_t value) { Set(key, static_cast<long long>(value)); }
+  void Set(const std::string& key, bool value);
+  void Set(const std::string& key, const std::string& value);
+  void Set(const std::string& key, const char* value) { Set(key, std::string(value)); }
+
+  std::string ToString() const;
+  // False with a message naming the path if it cannot be written.
+  bool Write(const std::string& path, std::string* error) const;
+
+ private:
+  void SetRaw(const std::string& key, std::string json_value);
+  std::vector<std::pair<std::string, std::string>> entries_;
+};
+
+// Writes `contents` to `path` through a temporary file in the same directory and a rename.
+bool WriteFileAtomically(const std::string& path, const std::string& contents,
+                         std::string* error);
+
+}  // namespace rba
+
+#endif  // TOOLS_JSON_REPORT_H_

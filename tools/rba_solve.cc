@@ -1,0 +1,163 @@
+// rba_solve: bundle adjusts a BAL file or a generated synthetic scene in the global or the
+// relative frame, prints the solver summary and writes a JSON report.
+//
+//   rba_solve --bal=problem.txt --frame=relative --report=out.json
+//   rba_solve --synthetic=loop --keyframes=100 --frame=global
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include <gflags/gflags.h>
+#include <glog/logging.h>
+
+#include "rba/bal_io.h"
+#include "rba/bundle_adjuster.h"
+#include "rba/keyframe_tree.h"
+#include "rba/synthetic_scene.h"
+#include "tools/json_report.h"
+#include "tools/solver_flags.h"
+
+DEFINE_string(bal, "", "BAL problem file to solve (otherwise a synthetic scene is generated).");
+DEFINE_string(synthetic, "explore", "Synthetic trajectory: explore, loop or turn90.");
+DEFINE_int32(keyframes, 60, "Synthetic scene: number of keyframes.");
+DEFINE_uint64(seed, 1, "Synthetic scene: random seed (scene and perturbation).");
+DEFINE_double(pixel_noise, 0.5, "Synthetic scene: measurement noise, pixels.");
+DEFINE_double(outliers, 0.02, "Synthetic scene: share of outlier measurements.");
+DEFINE_double(perturb_rotation, 0.01, "Synthetic scene: start perturbation of twists, rad.");
+DEFINE_double(perturb_translation, 0.02, "Synthetic scene: start perturbation of twists, m.");
+DEFINE_double(perturb_point, 0.05, "Synthetic scene: start perturbation of landmarks, m.");
+DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.");
+DEFINE_string(output, "", "BAL input only: write the solved problem here (BAL format).");
+DEFINE_string(report, "", "Write a JSON report of the solve to this file.");
+DEFINE_bool(full_report, false, "Print Ceres' full report.");
+
+namespace rba {
+namespace {
+
+int Fail(const std::string& message) {
+  std::cerr << "rba_solve: " << message << "\n";
+  return 1;
+}
+
+struct TreeStats {
+  int max_depth = 0;
+  double mean_chain_length = 0.0;
+  int max_chain_length = 0;
+};
+
+TreeStats ComputeTreeStats(const Map& map) {
+  TreeStats stats;
+  for (const Keyframe& kf : map.keyframes()) stats.max_depth = std::max(stats.max_depth, kf.depth);
+  size_t total = 0;
+  for (const Measurement& z : map.measurements()) {
+    const size_t n = Chain(map, z.keyframe, map.landmark(z.landmark).reference).size();
+    total += n;
+    stats.max_chain_length = std::max(stats.max_chain_length, static_cast<int>(n));
+  }
+  if (map.num_measurements() > 0) stats.mean_chain_length = double(total) / map.num_measurements();
+  return stats;
+}
+
+int Run() {
+  std::string error;
+  BundleAdjusterOptions options;
+  if (!SolverOptionsFromFlags(&options, &error)) return Fail(error);
+  ParentRuleOptions tree;
+  if (!TreeOptionsFromFlags(&tree, &error)) return Fail(error);
+  if (FLAGS_frame != "global" && FLAGS_frame != "relative") {
+    return Fail("--frame must be global or relative, got '" + FLAGS_frame + "'");
+  }
+  if (!FLAGS_output.empty() && FLAGS_bal.empty()) return Fail("--output needs --bal");
+
+  Map input;  // In either frame; converted below.
+  Rigid3d T_world_root;
+  SyntheticScene synthetic;
+  const bool is_bal = !FLAGS_bal.empty();
+  if (is_bal) {
+    BalScene scene;
+    if (!ReadBal(FLAGS_bal, &scene, &error)) return Fail(error);
+    input = std::move(scene.map);
+    T_world_root = scene.T_world_root;
+    if (!gflags::GetCommandLineFlagInfoOrDie("optimize_intrinsics").is_default) {
+      options.optimize_intrinsics = FLAGS_optimize_intrinsics;
+    } else {
+      options.optimize_intrinsics = true;  // BAL problems estimate f, k1, k2 per camera.
+    }
+  } else {
+    SyntheticSceneOptions scene_options;
+    if (!ParseSyntheticTrajectory(FLAGS_synthetic, &scene_options.trajectory)) {
+      return Fail("--synthetic must be explore, loop or turn90, got '" + FLAGS_synthetic + "'");
+    }
+    scene_options.num_keyframes = FLAGS_keyframes;
+    scene_options.seed = FLAGS_seed;
+    scene_options.pixel_noise = FLAGS_pixel_noise;
+    scene_options.outlier_fraction = FLAGS_outliers;
+    scene_options.tree = tree;
+    if (!scene_options.Check(&error)) return Fail(error);
+    if (!GenerateSyntheticScene(scene_options, &synthetic, &error)) return Fail(error);
+    input = synthetic.map;
+    PerturbMap(FLAGS_perturb_rotation, FLAGS_perturb_translation, FLAGS_perturb_point,
+               FLAGS_seed + 1, &input);
+  }
+  // Both frames start from the same state: the input, re-expressed exactly.
+  Map map = FLAGS_frame == "global" ? ToGlobalFrame(input) : ToRelativeFrame(input, tree);
+
+  const TreeStats tree_stats = ComputeTreeStats(map);
+  const ReprojectionStats initial = ComputeReprojectionStats(map);
+  AdjustmentSummary summary;
+  if (!Adjust(options, ProblemSelection(), &map, &summary, &error)) return Fail(error);
+
+  std::printf("%s\n", summary.BriefReport().c_str());
+  if (FLAGS_full_report) std::printf("%s\n", summary.ceres.FullReport().c_str());
+
+  JsonReport report;
+  report.Set("frame", FLAGS_frame);
+  report.Set("input", is_bal ? FLAGS_bal : "synthetic:" + FLAGS_synthetic);
+  report.Set("initial_cost", summary.initial_cost);
+  report.Set("final_cost", summary.final_cost);
+  report.Set("iterations", summary.iterations);
+  report.Set("solve_seconds", summary.solve_seconds);
+  report.Set("setup_seconds", summary.setup_seconds);
+  report.Set("seconds_per_iteration",
+             summary.iterations > 0 ? summary.solve_seconds / summary.iterations : 0.0);
+  report.Set("initial_rms_reprojection_px", initial.rms_px);
+  report.Set("rms_reprojection_px", summary.rms_reprojection_px);
+  report.Set("num_cameras", map.num_keyframes());
+  report.Set("num_points", map.num_landmarks());
+  report.Set("num_observations", map.num_measurements());
+  report.Set("linear_solver", ceres::LinearSolverTypeToString(options.solver.linear_solver_type));
+  report.Set("num_threads", options.solver.num_threads);
+  report.Set("loss", LossTypeName(options.loss));
+  report.Set("loss_scale", options.loss_scale);
+  report.Set("jacobian", options.jacobian == JacobianType::kAnalytic ? "analytic" : "automatic");
+  report.Set("tree_max_depth", tree_stats.max_depth);
+  report.Set("mean_chain_length", tree_stats.mean_chain_length);
+  report.Set("max_chain_length", tree_stats.max_chain_length);
+  report.Set("converged", summary.converged);
+  report.Set("termination", summary.termination);
+  if (!is_bal) {
+    // The gauge (root fixed, |rho| of the scale anchor fixed) matches the ground truth's, so
+    // positions are compared directly, without alignment.
+    double sum = 0.0;
+    for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+      sum += (map.T_root_keyframe(k).t - synthetic.T_world_keyframe[k].t).squaredNorm();
+    }
+    report.Set("keyframe_position_rmse_m", std::sqrt(sum / map.num_keyframes()));
+  }
+  if (!FLAGS_report.empty() && !report.Write(FLAGS_report, &error)) return Fail(error);
+  if (!FLAGS_output.empty() && !WriteBal(FLAGS_output, map, T_world_root, &error)) {
+    return Fail(error);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace rba
+
+int main(int argc, char** argv) {
+  gflags::SetUsageMessage("Bundle adjusts a BAL file or a synthetic scene (see --helpshort).");
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  google::InitGoogleLogging(argv[0]);
+  if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
+  return rba::Run();
+}
