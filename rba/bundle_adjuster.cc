@@ -19,21 +19,22 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
 }
 
 template <typename Model>
-ceres::CostFunction* MakeCost(JacobianType type, const Measurement& z,
-                              const std::vector<bool>& inverse, int intrinsics_size) {
+ceres::CostFunction* MakeCost(JacobianType type, const Measurement& z, const ChainLayout& layout,
+                              const std::vector<double>& constant_intrinsics) {
   if (type == JacobianType::kAutomatic) {
-    return ChainReprojectionFunctor<Model>::Create(z.pixel, z.sigma, inverse, intrinsics_size);
+    return ChainReprojectionFunctor<Model>::Create(z.pixel, z.sigma, layout, constant_intrinsics);
   }
-  return ChainReprojectionCost<Model>::Create(z.pixel, z.sigma, inverse, intrinsics_size);
+  return ChainReprojectionCost<Model>::Create(z.pixel, z.sigma, layout, constant_intrinsics);
 }
 
 ceres::CostFunction* MakeCost(CameraModel model, JacobianType type, const Measurement& z,
-                              const std::vector<bool>& inverse, int intrinsics_size) {
+                              const ChainLayout& layout,
+                              const std::vector<double>& constant_intrinsics) {
   switch (model) {
     case CameraModel::kPinholeRadTan:
-      return MakeCost<PinholeRadTanModel>(type, z, inverse, intrinsics_size);
+      return MakeCost<PinholeRadTanModel>(type, z, layout, constant_intrinsics);
     case CameraModel::kBal:
-      return MakeCost<BalModel>(type, z, inverse, intrinsics_size);
+      return MakeCost<BalModel>(type, z, layout, constant_intrinsics);
   }
   LOG(FATAL) << "unknown camera model";
   return nullptr;
@@ -146,18 +147,37 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     measurements = selection.measurements;
   }
 
-  // The problem's own copies of the parameters.
-  std::vector<Vector6d> twists(map->num_keyframes());
-  for (KeyframeId k = 0; k < twists.size(); ++k) twists[k] = map->keyframe(k).twist_parent_keyframe;
+  // With optimised intrinsics each keyframe's block carries its camera's intrinsics, so every
+  // camera has exactly one keyframe.
+  const size_t num_keyframes = map->num_keyframes();
+  int block_size = 6;
+  if (options.optimize_intrinsics) {
+    std::vector<KeyframeId> owner(map->num_cameras(), kInvalidKeyframe);
+    for (KeyframeId k = 0; k < num_keyframes; ++k) {
+      const CameraId c = map->keyframe(k).camera;
+      if (owner[c] != kInvalidKeyframe) {
+        *error = "optimize_intrinsics needs one camera per keyframe; camera " + std::to_string(c) +
+                 " is shared by keyframes " + std::to_string(owner[c]) + " and " +
+                 std::to_string(k);
+        return false;
+      }
+      owner[c] = k;
+      block_size = std::max(block_size, 6 + static_cast<int>(map->camera(c).params.size()));
+    }
+  }
+
+  // The problem's own copies of the parameters: per keyframe [twist, intrinsics if optimised].
+  std::vector<std::vector<double>> blocks_of(num_keyframes, std::vector<double>(block_size, 0.0));
+  for (KeyframeId k = 0; k < num_keyframes; ++k) {
+    const Keyframe& kf = map->keyframe(k);
+    std::copy_n(kf.twist_parent_keyframe.data(), 6, blocks_of[k].begin());
+    if (options.optimize_intrinsics) {
+      const std::vector<double>& params = map->camera(kf.camera).params;
+      std::copy(params.begin(), params.end(), blocks_of[k].begin() + 6);
+    }
+  }
   std::vector<Eigen::Vector3d> points(map->num_landmarks());
   for (LandmarkId i = 0; i < points.size(); ++i) points[i] = map->landmark(i).position;
-  // Optimised intrinsics shorter than a twist are padded to 6 unused-tail values, so that every
-  // camera block has size 6 and Ceres picks its specialised (2,3,6) Schur eliminator.
-  std::vector<std::vector<double>> intrinsics;
-  for (const Camera& camera : map->cameras()) {
-    intrinsics.push_back(camera.params);
-    if (options.optimize_intrinsics && intrinsics.back().size() < 6) intrinsics.back().resize(6, 0.0);
-  }
 
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -166,34 +186,44 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   ceres::Problem problem(problem_options);
   const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options.loss, options.loss_scale);
 
-  std::vector<char> keyframe_used(map->num_keyframes(), 0);
+  std::vector<char> keyframe_used(num_keyframes, 0);
   std::vector<char> landmark_used(map->num_landmarks(), 0);
-  std::vector<char> camera_used(map->num_cameras(), 0);
   std::vector<double*> blocks;
-  std::vector<bool> inverse;
+  const std::vector<double> no_intrinsics;
+  ChainLayout layout;
+  layout.block_size = block_size;
   for (size_t index : measurements) {
     const Measurement& z = map->measurements()[index];
     const Landmark& landmark = map->landmark(z.landmark);
-    const CameraId camera = map->keyframe(z.keyframe).camera;
     const std::vector<ChainLink> chain = Chain(*map, z.keyframe, landmark.reference);
     blocks.clear();
-    inverse.clear();
-    blocks.push_back(intrinsics[camera].data());
+    layout.inverse.clear();
     blocks.push_back(points[z.landmark].data());
     for (const ChainLink& link : chain) {
-      blocks.push_back(twists[link.keyframe].data());
-      inverse.push_back(link.inverse);
+      blocks.push_back(blocks_of[link.keyframe].data());
+      layout.inverse.push_back(link.inverse);
       keyframe_used[link.keyframe] = 1;
     }
-    problem.AddResidualBlock(MakeCost(map->camera(camera).model, options.jacobian, z, inverse,
-                                      static_cast<int>(intrinsics[camera].size())),
-                             loss.get(), blocks);
+    layout.intrinsics_block = -1;
+    if (options.optimize_intrinsics) {
+      if (!chain.empty() && chain[0].keyframe == z.keyframe) {
+        layout.intrinsics_block = 0;
+      } else {  // The observer is the local root: its block joins for its intrinsics only.
+        layout.intrinsics_block = static_cast<int>(chain.size());
+        blocks.push_back(blocks_of[z.keyframe].data());
+        keyframe_used[z.keyframe] = 1;
+      }
+    }
+    const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
+    problem.AddResidualBlock(
+        MakeCost(camera.model, options.jacobian, z, layout,
+                 options.optimize_intrinsics ? no_intrinsics : camera.params),
+        loss.get(), blocks);
     landmark_used[z.landmark] = 1;
-    camera_used[camera] = 1;
   }
   for (KeyframeId k : selection.constant_keyframes) {
     if (k < keyframe_used.size() && keyframe_used[k]) {
-      problem.SetParameterBlockConstant(twists[k].data());
+      problem.SetParameterBlockConstant(blocks_of[k].data());
       keyframe_used[k] = 0;  // Not written back.
     }
   }
@@ -203,16 +233,10 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
       landmark_used[i] = 0;
     }
   }
-  for (CameraId c = 0; c < camera_used.size(); ++c) {
-    if (camera_used[c] && !options.optimize_intrinsics) {
-      problem.SetParameterBlockConstant(intrinsics[c].data());
-      camera_used[c] = 0;
-    }
-  }
   const KeyframeId anchor = ScaleAnchor(*map);
   if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
-      twists[anchor].head<3>().norm() > 0.0) {
-    problem.SetManifold(twists[anchor].data(), new ScaleAnchorManifold());
+      map->keyframe(anchor).twist_parent_keyframe.head<3>().norm() > 0.0) {
+    problem.SetManifold(blocks_of[anchor].data(), new ScaleAnchorManifold(block_size));
   }
 
   ceres::Solver::Options solver_options = options.solver;
@@ -221,10 +245,7 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     for (LandmarkId i = 0; i < points.size(); ++i) {
       if (problem.HasParameterBlock(points[i].data())) ordering->AddElementToGroup(points[i].data(), 0);
     }
-    for (KeyframeId k = 0; k < twists.size(); ++k) {
-      if (problem.HasParameterBlock(twists[k].data())) ordering->AddElementToGroup(twists[k].data(), 1);
-    }
-    for (auto& block : intrinsics) {
+    for (auto& block : blocks_of) {
       if (problem.HasParameterBlock(block.data())) ordering->AddElementToGroup(block.data(), 1);
     }
     solver_options.linear_solver_ordering = ordering;
@@ -247,22 +268,23 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     return false;
   }
 
-  for (KeyframeId k = 0; k < twists.size(); ++k) {
-    if (keyframe_used[k]) {
-      map->mutable_twist(k) = twists[k];
-      ++summary->num_keyframes;
+  // Write back. The root's twist is the identity by definition and is never written; with
+  // optimised intrinsics its block carries its camera's values.
+  for (KeyframeId k = 0; k < num_keyframes; ++k) {
+    if (!keyframe_used[k]) continue;
+    ++summary->num_keyframes;
+    if (k != map->root()) {
+      map->mutable_twist(k) = Eigen::Map<const Vector6d>(blocks_of[k].data());
+    }
+    if (options.optimize_intrinsics) {
+      std::vector<double>& params = map->mutable_camera(map->keyframe(k).camera).params;
+      std::copy_n(blocks_of[k].begin() + 6, params.size(), params.begin());
     }
   }
   for (LandmarkId i = 0; i < points.size(); ++i) {
     if (landmark_used[i]) {
       map->mutable_position(i) = points[i];
       ++summary->num_landmarks;
-    }
-  }
-  for (CameraId c = 0; c < camera_used.size(); ++c) {
-    if (camera_used[c]) {
-      std::vector<double>& params = map->mutable_camera(c).params;
-      std::copy_n(intrinsics[c].begin(), params.size(), params.begin());
     }
   }
   summary->rms_reprojection_px = ComputeReprojectionStats(*map, &measurements).rms_px;

@@ -6,7 +6,10 @@
 // Gauge: the root keyframe has no parameters (its pose is the identity). Monocular problems
 // also have a free scale; with fix_scale the translational part rho of the twist of the scale
 // anchor (the lowest-id child of the root, the same keyframe in both frames when keyframes
-// were added in order) keeps its norm, through a sphere manifold on that 3-vector.
+// were added in order) keeps its norm (ScaleAnchorManifold).
+//
+// With optimize_intrinsics each keyframe block also carries its camera's intrinsics, which needs
+// one camera per keyframe (as in BAL problems); a shared camera is refused with a message.
 //
 // Each call builds its own ceres::Problem on its own copies of the parameters and writes the
 // results back into the map when the solve ends, so a caller may hold other copies meanwhile.

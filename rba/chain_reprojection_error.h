@@ -7,10 +7,14 @@
 // L = exp(xi)^-1) and descend from it to k (L = exp(xi)). The local root carries no parameters.
 // Residual in units of sigma (pixels / sigma).
 //
-// Parameter blocks, in order: the observing camera's intrinsics (Model::kNumParams values,
-// optionally padded with unused entries to intrinsics_block_size, so that an optimised
-// intrinsics block can be as large as a twist and Ceres sees one camera block size), the
-// landmark (3, in k's coordinates), then one twist [rho; phi] (6) per link, in chain order.
+// Parameter blocks: the landmark (3, in k's coordinates), then one keyframe block per link in
+// chain order. A keyframe block is the keyframe's twist [rho; phi] (6), followed, when the
+// intrinsics are optimised, by the keyframe camera's intrinsics (Model::kNumParams, padded to
+// the layout's block size). With optimised intrinsics the observer's block must be present:
+// it is link 0 when the observer climbs to the local root; when the observer is the local root
+// it is appended after the links and only its intrinsics enter this residual. Constant
+// intrinsics are held by value in the cost instead. One block kind per keyframe keeps a single
+// camera block size in the problem, which lets Ceres use its specialised Schur eliminators.
 // A global-frame problem is the same residual with a single inverse link (the star tree).
 //
 // Two implementations of the same residual:
@@ -23,6 +27,7 @@
 #ifndef RBA_CHAIN_REPROJECTION_ERROR_H_
 #define RBA_CHAIN_REPROJECTION_ERROR_H_
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -35,35 +40,76 @@
 
 namespace rba {
 
+// Which parameter blocks a residual has and where its intrinsics are.
+struct ChainLayout {
+  std::vector<bool> inverse;  // Per link: an inverse (climbing) link.
+  int block_size = 6;         // Size of every keyframe block.
+  // Keyframe block (0-based, after the landmark) whose tail holds the observer's intrinsics,
+  // or -1 when the intrinsics are constant and held by the cost.
+  int intrinsics_block = -1;
+
+  int num_links() const { return static_cast<int>(inverse.size()); }
+  int num_keyframe_blocks() const { return std::max(num_links(), intrinsics_block + 1); }
+};
+
+namespace internal {
+
+template <typename Model>
+void CheckLayout(const ChainLayout& layout, const std::vector<double>& constant_intrinsics) {
+  if (layout.intrinsics_block < 0) {
+    CHECK_EQ(layout.block_size, 6);
+    CHECK_EQ(constant_intrinsics.size(), size_t{Model::kNumParams});
+  } else {
+    CHECK_GE(layout.block_size, 6 + Model::kNumParams);
+    // The observer is link 0 (climbing) or an extra block after the links.
+    CHECK(layout.intrinsics_block == layout.num_links() ||
+          (layout.intrinsics_block == 0 && layout.num_links() > 0 && layout.inverse[0]));
+  }
+}
+
+}  // namespace internal
+
 template <typename Model>
 class ChainReprojectionFunctor {
  public:
-  // inverse[m] says whether link m is an inverse (climbing) link.
-  ChainReprojectionFunctor(const Eigen::Vector2d& pixel, double sigma, std::vector<bool> inverse)
-      : pixel_(pixel), inv_sigma_(1.0 / sigma), inverse_(std::move(inverse)) {}
+  ChainReprojectionFunctor(const Eigen::Vector2d& pixel, double sigma, ChainLayout layout,
+                           std::vector<double> constant_intrinsics)
+      : pixel_(pixel),
+        inv_sigma_(1.0 / sigma),
+        layout_(std::move(layout)),
+        constant_intrinsics_(std::move(constant_intrinsics)) {
+    internal::CheckLayout<Model>(layout_, constant_intrinsics_);
+  }
 
   template <typename T>
   bool operator()(T const* const* parameters, T* residuals) const {
-    Vector3<T> p(parameters[1][0], parameters[1][1], parameters[1][2]);
-    for (int m = static_cast<int>(inverse_.size()) - 1; m >= 0; --m) {
-      const Rigid3<T> link = ExpSE3(parameters[2 + m]);
-      p = inverse_[m] ? Vector3<T>(link.R.transpose() * (p - link.t)) : Vector3<T>(link * p);
+    Vector3<T> p(parameters[0][0], parameters[0][1], parameters[0][2]);
+    for (int m = layout_.num_links() - 1; m >= 0; --m) {
+      const Rigid3<T> link = ExpSE3(parameters[1 + m]);
+      p = layout_.inverse[m] ? Vector3<T>(link.R.transpose() * (p - link.t))
+                             : Vector3<T>(link * p);
+    }
+    T constant[Model::kNumParams];
+    const T* intrinsics = constant;
+    if (layout_.intrinsics_block >= 0) {
+      intrinsics = parameters[1 + layout_.intrinsics_block] + 6;
+    } else {
+      for (int i = 0; i < Model::kNumParams; ++i) constant[i] = T(constant_intrinsics_[i]);
     }
     T uv[2];
-    Model::Project(parameters[0], p, uv);
+    Model::Project(intrinsics, p, uv);
     residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
     residuals[1] = (uv[1] - pixel_(1)) * inv_sigma_;
     return true;
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& pixel, double sigma,
-                                     const std::vector<bool>& inverse,
-                                     int intrinsics_block_size = Model::kNumParams) {
+                                     const ChainLayout& layout,
+                                     const std::vector<double>& constant_intrinsics) {
     auto* cost = new ceres::DynamicAutoDiffCostFunction<ChainReprojectionFunctor, 8>(
-        new ChainReprojectionFunctor(pixel, sigma, inverse));
-    cost->AddParameterBlock(intrinsics_block_size);
+        new ChainReprojectionFunctor(pixel, sigma, layout, constant_intrinsics));
     cost->AddParameterBlock(3);
-    for (size_t m = 0; m < inverse.size(); ++m) cost->AddParameterBlock(6);
+    for (int b = 0; b < layout.num_keyframe_blocks(); ++b) cost->AddParameterBlock(layout.block_size);
     cost->SetNumResiduals(2);
     return cost;
   }
@@ -71,30 +117,30 @@ class ChainReprojectionFunctor {
  private:
   Eigen::Vector2d pixel_;
   double inv_sigma_;
-  std::vector<bool> inverse_;
+  ChainLayout layout_;
+  std::vector<double> constant_intrinsics_;
 };
 
 template <typename Model>
 class ChainReprojectionCost final : public ceres::CostFunction {
  public:
-  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, std::vector<bool> inverse,
-                        int intrinsics_block_size = Model::kNumParams)
+  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, ChainLayout layout,
+                        std::vector<double> constant_intrinsics)
       : pixel_(pixel),
         inv_sigma_(1.0 / sigma),
-        inverse_(std::move(inverse)),
-        intrinsics_block_size_(intrinsics_block_size) {
-    CHECK_GE(intrinsics_block_size, Model::kNumParams);
+        layout_(std::move(layout)),
+        constant_intrinsics_(std::move(constant_intrinsics)) {
+    internal::CheckLayout<Model>(layout_, constant_intrinsics_);
     set_num_residuals(2);
     std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
-    sizes->push_back(intrinsics_block_size);
     sizes->push_back(3);
-    sizes->insert(sizes->end(), inverse_.size(), 6);
+    sizes->insert(sizes->end(), layout_.num_keyframe_blocks(), layout_.block_size);
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& pixel, double sigma,
-                                     const std::vector<bool>& inverse,
-                                     int intrinsics_block_size = Model::kNumParams) {
-    return new ChainReprojectionCost(pixel, sigma, inverse, intrinsics_block_size);
+                                     const ChainLayout& layout,
+                                     const std::vector<double>& constant_intrinsics) {
+    return new ChainReprojectionCost(pixel, sigma, layout, constant_intrinsics);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
@@ -106,15 +152,16 @@ class ChainReprojectionCost final : public ceres::CostFunction {
 
   Eigen::Vector2d pixel_;
   double inv_sigma_;
-  std::vector<bool> inverse_;
-  int intrinsics_block_size_;
+  ChainLayout layout_;
+  std::vector<double> constant_intrinsics_;
 };
 
 template <typename Model>
 bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, double* residuals,
                                             double** jacobians) const {
   using RowMajor23 = Eigen::Matrix<double, 2, 3, Eigen::RowMajor>;
-  const int n = static_cast<int>(inverse_.size());
+  const int n = layout_.num_links();
+  const int stride = layout_.block_size;
 
   // The applied transform A_m of each link (exp(xi) or its inverse) and the point q_m it
   // receives: q_n = X_k, q_m = A_m * q_{m+1}, p_j = q_0.
@@ -130,46 +177,56 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
     applied = heap_links.data();
     q = heap_points.data();
   }
-  q[n] = Eigen::Vector3d(parameters[1][0], parameters[1][1], parameters[1][2]);
+  q[n] = Eigen::Vector3d(parameters[0][0], parameters[0][1], parameters[0][2]);
   for (int m = n - 1; m >= 0; --m) {
-    const Rigid3d link = ExpSE3(parameters[2 + m]);
-    applied[m] = inverse_[m] ? link.Inverse() : link;
+    const Rigid3d link = ExpSE3(parameters[1 + m]);
+    applied[m] = layout_.inverse[m] ? link.Inverse() : link;
     q[m] = applied[m] * q[m + 1];
   }
 
+  const int ib = layout_.intrinsics_block;
+  const double* intrinsics = ib >= 0 ? parameters[1 + ib] + 6 : constant_intrinsics_.data();
+  double* d_intrinsics_out = jacobians != nullptr && ib >= 0 ? jacobians[1 + ib] : nullptr;
   double uv[2];
   RowMajor23 d_uv_d_p;
   double d_uv_d_intrinsics[2 * Model::kNumParams];
   const bool want_jacobians = jacobians != nullptr;
-  Model::ProjectWithJacobians(parameters[0], q[0], uv,
-                              want_jacobians ? d_uv_d_p.data() : nullptr,
-                              want_jacobians && jacobians[0] != nullptr ? d_uv_d_intrinsics
-                                                                        : nullptr);
+  Model::ProjectWithJacobians(intrinsics, q[0], uv, want_jacobians ? d_uv_d_p.data() : nullptr,
+                              d_intrinsics_out != nullptr ? d_uv_d_intrinsics : nullptr);
   residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
   residuals[1] = (uv[1] - pixel_(1)) * inv_sigma_;
   if (!want_jacobians) return true;
 
-  if (jacobians[0] != nullptr) {
+  // Keyframe blocks: twist columns from the chain, intrinsics columns for the observer's block,
+  // zero elsewhere.
+  for (int b = 0; b < layout_.num_keyframe_blocks(); ++b) {
+    if (jacobians[1 + b] != nullptr && stride > 6) {
+      for (int r = 0; r < 2; ++r) std::fill_n(jacobians[1 + b] + r * stride + 6, stride - 6, 0.0);
+    }
+  }
+  if (n < layout_.num_keyframe_blocks() && jacobians[1 + n] != nullptr) {
+    for (int r = 0; r < 2; ++r) std::fill_n(jacobians[1 + n] + r * stride, 6, 0.0);
+  }
+  if (d_intrinsics_out != nullptr) {
     for (int r = 0; r < 2; ++r) {
-      double* row = jacobians[0] + r * intrinsics_block_size_;
-      for (int c = 0; c < intrinsics_block_size_; ++c) {
-        row[c] = c < Model::kNumParams ? d_uv_d_intrinsics[r * Model::kNumParams + c] * inv_sigma_
-                                       : 0.0;
+      for (int c = 0; c < Model::kNumParams; ++c) {
+        d_intrinsics_out[r * stride + 6 + c] = d_uv_d_intrinsics[r * Model::kNumParams + c] * inv_sigma_;
       }
     }
   }
+
   // M = d r / d q_m, carried down the chain: M_0 = d r / d p_j, M_{m+1} = M_m * R(A_m).
   RowMajor23 M = d_uv_d_p * inv_sigma_;
   for (int m = 0; m < n; ++m) {
     const RowMajor23 M_next = M * applied[m].R;
-    double* J = jacobians[2 + m];
+    double* J = jacobians[1 + m];
     if (J != nullptr) {
       // d r / d(left perturbation delta = [rho; phi]) of this link's exp(xi):
       //   forward: r(.. exp(delta) A q_{m+1}):   [M, -M [q_m]x]
       //   inverse: r(.. A exp(-delta) q_{m+1}):  [-M_next, M_next [q_{m+1}]x]
       RowMajor23 d_rho;
       RowMajor23 d_phi;
-      if (inverse_[m]) {
+      if (layout_.inverse[m]) {
         d_rho = -M_next;
         d_phi = M_next * Hat(q[m + 1]);
       } else {
@@ -177,16 +234,17 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
         d_phi = -M * Hat(q[m]);
       }
       // Chain rule through exp(xi + d) ~= exp(Jl(xi) d) exp(xi), Jl = [Jso3, Q; 0, Jso3].
-      const Vector6d xi = Eigen::Map<const Vector6d>(parameters[2 + m]);
+      const Vector6d xi = Eigen::Map<const Vector6d>(parameters[1 + m]);
       const Matrix6d Jl = LeftJacobianSE3(xi);
-      Eigen::Map<Eigen::Matrix<double, 2, 6, Eigen::RowMajor>> d_xi(J);
+      Eigen::Map<Eigen::Matrix<double, 2, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> d_xi(
+          J, Eigen::OuterStride<>(stride));
       d_xi.leftCols<3>() = d_rho * Jl.topLeftCorner<3, 3>();
       d_xi.rightCols<3>() = d_rho * Jl.topRightCorner<3, 3>() + d_phi * Jl.bottomRightCorner<3, 3>();
     }
     M = M_next;
   }
-  if (jacobians[1] != nullptr) {
-    Eigen::Map<RowMajor23> d_landmark(jacobians[1]);
+  if (jacobians[0] != nullptr) {
+    Eigen::Map<RowMajor23> d_landmark(jacobians[0]);
     d_landmark = M;
   }
   return true;

@@ -10,46 +10,64 @@
 namespace rba {
 namespace {
 
-// One residual's inputs: intrinsics, landmark and link twists, with the chain oriented so that
-// the landmark lands in front of the camera.
+// One residual's inputs: landmark, keyframe blocks (twist, then intrinsics when optimised)
+// and layout, with the chain oriented so that the landmark lands in front of the camera.
 struct ChainCase {
-  std::vector<double> intrinsics;
+  std::vector<double> intrinsics;  // Constant intrinsics (empty when optimised).
   Eigen::Vector3d landmark;
-  std::vector<Vector6d> twists;
-  std::vector<bool> inverse;
+  std::vector<std::vector<double>> keyframe_blocks;
+  ChainLayout layout;
   Eigen::Vector2d pixel;
   double sigma;
 
   std::vector<const double*> Blocks() const {
-    std::vector<const double*> blocks = {intrinsics.data(), landmark.data()};
-    for (const Vector6d& xi : twists) blocks.push_back(xi.data());
+    std::vector<const double*> blocks = {landmark.data()};
+    for (const auto& block : keyframe_blocks) blocks.push_back(block.data());
     return blocks;
   }
   std::vector<int> Sizes() const {
-    std::vector<int> sizes = {static_cast<int>(intrinsics.size()), 3};
-    sizes.insert(sizes.end(), twists.size(), 6);
+    std::vector<int> sizes = {3};
+    sizes.insert(sizes.end(), keyframe_blocks.size(), layout.block_size);
     return sizes;
   }
 };
 
 template <typename Model>
-ChainCase MakeCase(int length, int climbing, uint32_t seed) {
+std::vector<double> TestIntrinsics() {
+  if (Model::kNumParams == PinholeRadTanModel::kNumParams) {
+    return {480.0, 470.0, 320.0, 240.0, -0.2, 0.05, 0.001, -0.002};
+  }
+  return {500.0, -0.05, 0.003};
+}
+
+template <typename Model>
+ChainCase MakeCase(int length, int climbing, bool optimise_intrinsics, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   ChainCase c;
-  if (Model::kNumParams == PinholeRadTanModel::kNumParams) {
-    c.intrinsics = {480.0, 470.0, 320.0, 240.0, -0.2, 0.05, 0.001, -0.002};
-  } else {
-    c.intrinsics = {500.0, -0.05, 0.003};
-  }
+  const std::vector<double> intrinsics = TestIntrinsics<Model>();
+  c.layout.block_size = optimise_intrinsics ? 6 + Model::kNumParams + 1 : 6;  // +1: padding.
   Rigid3d total = Rigid3d::Identity();
   for (int m = 0; m < length; ++m) {
-    Vector6d xi;
-    xi << u(rng), u(rng), u(rng), 0.8 * u(rng), 0.8 * u(rng), 0.8 * u(rng);
-    c.twists.push_back(xi);
-    c.inverse.push_back(m < climbing);
-    const Rigid3d link = ExpSE3(xi);
-    total = total * (c.inverse.back() ? link.Inverse() : link);
+    std::vector<double> block(c.layout.block_size, 0.0);
+    for (int i = 0; i < 6; ++i) block[i] = (i < 3 ? 1.0 : 0.8) * u(rng);
+    c.keyframe_blocks.push_back(block);
+    c.layout.inverse.push_back(m < climbing);
+    const Rigid3d link = ExpSE3(block.data());
+    total = total * (c.layout.inverse.back() ? link.Inverse() : link);
+  }
+  if (optimise_intrinsics) {
+    if (climbing > 0) {
+      c.layout.intrinsics_block = 0;
+    } else {  // The observer is the local root: an extra block carries its intrinsics.
+      c.layout.intrinsics_block = length;
+      c.keyframe_blocks.emplace_back(c.layout.block_size, 0.0);
+      for (int i = 0; i < 6; ++i) c.keyframe_blocks.back()[i] = 0.3 * u(rng);  // Unused twist.
+    }
+    std::copy(intrinsics.begin(), intrinsics.end(),
+              c.keyframe_blocks[c.layout.intrinsics_block].begin() + 6);
+  } else {
+    c.intrinsics = intrinsics;
   }
   const double depth = Model::kNumParams == PinholeRadTanModel::kNumParams ? 4.0 : -4.0;
   const Eigen::Vector3d p_observer(0.5 * u(rng), 0.5 * u(rng), depth);
@@ -57,6 +75,18 @@ ChainCase MakeCase(int length, int climbing, uint32_t seed) {
   c.pixel = Eigen::Vector2d(300.0 + 10 * u(rng), 200.0 + 10 * u(rng));
   c.sigma = 1.5;
   return c;
+}
+
+template <typename Model>
+std::unique_ptr<ceres::CostFunction> Analytic(const ChainCase& c) {
+  return std::unique_ptr<ceres::CostFunction>(
+      ChainReprojectionCost<Model>::Create(c.pixel, c.sigma, c.layout, c.intrinsics));
+}
+
+template <typename Model>
+std::unique_ptr<ceres::CostFunction> Automatic(const ChainCase& c) {
+  return std::unique_ptr<ceres::CostFunction>(
+      ChainReprojectionFunctor<Model>::Create(c.pixel, c.sigma, c.layout, c.intrinsics));
 }
 
 // Jacobians of `cost` by central differences of its own residuals.
@@ -112,49 +142,48 @@ class ChainReprojectionErrorTest : public ::testing::Test {};
 using Models = ::testing::Types<PinholeRadTanModel, BalModel>;
 TYPED_TEST_SUITE(ChainReprojectionErrorTest, Models);
 
-// Chains of 1 to 5 links with the local root at every position (0 climbing links: the root is
-// the observer; `length` climbing links: the root is the landmark's keyframe).
+// Chains of 0 to 5 links with the local root at every position (0 climbing links: the root is
+// the observer; `length` climbing links: the root is the landmark's keyframe), with constant
+// and with optimised intrinsics.
 TYPED_TEST(ChainReprojectionErrorTest, JacobiansMatchNumericalDifferentiation) {
   using Model = TypeParam;
   int cases = 0;
-  for (int length = 0; length <= 5; ++length) {
-    for (int climbing = 0; climbing <= length; ++climbing) {
-      const ChainCase c = MakeCase<Model>(length, climbing, 100 * length + climbing);
-      std::unique_ptr<ceres::CostFunction> analytic(
-          ChainReprojectionCost<Model>::Create(c.pixel, c.sigma, c.inverse));
-      std::unique_ptr<ceres::CostFunction> automatic(
-          ChainReprojectionFunctor<Model>::Create(c.pixel, c.sigma, c.inverse));
-      Eigen::Vector2d r_analytic, r_automatic;
-      const auto J_analytic = EvaluateJacobians(*analytic, c, &r_analytic);
-      const auto J_automatic = EvaluateJacobians(*automatic, c, &r_automatic);
-      const auto J_numeric = NumericJacobians(*automatic, c);
-      EXPECT_LT((r_analytic - r_automatic).norm(), 1e-9);
-      for (size_t b = 0; b < J_numeric.size(); ++b) {
-        const double scale = 1.0 + J_numeric[b].norm();
-        EXPECT_LT((J_automatic[b] - J_numeric[b]).norm(), 1e-6 * scale)
-            << "automatic, length " << length << " climbing " << climbing << " block " << b;
-        EXPECT_LT((J_analytic[b] - J_numeric[b]).norm(), 1e-6 * scale)
-            << "analytic, length " << length << " climbing " << climbing << " block " << b
-            << "\n" << J_analytic[b] << "\nvs\n" << J_numeric[b];
-        EXPECT_LT((J_analytic[b] - J_automatic[b]).norm(), 1e-9 * scale)
-            << "analytic vs automatic, length " << length << " block " << b;
+  for (bool optimise_intrinsics : {false, true}) {
+    for (int length = 0; length <= 5; ++length) {
+      for (int climbing = 0; climbing <= length; ++climbing) {
+        const ChainCase c =
+            MakeCase<Model>(length, climbing, optimise_intrinsics, 100 * length + climbing);
+        const auto analytic = Analytic<Model>(c);
+        const auto automatic = Automatic<Model>(c);
+        Eigen::Vector2d r_analytic, r_automatic;
+        const auto J_analytic = EvaluateJacobians(*analytic, c, &r_analytic);
+        const auto J_automatic = EvaluateJacobians(*automatic, c, &r_automatic);
+        const auto J_numeric = NumericJacobians(*automatic, c);
+        EXPECT_LT((r_analytic - r_automatic).norm(), 1e-9);
+        for (size_t b = 0; b < J_numeric.size(); ++b) {
+          const double scale = 1.0 + J_numeric[b].norm();
+          const std::string where = "length " + std::to_string(length) + " climbing " +
+                                    std::to_string(climbing) + " block " + std::to_string(b) +
+                                    (optimise_intrinsics ? " optimised intrinsics" : "");
+          EXPECT_LT((J_automatic[b] - J_numeric[b]).norm(), 1e-6 * scale) << "automatic, " << where;
+          EXPECT_LT((J_analytic[b] - J_numeric[b]).norm(), 1e-6 * scale)
+              << "analytic, " << where << "\n" << J_analytic[b] << "\nvs\n" << J_numeric[b];
+          EXPECT_LT((J_analytic[b] - J_automatic[b]).norm(), 1e-9 * scale)
+              << "analytic vs automatic, " << where;
+        }
+        ++cases;
       }
-      ++cases;
     }
   }
-  EXPECT_EQ(cases, 21);
+  EXPECT_EQ(cases, 42);
 }
 
 TYPED_TEST(ChainReprojectionErrorTest, LongChainsBeyondTheInlineBuffer) {
   using Model = TypeParam;
-  const ChainCase c = MakeCase<Model>(11, 4, 99);
-  std::unique_ptr<ceres::CostFunction> analytic(
-      ChainReprojectionCost<Model>::Create(c.pixel, c.sigma, c.inverse));
-  std::unique_ptr<ceres::CostFunction> automatic(
-      ChainReprojectionFunctor<Model>::Create(c.pixel, c.sigma, c.inverse));
+  const ChainCase c = MakeCase<Model>(11, 4, true, 99);
   Eigen::Vector2d r_analytic, r_automatic;
-  const auto J_analytic = EvaluateJacobians(*analytic, c, &r_analytic);
-  const auto J_automatic = EvaluateJacobians(*automatic, c, &r_automatic);
+  const auto J_analytic = EvaluateJacobians(*Analytic<Model>(c), c, &r_analytic);
+  const auto J_automatic = EvaluateJacobians(*Automatic<Model>(c), c, &r_automatic);
   EXPECT_LT((r_analytic - r_automatic).norm(), 1e-8);
   for (size_t b = 0; b < J_analytic.size(); ++b) {
     EXPECT_LT((J_analytic[b] - J_automatic[b]).norm(), 1e-8 * (1 + J_automatic[b].norm())) << b;
@@ -163,19 +192,18 @@ TYPED_TEST(ChainReprojectionErrorTest, LongChainsBeyondTheInlineBuffer) {
 
 TYPED_TEST(ChainReprojectionErrorTest, NullJacobianBlocksAreSkipped) {
   using Model = TypeParam;
-  const ChainCase c = MakeCase<Model>(3, 1, 5);
-  std::unique_ptr<ceres::CostFunction> analytic(
-      ChainReprojectionCost<Model>::Create(c.pixel, c.sigma, c.inverse));
+  const ChainCase c = MakeCase<Model>(3, 1, false, 5);
+  const auto analytic = Analytic<Model>(c);
   Eigen::Vector2d full_residual;
   const auto full = EvaluateJacobians(*analytic, c, &full_residual);
-  // Only the second twist requested, as Ceres does when the others are constant.
+  // Only the second link requested, as Ceres does when the others are constant.
   std::vector<double> twist_jacobian(12, 0.0);
-  std::vector<double*> jacobians = {nullptr, nullptr, nullptr, twist_jacobian.data(), nullptr};
+  std::vector<double*> jacobians = {nullptr, nullptr, twist_jacobian.data(), nullptr};
   Eigen::Vector2d residual;
   ASSERT_TRUE(analytic->Evaluate(c.Blocks().data(), residual.data(), jacobians.data()));
   EXPECT_EQ(residual, full_residual);
   const Eigen::Matrix<double, 2, 6, Eigen::RowMajor> J(twist_jacobian.data());
-  EXPECT_LT((J - full[3]).norm(), 1e-15);
+  EXPECT_LT((J - full[2]).norm(), 1e-15);
 }
 
 }  // namespace
