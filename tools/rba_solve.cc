@@ -143,6 +143,15 @@ int Run() {
       sum += (map.T_root_keyframe(k).t - synthetic.T_world_keyframe[k].t).squaredNorm();
     }
     report.Set("keyframe_position_rmse_m", std::sqrt(sum / map.num_keyframes()));
+    std::vector<size_t> inliers;
+    for (size_t m = 0; m < synthetic.outlier.size(); ++m) {
+      if (!synthetic.outlier[m]) inliers.push_back(m);
+    }
+    const double inlier_rms = ComputeReprojectionStats(map, &inliers).rms_px;
+    report.Set("inlier_rms_reprojection_px", inlier_rms);
+    std::printf("ground truth: keyframe position rmse %.6g m, inlier rms %.4g px (%zu outliers)\n",
+                std::sqrt(sum / map.num_keyframes()), inlier_rms,
+                synthetic.outlier.size() - inliers.size());
   }
   if (!FLAGS_report.empty() && !report.Write(FLAGS_report, &error)) return Fail(error);
   if (!FLAGS_output.empty() && !WriteBal(FLAGS_output, map, T_world_root, &error)) {
