@@ -541,7 +541,7 @@ bool GenerateSyntheticScene(const SyntheticSceneOptions& options, SyntheticScene
   std::vector<Rigid3d> T_world_keyframe(num_keyframes);
   std::vector<Rigid3d> T_keyframe_world(num_keyframes);
   for (int k = 0; k < num_keyframes; ++k) {
-    T_world_keyframe[k] = geometry.T_scene_camera[k];
+    T_world_keyframe[k] = k == 0 ? Rigid3d::Identity() : T_world_scene * geometry.T_scene_camera[k];
     T_keyframe_world[k] = T_world_keyframe[k].Inverse();
   }
   const size_t num_surfels = geometry.surfels.size();

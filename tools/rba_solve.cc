@@ -30,6 +30,8 @@ DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.")
 DEFINE_string(output, "", "BAL input only: write the solved problem here (BAL format).");
 DEFINE_string(report, "", "Write a JSON report of the solve to this file.");
 DEFINE_bool(full_report, false, "Print Ceres' full report.");
+DEFINE_string(iterations_csv, "",
+              "Write iteration,cost,cumulative_seconds per solver iteration to this file.");
 
 namespace rba {
 namespace {
@@ -154,6 +156,16 @@ int Run() {
                 synthetic.outlier.size() - inliers.size());
   }
   if (!FLAGS_report.empty() && !report.Write(FLAGS_report, &error)) return Fail(error);
+  if (!FLAGS_iterations_csv.empty()) {
+    std::string csv = "iteration,cost,cumulative_seconds\n";
+    char line[96];
+    for (const ceres::IterationSummary& it : summary.ceres.iterations) {
+      std::snprintf(line, sizeof(line), "%d,%.17g,%.6f\n", it.iteration, it.cost,
+                    it.cumulative_time_in_seconds);
+      csv += line;
+    }
+    if (!WriteFileAtomically(FLAGS_iterations_csv, csv, &error)) return Fail(error);
+  }
   if (!FLAGS_output.empty() && !WriteBal(FLAGS_output, map, T_world_root, &error)) {
     return Fail(error);
   }
