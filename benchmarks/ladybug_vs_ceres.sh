@@ -8,7 +8,7 @@
 #   benchmarks/ladybug_vs_ceres.sh /path/to/bundle_adjuster [repetitions] [bal file]
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-example="${1:?path to Ceres' bundle_adjuster example}"
+example="${1:?usage: ladybug_vs_ceres.sh BUNDLE_ADJUSTER [REPS] [BAL_FILE]}"
 reps="${2:-5}"
 data="${RBA_DATA_DIR:-$root/../shared/data}"
 bal="${3:-$data/bal/ladybug/problem-49-7776-pre.txt}"

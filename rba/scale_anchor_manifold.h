@@ -2,11 +2,14 @@
 // part rho keeps its norm while the rotation part moves freely.
 //
 // The block may carry more values after the twist (a keyframe block with intrinsics); they
-// move freely too. The tangent space keeps all the block's dimensions; the increment along rho itself is projected out
-// (the Plus Jacobian has rank 5). Keeping the tangent size equal to every other twist's lets
-// Ceres detect a uniform camera block size and use its specialised Schur eliminator (2,3,6)
-// instead of the dynamic one, about twice as fast on BAL problems. The projected direction has
-// an exactly zero Jacobian column and Levenberg-Marquardt's diagonal damping keeps it at zero.
+// move freely too. The tangent space keeps all the block's dimensions: the first two move rho
+// on its sphere (along an orthonormal basis u1, u2 of the plane orthogonal to rho), the third
+// is the radial direction and does nothing (the Plus Jacobian has rank size - 1).
+//
+// Keeping the tangent size equal to every other twist's lets Ceres detect one camera block
+// size and use its specialised Schur eliminator (2,3,6 or 2,3,9) instead of the dynamic one,
+// about twice as fast on BAL problems. The idle direction has an exactly zero Jacobian column,
+// so its pivot is Levenberg-Marquardt's damping alone, positive, and its step exactly zero.
 #ifndef RBA_SCALE_ANCHOR_MANIFOLD_H_
 #define RBA_SCALE_ANCHOR_MANIFOLD_H_
 
@@ -19,11 +22,11 @@ class ScaleAnchorManifold final : public ceres::Manifold {
   explicit ScaleAnchorManifold(int size = 6);
   int AmbientSize() const override { return size_; }
   int TangentSize() const override { return size_; }
-  // rho' = |rho| (rho + P d_rho) / |rho + P d_rho|, P = I - rho rho^T / |rho|^2;
-  // phi' = phi + d_phi. rho must not be zero.
+  // rho' = |rho| (rho + B d_rho) / |rho + B d_rho|, B = [u1, u2, 0]; the rest adds.
+  // rho must not be zero.
   bool Plus(const double* x, const double* delta, double* x_plus_delta) const override;
   bool PlusJacobian(const double* x, double* jacobian) const override;
-  // d_rho = P (y_rho - x_rho), d_phi = y_phi - x_phi.
+  // d_rho = B^T (y_rho - x_rho); the rest subtracts.
   bool Minus(const double* y, const double* x, double* y_minus_x) const override;
   bool MinusJacobian(const double* x, double* jacobian) const override;
 

@@ -16,9 +16,9 @@ TEST(ScaleAnchorManifoldTest, PlusKeepsTheNormOfRhoAndMovesTheRest) {
   EXPECT_NEAR(Eigen::Vector3d(y[0], y[1], y[2]).norm(), norm_x, 1e-15);
   EXPECT_NE(y[0], x[0]);
   for (int i = 3; i < 9; ++i) EXPECT_DOUBLE_EQ(y[i], x[i] + delta[i]) << i;
-  // A step along rho itself is projected out.
-  const double radial[9] = {0.3, -0.4, 1.2, 0, 0, 0, 0, 0, 0};
-  ASSERT_TRUE(manifold.Plus(x, radial, y));
+  // A step in the idle direction does nothing.
+  const double idle[9] = {0, 0, 0.7, 0, 0, 0, 0, 0, 0};
+  ASSERT_TRUE(manifold.Plus(x, idle, y));
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(y[i], x[i], 1e-15);
 }
 
@@ -37,15 +37,19 @@ TEST(ScaleAnchorManifoldTest, PlusJacobianMatchesCentralDifferences) {
     manifold.Plus(x, d, minus);
     for (int r = 0; r < 6; ++r) EXPECT_NEAR((plus[r] - minus[r]) / (2 * h), J(r, c), 1e-8);
   }
-  // Rank 5: rho is in the null space.
-  const Eigen::Matrix<double, 6, 1> rho = (Eigen::Matrix<double, 6, 1>() << 0.3, -0.4, 1.2, 0, 0, 0).finished();
-  EXPECT_LT((J * rho).norm(), 1e-15);
+  // Rank 5: the third tangent direction is idle, with an exactly zero column, and the first
+  // two are orthonormal and orthogonal to rho.
+  EXPECT_EQ(J.col(2).norm(), 0.0);
+  const Eigen::Vector3d rho(0.3, -0.4, 1.2);
+  const Eigen::Matrix<double, 3, 2> B = J.block<3, 2>(0, 0);
+  EXPECT_LT((B.transpose() * B - Eigen::Matrix2d::Identity()).norm(), 1e-15);
+  EXPECT_LT((B.transpose() * rho).norm(), 1e-15);
 }
 
 TEST(ScaleAnchorManifoldTest, MinusUndoesATangentStep) {
   const ScaleAnchorManifold manifold(6);
   const double x[6] = {0.3, -0.4, 1.2, 0.1, 0.2, -0.3};
-  const double delta[6] = {4e-5, 3e-5, 0.0, 0.01, 0.02, -0.01};  // delta_rho orthogonal to rho.
+  const double delta[6] = {4e-5, 3e-5, 0.0, 0.01, 0.02, -0.01};  // The third is idle.
   double y[6], back[6];
   manifold.Plus(x, delta, y);
   manifold.Minus(y, x, back);
