@@ -1,5 +1,6 @@
 #include "rba/camera.h"
 
+#include <Eigen/LU>
 #include <glog/logging.h>
 
 namespace rba {
@@ -26,6 +27,34 @@ bool Camera::Project(const Eigen::Vector3d& p_camera, Eigen::Vector2d* pixel) co
       return BalModel::InFront(p_camera);
   }
   return false;
+}
+
+bool Camera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector2d* normalized) const {
+  CHECK(model == CameraModel::kPinholeRadTan) << "Unproject is for the pinhole model";
+  const double* k = params.data();
+  // Distorted normalised coordinates, then solve distort(x) = xd for x.
+  const Eigen::Vector2d xd((pixel.x() - k[2]) / k[0], (pixel.y() - k[3]) / k[1]);
+  Eigen::Vector2d x = xd;
+  for (int iteration = 0; iteration < 20; ++iteration) {
+    double uv[2];
+    double J[6];
+    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J,
+                                             nullptr);
+    // With p = (x, y, 1), d uv / d(x, y) is the first two columns of J.
+    Eigen::Matrix2d A;
+    A << J[0], J[1], J[3], J[4];
+    const Eigen::Vector2d r(uv[0] - pixel.x(), uv[1] - pixel.y());
+    if (r.squaredNorm() < 1e-18) break;
+    const Eigen::Vector2d step = A.partialPivLu().solve(r);
+    if (!step.allFinite()) return false;
+    x -= step;
+  }
+  Eigen::Vector2d check;
+  if (!Project(Eigen::Vector3d(x.x(), x.y(), 1.0), &check) || (check - pixel).norm() > 1e-6) {
+    return false;
+  }
+  *normalized = x;
+  return true;
 }
 
 void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vector3d& p,

@@ -35,6 +35,10 @@ struct Camera {
 
   // Projects a point in camera coordinates; false if it is not in front of the camera.
   bool Project(const Eigen::Vector3d& p_camera, Eigen::Vector2d* pixel) const;
+  // The normalised image point (x, y) with [x, y, 1] along the ray of a pixel, undoing the
+  // distortion by Gauss-Newton; false if it does not converge (far outside the valid field).
+  // Pinhole model only (CHECK).
+  bool Unproject(const Eigen::Vector2d& pixel, Eigen::Vector2d* normalized) const;
 };
 
 struct PinholeRadTanModel {
