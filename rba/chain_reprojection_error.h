@@ -163,39 +163,58 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
   const int n = layout_.num_links();
   const int stride = layout_.block_size;
 
-  // The applied transform A_m of each link (exp(xi) or its inverse) and the point q_m it
-  // receives: q_n = X_k, q_m = A_m * q_{m+1}, p_j = q_0.
-  Rigid3d inline_links[kInlineLinks];
+  const int ib = layout_.intrinsics_block;
+  const double* intrinsics = ib >= 0 ? parameters[1 + ib] + 6 : constant_intrinsics_.data();
+  if (jacobians == nullptr) {
+    // Residual only (every trial step): carry the point through the chain, store nothing.
+    Eigen::Vector3d p(parameters[0][0], parameters[0][1], parameters[0][2]);
+    for (int m = n - 1; m >= 0; --m) {
+      const Rigid3d link = ExpSE3(parameters[1 + m]);
+      p = layout_.inverse[m] ? Eigen::Vector3d(link.R.transpose() * (p - link.t))
+                             : Eigen::Vector3d(link.R * p + link.t);
+    }
+    double uv[2];
+    Model::Project(intrinsics, p, uv);
+    residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
+    residuals[1] = (uv[1] - pixel_(1)) * inv_sigma_;
+    return true;
+  }
+
+  // The rotation R_m of each applied link A_m (exp(xi) or its inverse) and the point q_m it
+  // receives: q_n = X_k, q_m = A_m * q_{m+1}, p_j = q_0. Fixed-size Eigen arrays are left
+  // uninitialised; chains longer than kInlineLinks use the heap.
+  Eigen::Matrix3d inline_rotations[kInlineLinks];
   Eigen::Vector3d inline_points[kInlineLinks + 1];
-  std::vector<Rigid3d> heap_links;
+  std::vector<Eigen::Matrix3d> heap_rotations;
   std::vector<Eigen::Vector3d> heap_points;
-  Rigid3d* applied = inline_links;
+  Eigen::Matrix3d* rotation = inline_rotations;
   Eigen::Vector3d* q = inline_points;
   if (n > kInlineLinks) {
-    heap_links.resize(n);
+    heap_rotations.resize(n);
     heap_points.resize(n + 1);
-    applied = heap_links.data();
+    rotation = heap_rotations.data();
     q = heap_points.data();
   }
   q[n] = Eigen::Vector3d(parameters[0][0], parameters[0][1], parameters[0][2]);
   for (int m = n - 1; m >= 0; --m) {
     const Rigid3d link = ExpSE3(parameters[1 + m]);
-    applied[m] = layout_.inverse[m] ? link.Inverse() : link;
-    q[m] = applied[m] * q[m + 1];
+    if (layout_.inverse[m]) {
+      rotation[m] = link.R.transpose();
+      q[m] = rotation[m] * (q[m + 1] - link.t);
+    } else {
+      rotation[m] = link.R;
+      q[m] = link.R * q[m + 1] + link.t;
+    }
   }
 
-  const int ib = layout_.intrinsics_block;
-  const double* intrinsics = ib >= 0 ? parameters[1 + ib] + 6 : constant_intrinsics_.data();
-  double* d_intrinsics_out = jacobians != nullptr && ib >= 0 ? jacobians[1 + ib] : nullptr;
+  double* d_intrinsics_out = ib >= 0 ? jacobians[1 + ib] : nullptr;
   double uv[2];
   RowMajor23 d_uv_d_p;
   double d_uv_d_intrinsics[2 * Model::kNumParams];
-  const bool want_jacobians = jacobians != nullptr;
-  Model::ProjectWithJacobians(intrinsics, q[0], uv, want_jacobians ? d_uv_d_p.data() : nullptr,
+  Model::ProjectWithJacobians(intrinsics, q[0], uv, d_uv_d_p.data(),
                               d_intrinsics_out != nullptr ? d_uv_d_intrinsics : nullptr);
   residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
   residuals[1] = (uv[1] - pixel_(1)) * inv_sigma_;
-  if (!want_jacobians) return true;
 
   // Keyframe blocks: twist columns from the chain, intrinsics columns for the observer's block,
   // zero elsewhere.
@@ -218,7 +237,7 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
   // M = d r / d q_m, carried down the chain: M_0 = d r / d p_j, M_{m+1} = M_m * R(A_m).
   RowMajor23 M = d_uv_d_p * inv_sigma_;
   for (int m = 0; m < n; ++m) {
-    const RowMajor23 M_next = M * applied[m].R;
+    const RowMajor23 M_next = M * rotation[m];
     double* J = jacobians[1 + m];
     if (J != nullptr) {
       // d r / d(left perturbation delta = [rho; phi]) of this link's exp(xi):

@@ -160,6 +160,9 @@ TYPED_TEST(ChainReprojectionErrorTest, JacobiansMatchNumericalDifferentiation) {
         const auto J_automatic = EvaluateJacobians(*automatic, c, &r_automatic);
         const auto J_numeric = NumericJacobians(*automatic, c);
         EXPECT_LT((r_analytic - r_automatic).norm(), 1e-9);
+        Eigen::Vector2d r_only;  // The residual-only path of the analytic cost.
+        ASSERT_TRUE(analytic->Evaluate(c.Blocks().data(), r_only.data(), nullptr));
+        EXPECT_LT((r_only - r_analytic).norm(), 1e-12);
         for (size_t b = 0; b < J_numeric.size(); ++b) {
           const double scale = 1.0 + J_numeric[b].norm();
           const std::string where = "length " + std::to_string(length) + " climbing " +
