@@ -1,1 +1,12 @@
+# Benchmarks: built with RBA_BUILD_BENCHMARKS, never registered with ctest (run them by hand).
+#   chain_cost_benchmark: Google Benchmark of one ChainReprojectionCost / Functor Evaluate().
+#   rba_scaling: global- vs relative-frame solve time over synthetic scenes of growing size.
+if(NOT TARGET gflags)
+  find_package(gflags REQUIRED)
+endif()
 
+add_executable(chain_cost_benchmark chain_cost_benchmark.cc)
+target_link_libraries(chain_cost_benchmark PRIVATE rba::rba benchmark::benchmark)
+
+add_executable(rba_scaling scaling_benchmark.cc)
+target_link_libraries(rba_scaling PRIVATE rba::rba gflags)
