@@ -21,12 +21,14 @@ option(RBA_BUILD_BENCHMARKS "Build the benchmarks" ON)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres 2.1 REQUIRED)
 find_package(glog REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d videoio)
 
 # Warnings on; never -march=native (Debian's Ceres is built for the generic x86-64 ABI).
 add_compile_options(-Wall -Wextra)
 
 include(GNUInstallDirs)
 add_subdirectory(rba)
+add_subdirectory(frontend)
 if(RBA_BUILD_TOOLS)
   find_package(gflags REQUIRED)
   add_subdirectory(tools)

@@ -33,12 +33,24 @@ LandmarkId Map::AddLandmark(KeyframeId reference, const Eigen::Vector3d& positio
   return static_cast<LandmarkId>(landmarks_.size() - 1);
 }
 
-void Map::AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
-                         double sigma) {
+size_t Map::AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
+                           double sigma) {
   CHECK_LT(landmark, landmarks_.size());
   CHECK_LT(keyframe, keyframes_.size());
   CHECK_GT(sigma, 0.0);
   measurements_.push_back({landmark, keyframe, pixel, sigma, false});
+  return measurements_.size() - 1;
+}
+
+void Map::RemoveLandmarks(const std::vector<LandmarkId>& ids) {
+  if (ids.empty()) return;
+  for (LandmarkId id : ids) {
+    CHECK_LT(id, landmarks_.size());
+    landmarks_[id].removed = true;
+  }
+  for (Measurement& m : measurements_) {
+    if (landmarks_[m.landmark].removed) m.outlier = true;
+  }
 }
 
 Rigid3d Map::T_root_keyframe(KeyframeId id) const {
@@ -119,7 +131,8 @@ Map Reexpress(const Map& map, const std::vector<KeyframeId>& new_parents,
     const KeyframeId ref = new_references[i];
     if (ref >= n) return fail("landmark " + std::to_string(i) + ": no keyframe " + std::to_string(ref));
     const Eigen::Vector3d p_root = T_root[lm.reference] * lm.position;
-    out.AddLandmark(ref, T_root[ref].Inverse() * p_root);
+    const LandmarkId id = out.AddLandmark(ref, T_root[ref].Inverse() * p_root);
+    out.landmarks_[id].removed = lm.removed;
   }
   for (const Measurement& m : map.measurements()) {
     out.AddMeasurement(m.landmark, m.keyframe, m.pixel, m.sigma);

@@ -38,6 +38,7 @@ struct Keyframe {
 struct Landmark {
   KeyframeId reference = kInvalidKeyframe;
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  // In the reference keyframe's frame.
+  bool removed = false;  // Culled: its measurements are flagged as outliers.
 };
 
 struct Measurement {
@@ -55,8 +56,12 @@ class Map {
   KeyframeId AddKeyframe(KeyframeId parent, const Vector6d& twist_parent_keyframe,
                          CameraId camera = 0);
   LandmarkId AddLandmark(KeyframeId reference, const Eigen::Vector3d& position);
-  void AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
-                      double sigma = 1.0);
+  // Returns the measurement's index.
+  size_t AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
+                        double sigma = 1.0);
+  // Culls landmarks: flags them removed and all their measurements as outliers (one pass over
+  // the measurements). Ids stay valid.
+  void RemoveLandmarks(const std::vector<LandmarkId>& ids);
 
   KeyframeId root() const { return keyframes_.empty() ? kInvalidKeyframe : 0; }
   size_t num_cameras() const { return cameras_.size(); }
@@ -93,6 +98,9 @@ class Map {
   KeyframeId LowestCommonAncestor(KeyframeId a, KeyframeId b) const;
 
  private:
+  friend Map Reexpress(const Map& map, const std::vector<KeyframeId>& new_parents,
+                       const std::vector<KeyframeId>& new_references, std::string* error);
+
   std::vector<Camera> cameras_;
   std::vector<Keyframe> keyframes_;
   std::vector<Landmark> landmarks_;

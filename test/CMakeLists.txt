@@ -7,6 +7,12 @@ function(rba_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+# A test of the frontend (links OpenCV through rba_frontend).
+function(frontend_test name)
+  rba_test(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE rba_frontend)
+endfunction()
+
 rba_test(se3_test rba/se3_test.cc)
 rba_test(chain_reprojection_error_test rba/chain_reprojection_error_test.cc)
 rba_test(keyframe_tree_test rba/keyframe_tree_test.cc)

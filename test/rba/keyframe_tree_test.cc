@@ -162,3 +162,23 @@ TEST(KeyframeTreeTest, FirstObserversReferLandmarksToTheirEarliestKeyframe) {
 
 }  // namespace
 }  // namespace rba
+
+namespace rba {
+namespace {
+
+TEST(MapTest, RemovedLandmarksLoseTheirMeasurementsAndSurviveReexpression) {
+  Map map = SmallTree();
+  const size_t a = map.AddMeasurement(1, 4, Eigen::Vector2d(1, 1));
+  const size_t b = map.AddMeasurement(2, 4, Eigen::Vector2d(2, 2));
+  map.RemoveLandmarks({1});
+  EXPECT_TRUE(map.landmark(1).removed);
+  EXPECT_FALSE(map.landmark(2).removed);
+  EXPECT_TRUE(map.measurements()[a].outlier);
+  EXPECT_FALSE(map.measurements()[b].outlier);
+  const Map global = ToGlobalFrame(map);
+  EXPECT_TRUE(global.landmark(1).removed);
+  EXPECT_TRUE(global.measurements()[a].outlier);
+}
+
+}  // namespace
+}  // namespace rba
