@@ -1,0 +1,297 @@
+#include "tools/svg_plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+#include <utility>
+
+namespace rba {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Layout, in pixels.
+constexpr int kTitleHeight = 44;
+constexpr int kYLabelSpace = 34;  // Left of the tick labels: the rotated y label.
+constexpr int kMarginRight = 24;
+constexpr int kPanelTop = 10;       // Inside a panel, above its plot area.
+constexpr int kPanelBottom = 42;    // Inside a panel, below its plot area (tick labels).
+constexpr int kXLabelHeight = 30;   // Below the last panel.
+constexpr double kCharWidth = 7.0;  // Rough width of a 12 px sans-serif character.
+
+double Pow10(int n) {
+  double p = 1.0;
+  for (int i = 0; i < std::abs(n) && i < 400; ++i) p *= 10.0;
+  return p;
+}
+
+std::string Num(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.2f", v);
+  return buffer;
+}
+
+struct Range {
+  double lo = kInf;
+  double hi = -kInf;
+  void Add(double v) {
+    if (!std::isfinite(v)) return;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  bool empty() const { return lo > hi; }
+};
+
+size_t Length(const SvgSeries& s) { return std::min(s.x.size(), s.y.size()); }
+
+bool Finite(const SvgSeries& s, size_t i) { return std::isfinite(s.x[i]) && std::isfinite(s.y[i]); }
+
+// Maps data to pixels for one panel's plot area.
+struct Frame {
+  double left, top, width, height;
+  double x0, x1, y0, y1;
+  double X(double x) const { return left + (x - x0) / (x1 - x0) * width; }
+  double Y(double y) const { return top + height - (y - y0) / (y1 - y0) * height; }
+};
+
+void Text(std::ostringstream& out, double x, double y, const std::string& anchor,
+          const std::string& text, const std::string& extra = "") {
+  out << "<text x=\"" << Num(x) << "\" y=\"" << Num(y) << "\" text-anchor=\"" << anchor << "\""
+      << extra << ">" << EscapeXml(text) << "</text>\n";
+}
+
+void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>& x_ticks,
+               const std::vector<double>& y_ticks, std::ostringstream& out) {
+  const double right = f.left + f.width;
+  const double bottom = f.top + f.height;
+  // Grid, zero line and tick labels.
+  out << "<g stroke=\"#e3e3e3\" stroke-width=\"1\">\n";
+  for (double t : x_ticks) {
+    out << "<line x1=\"" << Num(f.X(t)) << "\" y1=\"" << Num(f.top) << "\" x2=\"" << Num(f.X(t))
+        << "\" y2=\"" << Num(bottom) << "\"/>\n";
+  }
+  for (double t : y_ticks) {
+    out << "<line x1=\"" << Num(f.left) << "\" y1=\"" << Num(f.Y(t)) << "\" x2=\"" << Num(right)
+        << "\" y2=\"" << Num(f.Y(t)) << "\"/>\n";
+  }
+  out << "</g>\n";
+  if (f.y0 < 0.0 && f.y1 > 0.0) {
+    out << "<line x1=\"" << Num(f.left) << "\" y1=\"" << Num(f.Y(0)) << "\" x2=\"" << Num(right)
+        << "\" y2=\"" << Num(f.Y(0)) << "\" stroke=\"#888888\" stroke-width=\"1\"/>\n";
+  }
+  out << "<rect x=\"" << Num(f.left) << "\" y=\"" << Num(f.top) << "\" width=\"" << Num(f.width)
+      << "\" height=\"" << Num(f.height) << "\" fill=\"none\" stroke=\"#333333\"/>\n";
+  const double x_step = x_ticks.size() > 1 ? x_ticks[1] - x_ticks[0] : 1.0;
+  const double y_step = y_ticks.size() > 1 ? y_ticks[1] - y_ticks[0] : 1.0;
+  for (double t : x_ticks) Text(out, f.X(t), bottom + 16, "middle", FormatTick(t, x_step));
+  for (double t : y_ticks) Text(out, f.left - 6, f.Y(t) + 4, "end", FormatTick(t, y_step));
+  const double mid = f.top + f.height / 2;
+  Text(out, 16, mid, "middle", panel.y_label, " transform=\"rotate(-90 16 " + Num(mid) + ")\"");
+
+  // Series: polylines through runs of finite points, dots where asked or where a run is a point.
+  for (const SvgSeries& s : panel.series) {
+    const size_t n = Length(s);
+    std::vector<std::pair<double, double>> run;
+    std::vector<std::pair<double, double>> dots;
+    auto flush = [&]() {
+      if (run.size() == 1 && !s.markers) dots.push_back(run[0]);  // An isolated point.
+      if (run.size() >= 2) {
+        out << "<polyline fill=\"none\" stroke=\"" << EscapeXml(s.color)
+            << "\" stroke-width=\"1.6\" points=\"";
+        for (size_t i = 0; i < run.size(); ++i) {
+          out << (i > 0 ? " " : "") << Num(run[i].first) << "," << Num(run[i].second);
+        }
+        out << "\"/>\n";
+      }
+      run.clear();
+    };
+    for (size_t i = 0; i < n; ++i) {
+      if (!Finite(s, i)) {
+        flush();
+        continue;
+      }
+      const std::pair<double, double> p(f.X(s.x[i]), f.Y(s.y[i]));
+      run.push_back(p);
+      if (s.markers) dots.push_back(p);
+    }
+    flush();
+    for (const auto& p : dots) {
+      out << "<circle cx=\"" << Num(p.first) << "\" cy=\"" << Num(p.second) << "\" r=\"3\" fill=\""
+          << EscapeXml(s.color) << "\"/>\n";
+    }
+  }
+
+  // Legend, top left inside the plot area.
+  if (panel.series.empty()) return;
+  size_t longest = 0;
+  for (const SvgSeries& s : panel.series) longest = std::max(longest, s.name.size());
+  const double width = 40 + kCharWidth * static_cast<double>(longest);
+  const double height = 8 + 18 * static_cast<double>(panel.series.size());
+  out << "<rect x=\"" << Num(f.left + 8) << "\" y=\"" << Num(f.top + 8) << "\" width=\""
+      << Num(width) << "\" height=\"" << Num(height)
+      << "\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#bbbbbb\"/>\n";
+  for (size_t i = 0; i < panel.series.size(); ++i) {
+    const SvgSeries& s = panel.series[i];
+    const double y = f.top + 8 + 4 + 18 * static_cast<double>(i) + 9;
+    out << "<line x1=\"" << Num(f.left + 14) << "\" y1=\"" << Num(y) << "\" x2=\""
+        << Num(f.left + 36) << "\" y2=\"" << Num(y) << "\" stroke=\"" << EscapeXml(s.color)
+        << "\" stroke-width=\"2.5\"/>\n";
+    Text(out, f.left + 42, y + 4, "start", s.name);
+  }
+}
+
+}  // namespace
+
+SvgSeries& SvgPanel::AddSeries(const std::string& name, const std::vector<double>& x,
+                               const std::vector<double>& y, const std::string& color,
+                               bool markers) {
+  series.push_back({name, x, y, color, markers});
+  return series.back();
+}
+
+SvgPanel& SvgPlot::AddPanel(const std::string& y_label) {
+  panels_.push_back({y_label, {}});
+  return panels_.back();
+}
+
+std::string SvgPlot::ToSvg() const {
+  const int num_panels = std::max<int>(1, static_cast<int>(panels_.size()));
+  const int height = kTitleHeight + num_panels * panel_height_ + kXLabelHeight;
+  std::ostringstream out;
+  out << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width_ << "\" height=\"" << height
+      << "\" viewBox=\"0 0 " << width_ << " " << height
+      << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
+  out << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  Text(out, width_ / 2.0, 26, "middle", title_, " font-size=\"16\" font-weight=\"bold\"");
+
+  // The panels share the x axis.
+  Range x_range;
+  for (const SvgPanel& panel : panels_) {
+    for (const SvgSeries& s : panel.series) {
+      for (size_t i = 0; i < Length(s); ++i) {
+        if (Finite(s, i)) x_range.Add(s.x[i]);
+      }
+    }
+  }
+  const std::vector<double> x_ticks =
+      x_range.empty() ? NiceTicks(0, 1) : NiceTicks(x_range.lo, x_range.hi, 8);
+  // Each panel's y ticks; the left margin fits the longest tick label of any panel, so that the
+  // panels line up.
+  std::vector<std::vector<double>> y_ticks;
+  size_t longest_label = 1;
+  for (const SvgPanel& panel : panels_) {
+    Range y_range;
+    for (const SvgSeries& s : panel.series) {
+      for (size_t i = 0; i < Length(s); ++i) {
+        if (Finite(s, i)) y_range.Add(s.y[i]);
+      }
+    }
+    y_ticks.push_back(y_range.empty() ? NiceTicks(0, 1) : NiceTicks(y_range.lo, y_range.hi, 5));
+    const std::vector<double>& ticks = y_ticks.back();
+    for (double t : ticks)
+      longest_label = std::max(longest_label, FormatTick(t, ticks[1] - ticks[0]).size());
+  }
+  const double margin_left = kYLabelSpace + 8 + kCharWidth * static_cast<double>(longest_label);
+  const double plot_width = std::max(10.0, width_ - margin_left - kMarginRight);
+  const double plot_height = std::max(10, panel_height_ - kPanelTop - kPanelBottom);
+  for (size_t p = 0; p < panels_.size(); ++p) {
+    const Frame frame{
+        margin_left,
+        static_cast<double>(kTitleHeight + static_cast<int>(p) * panel_height_ + kPanelTop),
+        plot_width,
+        plot_height,
+        x_ticks.front(),
+        x_ticks.back(),
+        y_ticks[p].front(),
+        y_ticks[p].back()};
+    DrawPanel(panels_[p], frame, x_ticks, y_ticks[p], out);
+  }
+  Text(out, margin_left + plot_width / 2, height - 10, "middle", x_label_);
+  out << "</svg>\n";
+  return out.str();
+}
+
+std::vector<double> NiceTicks(double lo, double hi, int target_count) {
+  if (!std::isfinite(lo) || !std::isfinite(hi)) return {0.0, 1.0};
+  if (lo > hi) std::swap(lo, hi);
+  const double magnitude = std::max(std::abs(lo), std::abs(hi));
+  if (hi - lo <= 1e-9 * magnitude || hi == lo) {
+    const double pad = magnitude > 0.0 ? 0.1 * magnitude : 1.0;
+    lo -= pad;
+    hi += pad;
+  }
+  const double raw = (hi - lo) / std::max(1, target_count);
+  if (!std::isfinite(raw) || raw <= 0.0) return {lo, hi};
+  int exponent = static_cast<int>(std::floor(std::log10(raw)));
+  const double fraction = raw / std::pow(10.0, exponent);
+  const double slack = 1.0 + 1e-9;  // So that 2.0000000001 from rounding still gives 2.
+  int mantissa = fraction <= slack ? 1 : fraction <= 2 * slack ? 2 : fraction <= 5 * slack ? 5 : 10;
+  if (mantissa == 10) {
+    mantissa = 1;
+    ++exponent;
+  }
+  // index * mantissa * 10^exponent, dividing by an exact power of ten for negative exponents so
+  // that e.g. 0.6 comes out as the double nearest 0.6, not 3 * 0.2.
+  const double power = Pow10(exponent);
+  auto tick = [&](long long index) {
+    const double units = static_cast<double>(index) * mantissa;
+    return exponent >= 0 ? units * power : units / power;
+  };
+  const double step = tick(1);
+  const auto first = static_cast<long long>(std::floor(lo / step + 1e-9));
+  const auto last = static_cast<long long>(std::ceil(hi / step - 1e-9));
+  std::vector<double> ticks;
+  for (long long i = first; i <= last && ticks.size() < 1000; ++i) ticks.push_back(tick(i));
+  if (ticks.size() < 2) ticks = {tick(first), tick(first + 1)};
+  return ticks;
+}
+
+std::string FormatTick(double value, double step) {
+  step = std::abs(step);
+  if (!std::isfinite(step) || step == 0.0) step = 1.0;
+  if (std::abs(value) < 1e-9 * step) value = 0.0;
+  char buffer[40];
+  if (std::max(std::abs(value), step) >= 1e6 || step < 1e-4) {
+    // Enough significant digits that neighbouring ticks differ.
+    const int digits = static_cast<int>(std::floor(std::log10(std::max(std::abs(value), step)))) -
+                       static_cast<int>(std::floor(std::log10(step))) + 1;
+    std::snprintf(buffer, sizeof(buffer), "%.*g", std::clamp(digits, 1, 15), value);
+  } else {
+    const int decimals = step >= 1.0 ? 0 : static_cast<int>(std::ceil(-std::log10(step) - 1e-9));
+    std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
+  }
+  std::string text = buffer;
+  if (text.find_first_not_of("-0.") == std::string::npos && text[0] == '-') text.erase(0, 1);
+  return text;
+}
+
+std::string EscapeXml(const std::string& text) {
+  std::string out;
+  out.reserve(text.size());
+  for (char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+}  // namespace rba

@@ -1,0 +1,73 @@
+// A small self-contained SVG line-plot writer for the tools' reports: one or more panels stacked
+// vertically that share the x axis, each with named series (lines, with markers where asked or
+// where a series has a single point), automatic axis ranges with "nice" ticks, and a legend.
+// Non-finite points are skipped (a line breaks there), so the output never contains "nan".
+//
+//   SvgPlot plot("Reprojection error", "keyframes");
+//   SvgPanel& top = plot.AddPanel("final cost");
+//   top.AddSeries("global", x, global_cost, "#d62728");
+//   top.AddSeries("relative", x, relative_cost, "#1f77b4");
+//   WriteFileAtomically("error.svg", plot.ToSvg(), &error);
+#ifndef TOOLS_SVG_PLOT_H_
+#define TOOLS_SVG_PLOT_H_
+
+#include <string>
+#include <vector>
+
+namespace rba {
+
+struct SvgSeries {
+  std::string name;
+  std::vector<double> x;
+  std::vector<double> y;  // Same length as x (extra values of the longer one are ignored).
+  std::string color = "#1f77b4";
+  bool markers = false;  // A dot at every point (always drawn for a single point).
+};
+
+struct SvgPanel {
+  std::string y_label;
+  std::vector<SvgSeries> series;
+
+  SvgSeries& AddSeries(const std::string& name, const std::vector<double>& x,
+                       const std::vector<double>& y, const std::string& color,
+                       bool markers = false);
+};
+
+class SvgPlot {
+ public:
+  SvgPlot(std::string title, std::string x_label) : title_(title), x_label_(x_label) {}
+
+  // Panels are drawn top to bottom in the order added. The reference stays valid until the
+  // next AddPanel.
+  SvgPanel& AddPanel(const std::string& y_label);
+  const std::vector<SvgPanel>& panels() const { return panels_; }
+
+  void set_width(int pixels) { width_ = pixels; }
+  void set_panel_height(int pixels) { panel_height_ = pixels; }
+
+  std::string ToSvg() const;
+
+ private:
+  std::string title_;
+  std::string x_label_;
+  std::vector<SvgPanel> panels_;
+  int width_ = 760;
+  int panel_height_ = 280;
+};
+
+// Tick values covering [lo, hi]: multiples of a step of 1, 2 or 5 times a power of ten, chosen
+// so that there are about target_count intervals, from the largest multiple <= lo to the
+// smallest >= hi. A degenerate or inverted range is widened around its value first; non-finite
+// input gives {0, 1}.
+std::vector<double> NiceTicks(double lo, double hi, int target_count = 5);
+
+// A tick label: as many decimals as the step needs, or for very large values or tiny steps the
+// shortest %g form whose significant digits still tell ticks a step apart; never "-0".
+std::string FormatTick(double value, double step);
+
+// Escapes &, <, >, " and ' for XML text and attribute values.
+std::string EscapeXml(const std::string& text);
+
+}  // namespace rba
+
+#endif  // TOOLS_SVG_PLOT_H_
