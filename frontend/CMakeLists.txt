@@ -1,7 +1,14 @@
 # The frontend: images to measurements (detection, tracking, initialisation, dataset readers).
 # The only module that uses OpenCV. It depends on rba, never on split_map.
 add_library(rba_frontend
+  corner_grid.cc
+  dataset.cc
   feature_detector.cc
+  patch_search.cc
+  pose_optimizer.cc
+  slam_system.cc
+  synthetic_renderer.cc
+  two_view_initializer.cc
 )
 add_library(rba::frontend ALIAS rba_frontend)
 target_include_directories(rba_frontend PUBLIC

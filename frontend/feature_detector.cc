@@ -12,9 +12,14 @@ ImagePyramid ImagePyramid::Build(const cv::Mat& gray, int num_levels) {
   CHECK_EQ(gray.type(), CV_8UC1);
   ImagePyramid pyramid;
   pyramid.levels.push_back(gray);
+  // 2x2 box averaging (as PTAM's halfSample): level-l pixel p covers level-0 pixels
+  // [2^l p, 2^l (p + 1)), so its centre is (p + 0.5) 2^l - 0.5, the convention of
+  // Corner::Level0. (cv::pyrDown would put it at 2^l p instead.)
   for (int level = 1; level < num_levels; ++level) {
+    const cv::Mat& previous = pyramid.levels.back();
     cv::Mat half;
-    cv::pyrDown(pyramid.levels.back(), half);
+    cv::resize(previous, half, cv::Size(previous.cols / 2, previous.rows / 2), 0, 0,
+               cv::INTER_AREA);
     pyramid.levels.push_back(half);
   }
   return pyramid;

@@ -11,7 +11,8 @@
 
 namespace rba {
 
-// An image pyramid: level 0 is the input (8-bit gray), each level half the previous.
+// An image pyramid: level 0 is the input (8-bit gray), each level half the previous, by 2x2
+// box averaging.
 struct ImagePyramid {
   std::vector<cv::Mat> levels;
   static ImagePyramid Build(const cv::Mat& gray, int num_levels);

@@ -7,6 +7,7 @@ add_library(rba
   map.cc
   se3.cc
   synthetic_scene.cc
+  trajectory_io.cc
 )
 add_library(rba::rba ALIAS rba)
 target_include_directories(rba PUBLIC

@@ -1,8 +1,20 @@
-add_library(rba_tools_common STATIC json_report.cc solver_flags.cc)
+add_library(rba_tools_common STATIC json_report.cc run_outputs.cc solver_flags.cc svg_plot.cc)
 target_link_libraries(rba_tools_common PUBLIC rba::rba gflags)
 target_include_directories(rba_tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 
 add_executable(rba_solve rba_solve.cc)
 target_link_libraries(rba_solve PRIVATE rba_tools_common)
 
-install(TARGETS rba_solve RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+add_executable(rba_bench rba_bench.cc)
+target_link_libraries(rba_bench PRIVATE rba_tools_common)
+
+add_executable(rba_reconstruct rba_reconstruct.cc)
+target_link_libraries(rba_reconstruct PRIVATE rba_tools_common rba_frontend)
+
+add_executable(rba_render rba_render.cc)
+target_link_libraries(rba_render PRIVATE rba_tools_common rba_frontend gflags)
+
+add_executable(rba_eval rba_eval.cc)
+target_link_libraries(rba_eval PRIVATE rba_tools_common rba_frontend)
+
+install(TARGETS rba_eval rba_solve rba_bench rba_reconstruct rba_render RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

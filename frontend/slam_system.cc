@@ -1,0 +1,741 @@
+#include "frontend/slam_system.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+#include <Eigen/LU>
+#include <glog/logging.h>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+namespace rba {
+namespace {
+
+double MillisecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+// PTAM's small blurry image: 40x30 (for 4:3), blurred, zero mean.
+cv::Mat SmallBlurryImage(const cv::Mat& gray) {
+  cv::Mat small, blurred, out;
+  cv::resize(gray, small, cv::Size(40, 30), 0, 0, cv::INTER_AREA);
+  small.convertTo(small, CV_32F);
+  cv::GaussianBlur(small, blurred, cv::Size(0, 0), 2.5);
+  out = blurred - cv::mean(blurred)[0];
+  return out;
+}
+
+}  // namespace
+
+const char* TrackingStateName(TrackingState state) {
+  switch (state) {
+    case TrackingState::kNotInitialised:
+      return "not_initialised";
+    case TrackingState::kTracking:
+      return "tracking";
+    case TrackingState::kLost:
+      return "lost";
+  }
+  return "unknown";
+}
+
+bool SlamOptions::Check(std::string* error) const {
+  if (!detector.Check(error) || !pose.Check(error) || !two_view.Check(error) ||
+      !tree.Check(error) || !ba.Check(error)) {
+    return false;
+  }
+  if (coarse_features < 6 || fine_features < coarse_features) {
+    *error = "need 6 <= coarse_features <= fine_features";
+  } else if (min_frames_between_keyframes < 1) {
+    *error = "min_frames_between_keyframes must be >= 1, got " +
+             std::to_string(min_frames_between_keyframes);
+  } else if (!(keyframe_translation_ratio > 0.0)) {
+    *error = "keyframe_translation_ratio must be > 0";
+  } else if (!(lost_fraction < good_fraction) || good_fraction > 1.0 || lost_fraction < 0.0) {
+    *error = "need 0 <= lost_fraction < good_fraction <= 1";
+  } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {
+    *error = "need 1 <= init_min_frames < init_max_frames";
+  } else {
+    return true;
+  }
+  return false;
+}
+
+SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options)
+    : camera_(camera), options_(options) {
+  CHECK(camera.model == CameraModel::kPinholeRadTan);
+  map_.AddCamera(camera);
+}
+
+std::vector<CornerGrid> SlamSystem::MakeGrids(const ImagePyramid& pyramid,
+                                              const std::vector<Corner>& corners) const {
+  std::vector<CornerGrid> grids;
+  for (int level = 0; level < static_cast<int>(pyramid.levels.size()); ++level) {
+    grids.emplace_back(corners, level, pyramid.levels[level].cols, pyramid.levels[level].rows);
+  }
+  return grids;
+}
+
+SlamSystem::KeyframeData SlamSystem::MakeKeyframeData(const ImagePyramid& pyramid,
+                                                      std::vector<Corner> corners,
+                                                      std::vector<CornerGrid> grids) const {
+  KeyframeData data;
+  data.pyramid = pyramid;
+  data.corners = std::move(corners);
+  data.grids = std::move(grids);
+  data.small_blurry = SmallBlurryImage(pyramid.levels[0]);
+  return data;
+}
+
+FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
+  ++frame_index_;
+  current_timestamp_ = timestamp;
+  if (!initialised_) return TryInitialise(gray, timestamp);
+
+  FrameResult result;
+  const auto start = std::chrono::steady_clock::now();
+  const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
+  std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
+  std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+
+  // Transforms from every keyframe into the latest one, once per frame (not per point).
+  T_latest_keyframe_.resize(map_.num_keyframes());
+  const Rigid3d T_latest_root = map_.T_root_keyframe(latest_).Inverse();
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    T_latest_keyframe_[k] = T_latest_root * map_.T_root_keyframe(k);
+  }
+
+  if (state_ == TrackingState::kLost && !Relocalise(pyramid)) {
+    result.state = TrackingState::kLost;
+    result.message = "lost: relocalisation found no matching keyframe view";
+    result.tracking_ms = MillisecondsSince(start);
+    return result;
+  }
+  const bool ok = Track(pyramid, corners, grids, &result);
+  result.tracking_ms = MillisecondsSince(start) - result.mapping_ms;
+  if (!ok) {
+    state_ = TrackingState::kLost;
+    result.state = state_;
+    velocity_ = Rigid3d::Identity();
+    return result;
+  }
+  state_ = TrackingState::kTracking;
+  result.state = state_;
+  result.tracked = true;
+  ++frames_since_keyframe_;
+  result.T_world_camera = map_.T_root_keyframe(latest_) * T_camera_latest_.Inverse();
+  return result;
+}
+
+void SlamSystem::ResetInitialisation(const cv::Mat& gray, double timestamp) {
+  init_reference_ = gray.clone();
+  init_previous_ = init_reference_;
+  init_reference_timestamp_ = timestamp;
+  init_reference_frame_ = frame_index_;
+  const ImagePyramid pyramid = ImagePyramid::Build(gray, 1);
+  FeatureDetectorOptions detector = options_.detector;
+  detector.num_levels = 1;
+  std::vector<Corner> corners = DetectCorners(pyramid, detector);
+  std::sort(corners.begin(), corners.end(),
+            [](const Corner& a, const Corner& b) { return a.score > b.score; });
+  if (static_cast<int>(corners.size()) > options_.init_corners) {
+    corners.resize(options_.init_corners);
+  }
+  init_reference_points_.clear();
+  for (const Corner& c : corners) {
+    init_reference_points_.emplace_back(c.position.x(), c.position.y());
+  }
+  init_previous_points_ = init_reference_points_;
+}
+
+FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
+  FrameResult result;
+  result.state = TrackingState::kNotInitialised;
+  const auto start = std::chrono::steady_clock::now();
+  if (init_reference_.empty() ||
+      frame_index_ - init_reference_frame_ > options_.init_max_frames ||
+      static_cast<int>(init_previous_points_.size()) < options_.init_min_tracks) {
+    ResetInitialisation(gray, timestamp);
+    init_message_ = "collecting parallax from reference frame " +
+                    std::to_string(init_reference_frame_);
+    if (!last_init_failure_.empty()) init_message_ += "; last attempt: " + last_init_failure_;
+    result.message = init_message_;
+    result.tracking_ms = MillisecondsSince(start);
+    return result;
+  }
+  // Track the reference corners from the previous frame, with a forward-backward check.
+  std::vector<cv::Point2f> next, back;
+  std::vector<uchar> status, status_back;
+  std::vector<float> err;
+  cv::calcOpticalFlowPyrLK(init_previous_, gray, init_previous_points_, next, status, err,
+                           cv::Size(21, 21), 3);
+  cv::calcOpticalFlowPyrLK(gray, init_previous_, next, back, status_back, err, cv::Size(21, 21),
+                           3);
+  std::vector<cv::Point2f> kept_reference, kept_next;
+  for (size_t i = 0; i < next.size(); ++i) {
+    const bool inside = next[i].x >= 0 && next[i].y >= 0 && next[i].x < gray.cols - 1 &&
+                        next[i].y < gray.rows - 1;
+    if (status[i] && status_back[i] && inside && cv::norm(back[i] - init_previous_points_[i]) < 0.5) {
+      kept_reference.push_back(init_reference_points_[i]);
+      kept_next.push_back(next[i]);
+    }
+  }
+  init_reference_points_ = kept_reference;
+  init_previous_points_ = kept_next;
+  init_previous_ = gray.clone();
+  result.tracking_ms = MillisecondsSince(start);
+  if (static_cast<int>(kept_next.size()) < options_.init_min_tracks) {
+    init_message_ = "initialisation tracks lost (" + std::to_string(kept_next.size()) + " left)";
+    result.message = init_message_;
+    return result;
+  }
+  if (frame_index_ - init_reference_frame_ < options_.init_min_frames) {
+    result.message = init_message_;
+    return result;
+  }
+  std::vector<Eigen::Vector2d> first, second;
+  for (size_t i = 0; i < kept_next.size(); ++i) {
+    first.emplace_back(kept_reference[i].x, kept_reference[i].y);
+    second.emplace_back(kept_next[i].x, kept_next[i].y);
+  }
+  const TwoViewResult two_view = InitializeTwoView(camera_, first, second, options_.two_view);
+  if (!two_view.success) {
+    last_init_failure_ = two_view.reason;
+    init_message_ = "not initialised: " + two_view.reason;
+    result.message = init_message_;
+    return result;
+  }
+  Map initial;
+  std::vector<int> landmark_of_match;
+  std::string error;
+  if (!BuildInitialMap(camera_, first, second, two_view, &initial, &landmark_of_match, &error)) {
+    init_message_ = "not initialised: " + error;
+    result.message = init_message_;
+    return result;
+  }
+
+  // Adopt the two-keyframe map: keyframe 0 is the reference frame, keyframe 1 this one.
+  map_ = Map();
+  map_.AddCamera(camera_);
+  map_.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  map_.AddKeyframe(0, initial.keyframe(1).twist_parent_keyframe);
+  map_.mutable_timestamp(0) = init_reference_timestamp_;
+  map_.mutable_timestamp(1) = timestamp;
+  for (KeyframeId k = 0; k < 2; ++k) {
+    const cv::Mat& image = k == 0 ? init_reference_ : gray;
+    const ImagePyramid pyramid = ImagePyramid::Build(image, options_.detector.num_levels);
+    std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
+    std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+    keyframe_data_.push_back(MakeKeyframeData(pyramid, std::move(corners), std::move(grids)));
+  }
+  for (size_t i = 0; i < first.size(); ++i) {
+    if (landmark_of_match[i] < 0) continue;
+    const Landmark& lm = initial.landmark(landmark_of_match[i]);
+    const Eigen::Vector3d p0 = initial.T_root_keyframe(lm.reference) * lm.position;
+    const LandmarkId id = AddLandmark(0, p0, first[i], 0);
+    AddMeasurement(id, 0, first[i], 0);
+    AddMeasurement(id, 1, second[i], 0);
+  }
+  initialised_ = true;
+  init_frame_ = frame_index_;
+  init_message_ = "initialised at frame " + std::to_string(frame_index_) + " from frame " +
+                  std::to_string(init_reference_frame_) + " (" + two_view.model + ", " +
+                  std::to_string(map_.num_landmarks()) + " landmarks, median parallax " +
+                  std::to_string(two_view.median_parallax_deg) + " deg)";
+  latest_ = 1;
+  T_camera_latest_ = Rigid3d::Identity();
+  // The motion model starts from the initialisation's own motion, spread over its frames.
+  const Vector6d per_frame = LogSE3(map_.T_parent_keyframe(1).Inverse()) /
+                             std::max(1, frame_index_ - init_reference_frame_);
+  velocity_ = ExpSE3(per_frame);
+  state_ = TrackingState::kTracking;
+  frames_since_keyframe_ = 0;
+  result.state = state_;
+  result.tracked = true;
+  result.initialised_here = true;
+  result.new_keyframe = true;
+  result.T_world_camera = map_.T_root_keyframe(1);
+  result.message = init_message_;
+  init_reference_.release();
+  init_previous_.release();
+  return result;
+}
+
+Eigen::Matrix2d SlamSystem::PatchWarp(const Eigen::Vector3d& p_source,
+                                      const Rigid3d& T_camera_source) const {
+  // A fronto-parallel patch in the source keyframe: X(a) = p_source + [a1, a2, 0].
+  double uv[2];
+  Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J_source, J_camera;
+  PinholeRadTanModel::ProjectWithJacobians(camera_.params.data(), p_source, uv, J_source.data(),
+                                           nullptr);
+  const Eigen::Vector3d p_camera = T_camera_source * p_source;
+  PinholeRadTanModel::ProjectWithJacobians(camera_.params.data(), p_camera, uv, J_camera.data(),
+                                           nullptr);
+  const Eigen::Matrix2d d_source = J_source.leftCols<2>();
+  const Eigen::Matrix2d d_camera = J_camera * T_camera_source.R.leftCols<2>();
+  return d_camera * d_source.inverse();
+}
+
+int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
+                                const std::vector<CornerGrid>& grids,
+                                const Rigid3d& T_camera_latest, bool coarse, int budget,
+                                double radius, std::vector<Found>* found) {
+  struct Candidate {
+    LandmarkId id;
+    Eigen::Vector2d pixel;
+    Eigen::Matrix2d warp;
+    int level;
+  };
+  const int width = pyramid.levels[0].cols;
+  const int height = pyramid.levels[0].rows;
+  const int num_levels = static_cast<int>(pyramid.levels.size());
+  std::vector<Rigid3d> T_camera_keyframe(map_.num_keyframes());
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    T_camera_keyframe[k] = T_camera_latest * T_latest_keyframe_[k];
+  }
+  std::vector<char> already(map_.num_landmarks(), 0);
+  for (const Found& f : *found) already[f.landmark] = 1;
+
+  // Project every landmark through its keyframe's cached transform; bucket the candidates in
+  // a coarse grid so that the budget spreads over the image.
+  const int cell = 48;
+  const int cells_x = (width + cell - 1) / cell;
+  const int cells_y = (height + cell - 1) / cell;
+  std::vector<std::vector<Candidate>> buckets(cells_x * cells_y);
+  for (LandmarkId i = 0; i < map_.num_landmarks(); ++i) {
+    const Landmark& lm = map_.landmark(i);
+    if (lm.removed || already[i]) continue;
+    const LandmarkSource& source = sources_[i];
+    const Eigen::Vector3d p = T_camera_keyframe[lm.reference] * lm.position;
+    if (p.z() < 1e-3) continue;
+    Eigen::Vector2d uv;
+    if (!camera_.Project(p, &uv)) continue;
+    if (uv.x() < 8 || uv.y() < 8 || uv.x() > width - 9 || uv.y() > height - 9) continue;
+    // Patch warp from the source keyframe and the search level from its scale.
+    const Rigid3d T_source_reference =
+        T_latest_keyframe_[source.keyframe].Inverse() * T_latest_keyframe_[lm.reference];
+    const Eigen::Vector3d p_source = T_source_reference * lm.position;
+    if (p_source.z() < 1e-3) continue;
+    const Eigen::Matrix2d warp = PatchWarp(p_source, T_camera_keyframe[source.keyframe]);
+    const double det = warp.determinant();
+    if (!(det > 0.1) || det > 10.0) continue;  // Seen from too different a scale or side.
+    const double scale = std::sqrt(det) * ImagePyramid::Scale(source.level);
+    int level = std::clamp(static_cast<int>(std::lround(std::log2(std::max(scale, 1.0)))), 0,
+                           num_levels - 1);
+    if (coarse && level < 2) {
+      if (num_levels < 3) continue;
+      level = std::min(num_levels - 1, 2);
+    }
+    const int b = std::min(cells_x - 1, static_cast<int>(uv.x()) / cell) +
+                  cells_x * std::min(cells_y - 1, static_cast<int>(uv.y()) / cell);
+    buckets[b].push_back({i, uv, warp, level});
+  }
+  // Round-robin over the buckets until the budget is spent.
+  std::vector<Candidate> chosen;
+  for (size_t round = 0; static_cast<int>(chosen.size()) < budget; ++round) {
+    bool any = false;
+    for (auto& bucket : buckets) {
+      if (round < bucket.size()) {
+        chosen.push_back(bucket[round]);
+        any = true;
+        if (static_cast<int>(chosen.size()) >= budget) break;
+      }
+    }
+    if (!any) break;
+  }
+  int attempted = 0;
+  WarpedPatch patch;
+  for (const Candidate& c : chosen) {
+    const LandmarkSource& source = sources_[c.id];
+    if (!patch.Build(keyframe_data_[source.keyframe].pyramid, source.pixel, c.warp, c.level,
+                     options_.patch)) {
+      continue;
+    }
+    ++attempted;
+    const PatchMatch match = SearchPatch(patch, pyramid, corners, grids[patch.search_level()],
+                                         c.pixel, radius, options_.patch);
+    if (match.found) found->push_back({c.id, match.pixel_level0, match.level});
+  }
+  return attempted;
+}
+
+bool SlamSystem::OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_camera_latest,
+                                    std::vector<bool>* inlier) {
+  std::vector<PoseObservation> observations;
+  observations.reserve(found.size());
+  for (const Found& f : found) {
+    const Landmark& lm = map_.landmark(f.landmark);
+    observations.push_back(
+        {T_latest_keyframe_[lm.reference] * lm.position, f.pixel, ImagePyramid::Scale(f.level)});
+  }
+  const PoseResult pose = OptimizePose(camera_, observations, *T_camera_latest, options_.pose);
+  if (!pose.success) return false;
+  *T_camera_latest = pose.T_camera_reference;
+  *inlier = pose.inlier;
+  return true;
+}
+
+bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
+                       const std::vector<CornerGrid>& grids, FrameResult* result) {
+  // Motion model: constant velocity, relative to the latest keyframe.
+  Rigid3d T = velocity_ * T_camera_latest_;
+  std::vector<Found> found;
+  std::vector<bool> inlier;
+  const int coarse_attempted =
+      SearchLandmarks(pyramid, corners, grids, T, /*coarse=*/true, options_.coarse_features,
+                      options_.coarse_radius_px, &found);
+  if (coarse_attempted > 0 && static_cast<int>(found.size()) >= 10) {
+    Rigid3d refined = T;
+    if (OptimizeCameraPose(found, &refined, &inlier)) T = refined;
+  }
+  found.clear();
+  const int attempted = SearchLandmarks(pyramid, corners, grids, T, /*coarse=*/false,
+                                        options_.fine_features, options_.fine_radius_px, &found);
+  result->attempted = attempted;
+  if (static_cast<int>(found.size()) < options_.min_found ||
+      !OptimizeCameraPose(found, &T, &inlier)) {
+    result->found = static_cast<int>(found.size());
+    result->message = "lost: " + std::to_string(found.size()) + " of " +
+                      std::to_string(attempted) + " landmarks found";
+    return false;
+  }
+  std::vector<Found> inliers;
+  std::vector<double> depths;
+  for (size_t i = 0; i < found.size(); ++i) {
+    if (!inlier[i]) continue;
+    inliers.push_back(found[i]);
+    const Landmark& lm = map_.landmark(found[i].landmark);
+    depths.push_back((T * (T_latest_keyframe_[lm.reference] * lm.position)).z());
+  }
+  result->found = static_cast<int>(inliers.size());
+  const double fraction = attempted > 0 ? double(inliers.size()) / attempted : 0.0;
+  if (fraction < options_.lost_fraction || result->found < options_.min_found) {
+    result->message = "lost: tracking quality " + std::to_string(fraction);
+    return false;
+  }
+  velocity_ = T * T_camera_latest_.Inverse();  // T_current_previous, for the motion model.
+  T_camera_latest_ = T;
+  if (fraction >= options_.good_fraction && ShouldAddKeyframe(T, Median(depths))) {
+    const auto start = std::chrono::steady_clock::now();
+    AddKeyframe(pyramid, corners, grids, T, inliers, result);
+    result->mapping_ms = MillisecondsSince(start);
+  }
+  return true;
+}
+
+bool SlamSystem::ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth) const {
+  if (frames_since_keyframe_ + 1 < options_.min_frames_between_keyframes) return false;
+  if (!(median_depth > 0.0)) return false;
+  // Distance from the camera centre to the nearest keyframe centre, against the scene depth.
+  const Eigen::Vector3d center = T_camera_latest.Inverse().t;
+  double nearest = std::numeric_limits<double>::max();
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    nearest = std::min(nearest, (T_latest_keyframe_[k].t - center).norm());
+  }
+  return nearest > options_.keyframe_translation_ratio * median_depth;
+}
+
+LandmarkId SlamSystem::AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
+                                   const Eigen::Vector2d& pixel, int level) {
+  LandmarkId id;
+  if (options_.global_frame) {
+    id = map_.AddLandmark(map_.root(), map_.T_root_keyframe(keyframe) * p_keyframe);
+  } else {
+    id = map_.AddLandmark(keyframe, p_keyframe);
+  }
+  sources_.push_back({kInvalidKeyframe, pixel, level});  // Set by the first measurement.
+  observers_.emplace_back();
+  return id;
+}
+
+void SlamSystem::AddMeasurement(LandmarkId landmark, KeyframeId keyframe,
+                                const Eigen::Vector2d& pixel, int level) {
+  map_.AddMeasurement(landmark, keyframe, pixel, ImagePyramid::Scale(level));
+  observers_[landmark].push_back(keyframe);
+  // Patches are read from the newest keyframe that measured the landmark: the closest view to
+  // the camera, so the warp stays near the identity (matters for forward motion).
+  LandmarkSource& source = sources_[landmark];
+  if (source.keyframe == kInvalidKeyframe || keyframe > source.keyframe) {
+    source = {keyframe, pixel, level};
+  }
+}
+
+void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
+                             std::vector<CornerGrid> grids, const Rigid3d& T_camera_latest,
+                             const std::vector<Found>& found, FrameResult* result) {
+  // Parent by the paper's rule, from the landmarks this frame shares with each keyframe.
+  const size_t n = map_.num_keyframes();
+  std::vector<int> shared(n, 0);
+  std::vector<int> children(n, 0);
+  for (KeyframeId k = 0; k < n; ++k) children[k] = static_cast<int>(map_.keyframe(k).children.size());
+  for (const Found& f : found) {
+    for (KeyframeId k : observers_[f.landmark]) ++shared[k];
+  }
+  KeyframeId parent = options_.global_frame ? map_.root() : ChooseParent(shared, children, options_.tree);
+  if (parent == kInvalidKeyframe) parent = latest_;
+  const Rigid3d T_latest_camera = T_camera_latest.Inverse();
+  const Rigid3d T_parent_new = T_latest_keyframe_[parent].Inverse() * T_latest_camera;
+  const KeyframeId id = map_.AddKeyframe(parent, LogSE3(T_parent_new));
+  map_.mutable_timestamp(id) = current_timestamp_;
+  keyframe_data_.push_back(MakeKeyframeData(pyramid, std::move(corners), std::move(grids)));
+  for (const Found& f : found) AddMeasurement(f.landmark, id, f.pixel, f.level);
+
+  // The new keyframe becomes the tracking reference.
+  T_latest_keyframe_.push_back(T_latest_camera);
+  const Rigid3d T_new_latest = T_camera_latest;
+  for (Rigid3d& T : T_latest_keyframe_) T = T_new_latest * T;
+  latest_ = id;
+  T_camera_latest_ = Rigid3d::Identity();
+  frames_since_keyframe_ = 0;
+  result->new_keyframe = true;
+
+  std::vector<double> depths;
+  for (const Found& f : found) {
+    const Landmark& lm = map_.landmark(f.landmark);
+    depths.push_back((T_latest_keyframe_[lm.reference] * lm.position).z());
+  }
+  TriangulateNewLandmarks(id, Median(depths));
+  BundleAdjust(id, result);
+}
+
+KeyframeId SlamSystem::NearestKeyframe(KeyframeId keyframe) const {
+  const Eigen::Vector3d center = map_.T_root_keyframe(keyframe).t;
+  KeyframeId best = kInvalidKeyframe;
+  double best_distance = std::numeric_limits<double>::max();
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    if (k == keyframe) continue;
+    const double d = (map_.T_root_keyframe(k).t - center).norm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = k;
+    }
+  }
+  return best;
+}
+
+int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_depth) {
+  const KeyframeId other = NearestKeyframe(new_keyframe);
+  if (other == kInvalidKeyframe || !(median_depth > 0.0)) return 0;
+  const KeyframeData& data = keyframe_data_[new_keyframe];
+  const KeyframeData& other_data = keyframe_data_[other];
+  const Rigid3d T_other_new = map_.T_a_b(other, new_keyframe);
+  const int width = data.pyramid.levels[0].cols;
+  const int height = data.pyramid.levels[0].rows;
+
+  // Cells already holding a measurement of this keyframe are skipped.
+  const int cell = 16;
+  const int cells_x = (width + cell - 1) / cell;
+  const int cells_y = (height + cell - 1) / cell;
+  std::vector<char> occupied(cells_x * cells_y, 0);
+  auto cell_of = [&](const Eigen::Vector2d& p) {
+    const int x = std::clamp(static_cast<int>(p.x()) / cell, 0, cells_x - 1);
+    const int y = std::clamp(static_cast<int>(p.y()) / cell, 0, cells_y - 1);
+    return x + cells_x * y;
+  };
+  for (const Measurement& m : map_.measurements()) {
+    if (m.keyframe == new_keyframe) occupied[cell_of(m.pixel)] = 1;
+  }
+  std::vector<const Corner*> candidates;
+  for (const Corner& c : data.corners) candidates.push_back(&c);
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Corner* a, const Corner* b) { return a->score > b->score; });
+
+  const double min_depth = 0.25 * median_depth;
+  const double max_depth = 4.0 * median_depth;
+  int added = 0;
+  WarpedPatch patch;
+  for (const Corner* corner : candidates) {
+    if (added >= options_.new_landmarks_per_keyframe) break;
+    const Eigen::Vector2d pixel = corner->Level0();
+    const int c = cell_of(pixel);
+    if (occupied[c]) continue;
+    Eigen::Vector2d normalized;
+    if (!camera_.Unproject(pixel, &normalized)) continue;
+    const Eigen::Vector3d ray(normalized.x(), normalized.y(), 1.0);
+    // The epipolar segment in the other keyframe, sampled at steps of the search radius.
+    const double radius = 3.0 * ImagePyramid::Scale(corner->level);
+    Eigen::Vector2d near_px, far_px;
+    if (!camera_.Project(T_other_new * (min_depth * ray), &near_px) ||
+        !camera_.Project(T_other_new * (max_depth * ray), &far_px)) {
+      continue;
+    }
+    const Eigen::Matrix2d warp = PatchWarp(median_depth * ray, T_other_new);
+    if (!(warp.determinant() > 0.1)) continue;
+    if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
+    const double length = (far_px - near_px).norm();
+    const int steps = std::min(200, static_cast<int>(length / radius) + 1);
+    PatchMatch best;
+    for (int s = 0; s <= steps; ++s) {
+      const Eigen::Vector2d at = near_px + (far_px - near_px) * (double(s) / std::max(1, steps));
+      if (at.x() < 0 || at.y() < 0 || at.x() >= width || at.y() >= height) continue;
+      const PatchMatch match = SearchPatch(patch, other_data.pyramid, other_data.corners,
+                                           other_data.grids[patch.search_level()], at, radius,
+                                           options_.patch);
+      if (match.found && (!best.found || match.mean_zssd < best.mean_zssd)) best = match;
+    }
+    if (!best.found) continue;
+    // Midpoint triangulation in the new keyframe's frame.
+    Eigen::Vector2d other_normalized;
+    if (!camera_.Unproject(best.pixel_level0, &other_normalized)) continue;
+    const Eigen::Vector3d d1 = ray.normalized();
+    const Eigen::Vector3d d2 =
+        (T_other_new.R.transpose() * Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0))
+            .normalized();
+    const Eigen::Vector3d o2 = T_other_new.Inverse().t;
+    const Eigen::Vector3d w = -o2;
+    const double a = d1.dot(d1), b = d1.dot(d2), cc = d2.dot(d2), d = d1.dot(w), e = d2.dot(w);
+    const double denom = a * cc - b * b;
+    if (std::abs(denom) < 1e-9) continue;
+    const double s1 = (b * e - cc * d) / denom;
+    const double s2 = (a * e - b * d) / denom;
+    const Eigen::Vector3d X = 0.5 * (s1 * d1 + (o2 + s2 * d2));
+    const double parallax = std::acos(std::clamp(d1.dot(d2), -1.0, 1.0)) * 180.0 / M_PI;
+    if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
+    const Eigen::Vector3d X_other = T_other_new * X;
+    Eigen::Vector2d uv1, uv2;
+    if (X_other.z() <= 0 || !camera_.Project(X, &uv1) || !camera_.Project(X_other, &uv2)) continue;
+    const double sigma = ImagePyramid::Scale(corner->level);
+    if ((uv1 - pixel).norm() > 2.0 * sigma || (uv2 - best.pixel_level0).norm() > 2.0 * sigma) {
+      continue;
+    }
+    const LandmarkId id = AddLandmark(new_keyframe, X, pixel, corner->level);
+    AddMeasurement(id, new_keyframe, pixel, corner->level);
+    AddMeasurement(id, other, best.pixel_level0, best.level);
+    occupied[c] = 1;
+    ++added;
+  }
+  return added;
+}
+
+void SlamSystem::BundleAdjust(KeyframeId new_keyframe, FrameResult* result) {
+  const auto start = std::chrono::steady_clock::now();
+  BundleAdjusterOptions options = options_.ba;
+  ProblemSelection selection;
+  ++keyframes_since_full_ba_;
+  const bool full = options_.full_ba_interval > 0 &&
+                    keyframes_since_full_ba_ >= options_.full_ba_interval;
+  if (full) {
+    options.solver.max_num_iterations = options_.full_ba_iterations;
+    keyframes_since_full_ba_ = 0;
+  } else {
+    // Local: the new keyframe and its nearest neighbours (by camera centre); every other
+    // keyframe that sees their landmarks is held constant.
+    options.solver.max_num_iterations = options_.local_ba_iterations;
+    const Eigen::Vector3d center = map_.T_root_keyframe(new_keyframe).t;
+    std::vector<std::pair<double, KeyframeId>> by_distance;
+    for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+      if (k != new_keyframe) {
+        by_distance.emplace_back((map_.T_root_keyframe(k).t - center).norm(), k);
+      }
+    }
+    std::sort(by_distance.begin(), by_distance.end());
+    std::vector<char> local(map_.num_keyframes(), 0);
+    local[new_keyframe] = 1;
+    for (int i = 0; i < std::min<int>(options_.local_ba_neighbours, by_distance.size()); ++i) {
+      local[by_distance[i].second] = 1;
+    }
+    std::vector<char> landmark_local(map_.num_landmarks(), 0);
+    for (const Measurement& m : map_.measurements()) {
+      if (!m.outlier && local[m.keyframe]) landmark_local[m.landmark] = 1;
+    }
+    selection.all_measurements = false;
+    for (size_t i = 0; i < map_.num_measurements(); ++i) {
+      const Measurement& m = map_.measurements()[i];
+      if (!m.outlier && landmark_local[m.landmark]) selection.measurements.push_back(i);
+    }
+    for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+      if (!local[k]) selection.constant_keyframes.push_back(k);
+    }
+  }
+  AdjustmentSummary summary;
+  std::string error;
+  if (!Adjust(options, selection, &map_, &summary, &error)) {
+    LOG(WARNING) << "bundle adjustment failed: " << error;
+  }
+  FlagOutliersAndCull();
+  // Refresh the cached transforms for the next frame's tracking.
+  const Rigid3d T_latest_root = map_.T_root_keyframe(latest_).Inverse();
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    T_latest_keyframe_[k] = T_latest_root * map_.T_root_keyframe(k);
+  }
+  const double ms = MillisecondsSince(start);
+  ba_ms_.push_back(ms);
+  result->ba_ms += ms;
+}
+
+void SlamSystem::FlagOutliersAndCull() {
+  // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
+  // measurements, or with more outliers than inliers, are culled.
+  std::vector<int> inliers(map_.num_landmarks(), 0), outliers(map_.num_landmarks(), 0);
+  for (size_t i = 0; i < map_.num_measurements(); ++i) {
+    const Measurement& m = map_.measurements()[i];
+    const Landmark& lm = map_.landmark(m.landmark);
+    if (lm.removed) continue;
+    if (!m.outlier) {
+      const Eigen::Vector3d p = map_.T_a_b(m.keyframe, lm.reference) * lm.position;
+      Eigen::Vector2d uv;
+      if (!camera_.Project(p, &uv) || (uv - m.pixel).norm() > 3.0 * m.sigma) {
+        map_.mutable_measurement(i).outlier = true;
+      }
+    }
+    (map_.measurements()[i].outlier ? outliers : inliers)[m.landmark]++;
+  }
+  std::vector<LandmarkId> cull;
+  for (LandmarkId i = 0; i < map_.num_landmarks(); ++i) {
+    if (map_.landmark(i).removed) continue;
+    if (inliers[i] < 2 || outliers[i] > inliers[i]) cull.push_back(i);
+  }
+  map_.RemoveLandmarks(cull);
+}
+
+bool SlamSystem::Relocalise(const ImagePyramid& pyramid) {
+  // PTAM's relocaliser: the keyframe whose small blurry image is closest (SSD), then try to
+  // track from its pose with the coarse stage's wide search.
+  const cv::Mat small = SmallBlurryImage(pyramid.levels[0]);
+  double best = std::numeric_limits<double>::max();
+  KeyframeId best_keyframe = kInvalidKeyframe;
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    const double d = cv::norm(small, keyframe_data_[k].small_blurry, cv::NORM_L2SQR);
+    if (d < best) {
+      best = d;
+      best_keyframe = k;
+    }
+  }
+  if (best_keyframe == kInvalidKeyframe) return false;
+  // Camera at the keyframe: T_camera_latest = T_best_latest.
+  T_camera_latest_ = T_latest_keyframe_[best_keyframe].Inverse();
+  velocity_ = Rigid3d::Identity();
+  return true;
+}
+
+bool SlamSystem::FinalAdjustment(AdjustmentSummary* summary, std::string* error) {
+  if (!initialised_) {
+    *error = "not initialised";
+    return false;
+  }
+  BundleAdjusterOptions options = options_.ba;
+  options.solver.max_num_iterations = std::max(options_.full_ba_iterations, 30);
+  const auto start = std::chrono::steady_clock::now();
+  const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);
+  ba_ms_.push_back(MillisecondsSince(start));
+  return ok;
+}
+
+Trajectory SlamSystem::KeyframeTrajectory() const {
+  Trajectory out;
+  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+    out.push_back({map_.keyframe(k).timestamp, map_.T_root_keyframe(k)});
+  }
+  return out;
+}
+
+}  // namespace rba

@@ -1,0 +1,182 @@
+// A PTAM-style monocular SLAM frontend on the relative-frame map (paper, section 3): automatic
+// two-view initialisation, frame-by-frame tracking against the map, keyframe selection, new
+// landmarks by epipolar search against the spatially nearest keyframe, and bundle adjustment
+// as PTAM does it (a local adjustment of the new keyframe and its four nearest neighbours, and
+// periodic full adjustments), in the relative or the global frame.
+//
+// Frames are processed in order by ProcessFrame. Mapping runs in the same thread, after the
+// frame that made a keyframe, so a run is deterministic (the split mapper of issue 4 moves the
+// adjustments into threads of their own).
+#ifndef FRONTEND_SLAM_SYSTEM_H_
+#define FRONTEND_SLAM_SYSTEM_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "frontend/corner_grid.h"
+#include "frontend/feature_detector.h"
+#include "frontend/patch_search.h"
+#include "frontend/pose_optimizer.h"
+#include "frontend/two_view_initializer.h"
+#include "rba/bundle_adjuster.h"
+#include "rba/keyframe_tree.h"
+#include "rba/map.h"
+#include "rba/stamped_pose.h"
+
+namespace rba {
+
+struct SlamOptions {
+  FeatureDetectorOptions detector;
+  PatchSearchOptions patch;
+  PoseOptimizerOptions pose;
+  TwoViewOptions two_view;
+  ParentRuleOptions tree;
+  BundleAdjusterOptions ba;
+  bool global_frame = false;  // Keep the map as a star tree (global-frame BA) instead.
+
+  // Initialisation: corners of a reference frame followed by pyramidal Lucas-Kanade.
+  int init_corners = 1000;
+  int init_min_tracks = 80;
+  int init_max_frames = 90;   // Frames after which the reference frame is renewed.
+  int init_min_frames = 5;    // Frames between the reference and the first attempt.
+
+  // Tracking.
+  int coarse_features = 60;
+  int fine_features = 1000;
+  double coarse_radius_px = 40.0;  // Search radius of the coarse stage, level-0 pixels.
+  double fine_radius_px = 8.0;     // Search radius of the fine stage, level-0 pixels.
+  double good_fraction = 0.3;      // Found / attempted at or above this: tracking is good.
+  double lost_fraction = 0.12;     // Below this (or too few found): tracking is lost.
+  int min_found = 25;
+
+  // Keyframes.
+  int min_frames_between_keyframes = 10;
+  double keyframe_translation_ratio = 0.08;  // Of the median scene depth.
+  int new_landmarks_per_keyframe = 400;
+  int local_ba_neighbours = 4;
+  int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
+  int local_ba_iterations = 10;
+  int full_ba_iterations = 15;
+
+  bool Check(std::string* error) const;
+};
+
+enum class TrackingState { kNotInitialised, kTracking, kLost };
+const char* TrackingStateName(TrackingState state);
+
+struct FrameResult {
+  TrackingState state = TrackingState::kNotInitialised;
+  bool tracked = false;          // A pose was estimated for this frame.
+  bool new_keyframe = false;
+  bool initialised_here = false;
+  Rigid3d T_world_camera;        // When tracked.
+  int attempted = 0;             // Fine-stage landmarks searched and found.
+  int found = 0;
+  double tracking_ms = 0.0;      // Tracking only (no image decoding, no mapping).
+  double mapping_ms = 0.0;       // Keyframe insertion and adjustments after this frame.
+  double ba_ms = 0.0;            // Of which bundle adjustment.
+  std::string message;           // Why not initialised, lost, etc.
+};
+
+class SlamSystem {
+ public:
+  SlamSystem(const Camera& camera, const SlamOptions& options);
+
+  FrameResult ProcessFrame(const cv::Mat& gray, double timestamp);
+
+  // A last full adjustment (call at the end of a sequence); false with a message on failure.
+  bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
+
+  bool initialised() const { return initialised_; }
+  const Map& map() const { return map_; }
+  // Keyframe poses in the world (root) frame, with their frames' timestamps.
+  Trajectory KeyframeTrajectory() const;
+  const std::vector<double>& ba_milliseconds() const { return ba_ms_; }
+  std::string init_message() const { return init_message_; }
+  int init_frame() const { return init_frame_; }
+
+ private:
+  struct KeyframeData {
+    ImagePyramid pyramid;
+    std::vector<Corner> corners;
+    std::vector<CornerGrid> grids;  // One per level.
+    cv::Mat small_blurry;           // For relocalisation (zero-mean, 40x30, blurred).
+  };
+  struct LandmarkSource {  // Where the landmark's patch is read from.
+    KeyframeId keyframe = kInvalidKeyframe;
+    Eigen::Vector2d pixel;
+    int level = 0;
+  };
+  struct Found {  // A landmark found in the current frame.
+    LandmarkId landmark;
+    Eigen::Vector2d pixel;
+    int level;
+  };
+
+  FrameResult TryInitialise(const cv::Mat& gray, double timestamp);
+  void ResetInitialisation(const cv::Mat& gray, double timestamp);
+  bool Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
+             const std::vector<CornerGrid>& grids, FrameResult* result);
+  // Searches landmarks for a camera at T_camera_latest; appends what it found.
+  int SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
+                      const std::vector<CornerGrid>& grids, const Rigid3d& T_camera_latest,
+                      bool coarse, int budget, double radius, std::vector<Found>* found);
+  bool OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_camera_latest,
+                          std::vector<bool>* inlier);
+  bool Relocalise(const ImagePyramid& pyramid);
+  bool ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth) const;
+  void AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
+                   std::vector<CornerGrid> grids, const Rigid3d& T_camera_latest,
+                   const std::vector<Found>& found, FrameResult* result);
+  int TriangulateNewLandmarks(KeyframeId new_keyframe, double median_depth);
+  KeyframeId NearestKeyframe(KeyframeId keyframe) const;
+  void BundleAdjust(KeyframeId new_keyframe, FrameResult* result);
+  void FlagOutliersAndCull();
+  KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
+                                std::vector<CornerGrid> grids) const;
+  std::vector<CornerGrid> MakeGrids(const ImagePyramid& pyramid,
+                                    const std::vector<Corner>& corners) const;
+  LandmarkId AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
+                         const Eigen::Vector2d& pixel, int level);
+  void AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
+                      int level);
+  // Affine map d(camera pixel) / d(source pixel) for a landmark at p_source in the source
+  // keyframe seen by a camera at T_camera_source.
+  Eigen::Matrix2d PatchWarp(const Eigen::Vector3d& p_source, const Rigid3d& T_camera_source) const;
+
+  Camera camera_;
+  SlamOptions options_;
+  Map map_;
+  std::vector<KeyframeData> keyframe_data_;
+  std::vector<LandmarkSource> sources_;
+  std::vector<std::vector<KeyframeId>> observers_;  // Per landmark.
+
+  bool initialised_ = false;
+  int frame_index_ = -1;
+  double current_timestamp_ = 0.0;
+  int init_frame_ = -1;
+  std::string init_message_ = "no frame yet";
+  std::string last_init_failure_;
+  // Initialisation tracks.
+  cv::Mat init_reference_, init_previous_;
+  double init_reference_timestamp_ = 0.0;
+  int init_reference_frame_ = 0;
+  std::vector<cv::Point2f> init_reference_points_, init_previous_points_;
+
+  // Tracking state.
+  TrackingState state_ = TrackingState::kNotInitialised;
+  KeyframeId latest_ = kInvalidKeyframe;
+  Rigid3d T_camera_latest_;    // Current camera pose relative to the latest keyframe.
+  Rigid3d velocity_;           // T_previous_current of the last two frames.
+  int frames_since_keyframe_ = 0;
+  int keyframes_since_full_ba_ = 0;
+  std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
+  std::vector<double> ba_ms_;
+};
+
+}  // namespace rba
+
+#endif  // FRONTEND_SLAM_SYSTEM_H_

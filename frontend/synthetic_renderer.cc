@@ -1,0 +1,1215 @@
+#include "frontend/synthetic_renderer.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <mutex>
+#include <utility>
+
+#include <Eigen/Geometry>
+#include <glog/logging.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace rba {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+constexpr double kFrameRate = 30.0;
+constexpr int kNumMipLevels = 6;   // Texture sizes are padded to a multiple of 2^(levels - 1).
+constexpr int kTileSize = 16;      // Box culling tiles, pixels.
+constexpr int kMaxAnisotropy = 3;  // Texture samples per pixel along an oblique footprint.
+constexpr int kNumRoomFaces = 6;
+
+// SplitMix64: a small generator whose output is defined by its arithmetic alone, so textures,
+// noise and jitter are the same on every platform (std:: distributions are not).
+class Rng {
+ public:
+  explicit Rng(uint64_t seed) : state_(seed) {}
+  uint64_t Next() {
+    uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
+  double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }
+  // In [lo, hi).
+  int Int(int lo, int hi) { return lo + static_cast<int>(Uniform() * (hi - lo)); }
+  // A standard normal deviate (Box-Muller).
+  double Gaussian() {
+    const double u1 = 1.0 - Uniform();  // (0, 1].
+    const double u2 = Uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
+  }
+  // Zero mean, unit variance, roughly normal (sum of four uniforms): one draw per call.
+  float FastGaussian() {
+    const uint64_t r = Next();
+    const int sum = static_cast<int>(r & 0xFFFF) + static_cast<int>((r >> 16) & 0xFFFF) +
+                    static_cast<int>((r >> 32) & 0xFFFF) + static_cast<int>(r >> 48);
+    // Four uniforms on [0, 1) have mean 2 and variance 1/3.
+    return static_cast<float>((sum * (1.0 / 65536.0) - 2.0) * 1.7320508075688772);
+  }
+
+ private:
+  uint64_t state_;
+};
+
+uint64_t MixSeed(uint64_t a, uint64_t b) {
+  Rng rng(a * 0xD1B54A32D192ED03ull + b * 0x9E3779B97F4A7C15ull + 0x632BE59BD9B4E019ull);
+  rng.Next();
+  return rng.Next();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Textures.
+
+// A value that stands out from `background` (sometimes only faintly).
+float Contrasting(float background, Rng* rng) {
+  const double delta = rng->Uniform() < 0.2 ? rng->Uniform(12, 30) : rng->Uniform(40, 110);
+  const double sign = rng->Uniform() < 0.5 ? -1.0 : 1.0;
+  double value = background + sign * delta;
+  if (value < 0.0 || value > 255.0) value = background - sign * delta;
+  return static_cast<float>(std::clamp(value, 0.0, 255.0));
+}
+
+// A procedural texture (CV_32F, gray levels) of width x height texels at kTexelsPerMetre.
+cv::Mat GenerateTexture(int width, int height, uint64_t seed) {
+  Rng rng(seed);
+  const double ppm = SyntheticRoom::kTexelsPerMetre;
+  // A smooth base: random levels on a ~0.5 m grid, interpolated bicubically.
+  const int coarse_w = std::max(2, static_cast<int>(width / (0.5 * ppm)) + 2);
+  const int coarse_h = std::max(2, static_cast<int>(height / (0.5 * ppm)) + 2);
+  cv::Mat coarse(coarse_h, coarse_w, CV_32F);
+  for (int y = 0; y < coarse_h; ++y) {
+    for (int x = 0; x < coarse_w; ++x) coarse.at<float>(y, x) = rng.Uniform(70, 185);
+  }
+  cv::Mat texture;
+  cv::resize(coarse, texture, cv::Size(width, height), 0, 0, cv::INTER_CUBIC);
+
+  // Shapes from large to small, painted over each other, so that every scale keeps corners.
+  struct Scale {
+    double size;     // Typical extent, m.
+    double density;  // Shapes per size^2 of surface.
+  };
+  static constexpr Scale kScales[] = {{0.6, 0.6},   {0.35, 0.5},  {0.2, 0.35},  {0.12, 0.22},
+                                      {0.07, 0.12}, {0.04, 0.06}, {0.025, 0.04}};
+  const double area = width * height / (ppm * ppm);
+  for (const Scale& scale : kScales) {
+    const int count = static_cast<int>(std::lround(scale.density * area / (scale.size * scale.size)));
+    for (int i = 0; i < count; ++i) {
+      const double w = scale.size * ppm * rng.Uniform(0.4, 1.6);
+      const double h = scale.size * ppm * rng.Uniform(0.4, 1.6);
+      const double cx = rng.Uniform(0, width);
+      const double cy = rng.Uniform(0, height);
+      const int ix = std::clamp(static_cast<int>(cx), 0, width - 1);
+      const int iy = std::clamp(static_cast<int>(cy), 0, height - 1);
+      const float background = texture.at<float>(iy, ix);
+      const float value = Contrasting(background, &rng);
+      const double kind = rng.Uniform();
+      if (kind < 0.55) {
+        const cv::Point tl(static_cast<int>(cx - w / 2), static_cast<int>(cy - h / 2));
+        const cv::Point br(static_cast<int>(cx + w / 2), static_cast<int>(cy + h / 2));
+        cv::rectangle(texture, tl, br, cv::Scalar(value), cv::FILLED, cv::LINE_8);
+      } else if (kind < 0.7) {
+        // A checkerboard fragment of two levels.
+        const float other = Contrasting(value, &rng);
+        const int cells_x = rng.Int(2, 6);
+        const int cells_y = rng.Int(2, 6);
+        const double cell = std::max(2.0, std::min(w, h) / std::max(cells_x, cells_y) * 1.5);
+        const double x0 = cx - cells_x * cell / 2;
+        const double y0 = cy - cells_y * cell / 2;
+        for (int gy = 0; gy < cells_y; ++gy) {
+          for (int gx = 0; gx < cells_x; ++gx) {
+            const cv::Point tl(static_cast<int>(x0 + gx * cell), static_cast<int>(y0 + gy * cell));
+            const cv::Point br(static_cast<int>(x0 + (gx + 1) * cell) - 1,
+                               static_cast<int>(y0 + (gy + 1) * cell) - 1);
+            cv::rectangle(texture, tl, br, cv::Scalar((gx + gy) % 2 == 0 ? value : other),
+                          cv::FILLED, cv::LINE_8);
+          }
+        }
+      } else if (kind < 0.85) {
+        cv::ellipse(texture, cv::Point(static_cast<int>(cx), static_cast<int>(cy)),
+                    cv::Size(static_cast<int>(w / 2), static_cast<int>(h / 2)),
+                    rng.Uniform(0, 180), 0, 360, cv::Scalar(value), cv::FILLED, cv::LINE_8);
+      } else {
+        // A rotated quadrilateral (a rectangle or, with one corner pulled, a kite).
+        const double angle = rng.Uniform(0, kPi);
+        const double c = std::cos(angle);
+        const double s = std::sin(angle);
+        std::array<cv::Point, 4> corners;
+        const double hx[] = {-w / 2, w / 2, w / 2, -w / 2};
+        const double hy[] = {-h / 2, -h / 2, h / 2, h / 2};
+        const double pull = rng.Uniform() < 0.5 ? rng.Uniform(0.3, 1.0) : 1.0;
+        for (int k = 0; k < 4; ++k) {
+          const double f = k == 2 ? pull : 1.0;
+          corners[k] = cv::Point(static_cast<int>(cx + f * (c * hx[k] - s * hy[k])),
+                                 static_cast<int>(cy + f * (s * hx[k] + c * hy[k])));
+        }
+        cv::fillConvexPoly(texture, corners.data(), 4, cv::Scalar(value), cv::LINE_8);
+      }
+    }
+  }
+
+  // Fine grain, then the valid range.
+  constexpr float kGrainSigma = 3.0f;
+  for (int y = 0; y < height; ++y) {
+    float* row = texture.ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      row[x] = std::clamp(row[x] + kGrainSigma * rng.FastGaussian(), 0.0f, 255.0f);
+    }
+  }
+  return texture;
+}
+
+// A texture's mip pyramid, 8-bit. Level l has texel i centred at (i + 0.5) 2^l / ppm metres.
+struct MipTexture {
+  struct Level {
+    const uint8_t* data = nullptr;
+    int step = 0;
+    float texels_per_metre = 0.0f;
+    float max_x = 0.0f;  // Largest coordinate whose bilinear 2 x 2 neighbourhood is inside.
+    float max_y = 0.0f;
+  };
+  std::vector<cv::Mat> mats;
+  std::array<Level, kNumMipLevels> levels;
+
+  explicit MipTexture(const cv::Mat& texture32f) {
+    cv::Mat current = texture32f;
+    const cv::Mat kernel = (cv::Mat_<float>(1, 3) << 0.25f, 0.5f, 0.25f);
+    for (int l = 0; l < kNumMipLevels; ++l) {
+      if (l > 0) {
+        // [1 2 1] / 4 then a 2 x 2 mean: the centred [1 3 3 1] / 8 filter.
+        cv::Mat blurred;
+        cv::sepFilter2D(current, blurred, CV_32F, kernel, kernel, cv::Point(-1, -1), 0,
+                        cv::BORDER_REFLECT);
+        cv::resize(blurred, current, cv::Size(current.cols / 2, current.rows / 2), 0, 0,
+                   cv::INTER_AREA);
+      }
+      cv::Mat level8;
+      current.convertTo(level8, CV_8U);
+      mats.push_back(level8);
+      Level& level = levels[l];
+      level.data = level8.ptr<uint8_t>(0);
+      level.step = static_cast<int>(level8.step[0]);
+      level.texels_per_metre = static_cast<float>(SyntheticRoom::kTexelsPerMetre / (1 << l));
+      level.max_x = level8.cols - 1.001f;
+      level.max_y = level8.rows - 1.001f;
+    }
+  }
+
+  // Bilinear sample of a level at face coordinates (a, b), metres, clamped to the edge.
+  static float Bilinear(const Level& level, float a, float b) {
+    const float x = std::min(std::max(a * level.texels_per_metre - 0.5f, 0.0f), level.max_x);
+    const float y = std::min(std::max(b * level.texels_per_metre - 0.5f, 0.0f), level.max_y);
+    const int x0 = static_cast<int>(x);
+    const int y0 = static_cast<int>(y);
+    const float fx = x - x0;
+    const float fy = y - y0;
+    const uint8_t* r0 = level.data + y0 * level.step + x0;
+    const uint8_t* r1 = r0 + level.step;
+    const float top = r0[0] + fx * (r0[1] - r0[0]);
+    const float bottom = r1[0] + fx * (r1[1] - r1[0]);
+    return top + fy * (bottom - top);
+  }
+
+  // Trilinear sample at face coordinates (a, b) and mip level `lod` (log2 of the footprint in
+  // level-0 texels).
+  float Sample(float a, float b, float lod) const {
+    if (!(lod > 0.0f)) return Bilinear(levels[0], a, b);
+    if (lod >= kNumMipLevels - 1) return Bilinear(levels[kNumMipLevels - 1], a, b);
+    const int l = static_cast<int>(lod);
+    const float f = lod - l;
+    const float v0 = Bilinear(levels[l], a, b);
+    const float v1 = Bilinear(levels[l + 1], a, b);
+    return v0 + f * (v1 - v0);
+  }
+};
+
+// log2(x) for x > 0 to ~0.01 (plenty for choosing a mip level), by the exponent bits and a
+// quadratic in the mantissa.
+inline float FastLog2(double value) {
+  const float x = static_cast<float>(value);
+  uint32_t bits;
+  std::memcpy(&bits, &x, sizeof(bits));
+  const int exponent = static_cast<int>((bits >> 23) & 0xFF) - 127;
+  bits = (bits & 0x007FFFFFu) | 0x3F800000u;  // The mantissa in [1, 2).
+  float m;
+  std::memcpy(&m, &bits, sizeof(m));
+  return exponent + (-0.34484843f * m + 2.02466578f) * m - 0.67487759f;
+}
+
+int PaddedTexels(double metres) {
+  constexpr int kMultiple = 1 << (kNumMipLevels - 1);
+  const int texels = static_cast<int>(std::ceil(metres * SyntheticRoom::kTexelsPerMetre));
+  return std::max(2, (texels + kMultiple - 1) / kMultiple) * kMultiple;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Geometry.
+
+struct Box {
+  Eigen::Vector2d center;
+  double half_x, half_y, height;
+  double cos_yaw, sin_yaw;
+  int first_face;
+  Eigen::Vector3d sphere_center;
+  double sphere_radius;
+};
+
+struct BoxSpec {
+  double x, y, size_x, size_y, height, yaw_deg;
+};
+
+// The fixed layout: a cluster around the room centre, and boxes along the walls.
+constexpr BoxSpec kBoxes[] = {
+    {3.55, 2.65, 0.8, 0.6, 1.0, 0.0},  {4.45, 3.35, 0.6, 0.6, 1.6, 25.0},
+    {4.4, 2.45, 0.5, 0.4, 0.55, -15.0}, {3.5, 3.45, 0.45, 0.45, 0.75, 40.0},
+    {0.4, 3.0, 0.5, 1.2, 0.9, 0.0},     {7.5, 0.55, 0.6, 0.6, 1.3, 12.0},
+    {5.8, 5.6, 1.0, 0.5, 0.6, 0.0},     {1.2, 0.5, 0.7, 0.5, 0.8, -20.0},
+};
+
+SceneFace MakeFace(const Eigen::Vector3d& origin, const Eigen::Vector3d& u_edge,
+                   const Eigen::Vector3d& v_edge, const Eigen::Vector3d& normal, int box) {
+  SceneFace face;
+  face.origin = origin;
+  face.u_size = u_edge.norm();
+  face.v_size = v_edge.norm();
+  face.u_axis = u_edge / face.u_size;
+  face.v_axis = v_edge / face.v_size;
+  face.normal = normal.normalized();
+  face.box = box;
+  return face;
+}
+
+// A vertical face of the given width and height, with its bottom edge centred at `bottom`, seen
+// from `normal` (horizontal): u runs to the viewer's right, v up.
+SceneFace VerticalFace(const Eigen::Vector3d& bottom, const Eigen::Vector3d& normal, double width,
+                       double height, int box) {
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d right = (-normal).cross(up).normalized();
+  return MakeFace(bottom - right * (width / 2), right * width, up * height, normal, box);
+}
+
+struct Hit {
+  double t = std::numeric_limits<double>::infinity();
+  int face = -1;
+};
+
+// The room is convex and contains the camera: the ray leaves it through the nearest of the
+// three planes it moves towards.
+inline void CastRoom(const Eigen::Vector3d& c, const Eigen::Vector3d& d, Hit* hit) {
+  static constexpr double kHi[3] = {SyntheticRoom::kSizeX, SyntheticRoom::kSizeY,
+                                    SyntheticRoom::kSizeZ};
+  for (int k = 0; k < 3; ++k) {
+    double t;
+    int face;
+    if (d[k] > 0.0) {
+      t = (kHi[k] - c[k]) / d[k];
+      face = 2 * k + 1;
+    } else if (d[k] < 0.0) {
+      t = -c[k] / d[k];
+      face = 2 * k;
+    } else {
+      continue;
+    }
+    if (t > 0.0 && t < hit->t) {
+      hit->t = t;
+      hit->face = face;
+    }
+  }
+}
+
+// Slab test in the box frame; only entering hits count (a camera inside the box sees through).
+inline void CastBox(const Box& box, const Eigen::Vector3d& c, const Eigen::Vector3d& d,
+                    Hit* hit) {
+  const double qx = c.x() - box.center.x();
+  const double qy = c.y() - box.center.y();
+  const double o[3] = {box.cos_yaw * qx + box.sin_yaw * qy, -box.sin_yaw * qx + box.cos_yaw * qy,
+                       c.z()};
+  const double v[3] = {box.cos_yaw * d.x() + box.sin_yaw * d.y(),
+                       -box.sin_yaw * d.x() + box.cos_yaw * d.y(), d.z()};
+  const double lo[3] = {-box.half_x, -box.half_y, 0.0};
+  const double hi[3] = {box.half_x, box.half_y, box.height};
+  // Local faces: 0 -x, 1 +x, 2 -y, 3 +y, 4 top; entering through the bottom (5) is impossible
+  // from inside the room.
+  double t_near = -std::numeric_limits<double>::infinity();
+  double t_far = std::numeric_limits<double>::infinity();
+  int near_face = -1;
+  for (int k = 0; k < 3; ++k) {
+    if (v[k] == 0.0) {
+      if (o[k] < lo[k] || o[k] > hi[k]) return;
+      continue;
+    }
+    const double inv = 1.0 / v[k];
+    double t0 = (lo[k] - o[k]) * inv;
+    double t1 = (hi[k] - o[k]) * inv;
+    int face = k == 2 ? 5 : 2 * k;
+    if (t0 > t1) {
+      std::swap(t0, t1);
+      face = k == 2 ? 4 : 2 * k + 1;
+    }
+    if (t0 > t_near) {
+      t_near = t0;
+      near_face = face;
+    }
+    t_far = std::min(t_far, t1);
+  }
+  if (t_near > t_far || t_near <= 0.0 || t_near >= hit->t || near_face > 4) return;
+  hit->t = t_near;
+  hit->face = box.first_face + near_face;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Per-pixel rays of an image size and camera.
+
+struct PixelRays {
+  int width = 0;
+  int height = 0;
+  std::vector<double> params;
+  std::vector<Eigen::Vector2d> xy;  // Normalised image point of each pixel centre.
+  std::vector<uint8_t> valid;       // Whether Unproject succeeded.
+  std::vector<float> angle;         // Angular size of the pixel, rad.
+  std::vector<float> norm;          // |[x, y, 1]|.
+  int tiles_x = 0;
+  int tiles_y = 0;
+  std::vector<Eigen::Vector3d> tile_axis;  // Unit, camera frame.
+  std::vector<double> tile_half_angle;     // Every ray of the tile lies within this of the axis.
+
+  bool Matches(const RenderOptions& options) const {
+    return width == options.width && height == options.height &&
+           params == options.camera.params;
+  }
+};
+
+std::shared_ptr<const PixelRays> BuildRays(const RenderOptions& options) {
+  auto rays = std::make_shared<PixelRays>();
+  const int w = options.width;
+  const int h = options.height;
+  rays->width = w;
+  rays->height = h;
+  rays->params = options.camera.params;
+  rays->xy.assign(static_cast<size_t>(w) * h, Eigen::Vector2d::Zero());
+  rays->valid.assign(static_cast<size_t>(w) * h, 0);
+  rays->angle.assign(static_cast<size_t>(w) * h, 0.0f);
+  rays->norm.assign(static_cast<size_t>(w) * h, 1.0f);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      Eigen::Vector2d xy;
+      const size_t i = static_cast<size_t>(v) * w + u;
+      if (options.camera.Unproject(Eigen::Vector2d(u, v), &xy)) {
+        rays->xy[i] = xy;
+        rays->valid[i] = 1;
+      }
+    }
+  }
+  int num_invalid = 0;
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const size_t i = static_cast<size_t>(v) * w + u;
+      if (!rays->valid[i]) {
+        ++num_invalid;
+        continue;
+      }
+      // Central differences (one-sided at the border or beside an invalid pixel).
+      auto diff = [&](int du, int dv) {
+        const int u0 = std::max(0, u - du), u1 = std::min(w - 1, u + du);
+        const int v0 = std::max(0, v - dv), v1 = std::min(h - 1, v + dv);
+        const size_t i0 = static_cast<size_t>(v0) * w + u0;
+        const size_t i1 = static_cast<size_t>(v1) * w + u1;
+        const int steps = (u1 - u0) + (v1 - v0);
+        if (steps == 0 || !rays->valid[i0] || !rays->valid[i1]) return 0.0;
+        const Eigen::Vector3d n(rays->xy[i].x(), rays->xy[i].y(), 1.0);
+        const Eigen::Vector2d delta2 = (rays->xy[i1] - rays->xy[i0]) / steps;
+        const Eigen::Vector3d delta(delta2.x(), delta2.y(), 0.0);
+        // The part of the ray's change orthogonal to the ray, as an angle.
+        return (delta - n * (n.dot(delta) / n.squaredNorm())).norm() / n.norm();
+      };
+      const double au = diff(1, 0);
+      const double av = diff(0, 1);
+      rays->angle[i] = static_cast<float>(0.5 * (au + av));
+      rays->norm[i] = static_cast<float>(std::sqrt(1.0 + rays->xy[i].squaredNorm()));
+    }
+  }
+  LOG_IF(WARNING, num_invalid > 0) << num_invalid << " pixels of the " << w << "x" << h
+                                   << " image do not unproject; they render black";
+  rays->tiles_x = (w + kTileSize - 1) / kTileSize;
+  rays->tiles_y = (h + kTileSize - 1) / kTileSize;
+  for (int ty = 0; ty < rays->tiles_y; ++ty) {
+    for (int tx = 0; tx < rays->tiles_x; ++tx) {
+      const int u_end = std::min(w, (tx + 1) * kTileSize);
+      const int v_end = std::min(h, (ty + 1) * kTileSize);
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      float max_angle = 0.0f;
+      for (int v = ty * kTileSize; v < v_end; ++v) {
+        for (int u = tx * kTileSize; u < u_end; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          if (!rays->valid[i]) continue;
+          sum += Eigen::Vector3d(rays->xy[i].x(), rays->xy[i].y(), 1.0).normalized();
+          max_angle = std::max(max_angle, rays->angle[i]);
+        }
+      }
+      const Eigen::Vector3d axis = sum.norm() > 0 ? sum.normalized() : Eigen::Vector3d::UnitZ();
+      double half_angle = 0.0;
+      for (int v = ty * kTileSize; v < v_end; ++v) {
+        for (int u = tx * kTileSize; u < u_end; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          if (!rays->valid[i]) continue;
+          const Eigen::Vector3d n =
+              Eigen::Vector3d(rays->xy[i].x(), rays->xy[i].y(), 1.0).normalized();
+          half_angle = std::max(half_angle, std::acos(std::clamp(n.dot(axis), -1.0, 1.0)));
+        }
+      }
+      rays->tile_axis.push_back(axis);
+      // Supersampled rays reach half a pixel beyond the centres.
+      rays->tile_half_angle.push_back(half_angle + max_angle + 1e-6);
+    }
+  }
+  return rays;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Output helpers.
+
+bool WriteBytesAtomically(const std::string& path, const void* data, size_t size,
+                          std::string* error) {
+  const std::string temporary = path + ".tmp";
+  FILE* file = std::fopen(temporary.c_str(), "wb");
+  if (file == nullptr) {
+    *error = "cannot open '" + temporary + "' for writing";
+    return false;
+  }
+  const bool written = std::fwrite(data, 1, size, file) == size;
+  const bool closed = std::fclose(file) == 0;
+  if (!written || !closed) {
+    std::remove(temporary.c_str());
+    *error = "cannot write '" + temporary + "'";
+    return false;
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    std::remove(temporary.c_str());
+    *error = "cannot rename '" + temporary + "' to '" + path + "'";
+    return false;
+  }
+  return true;
+}
+
+bool WriteTextAtomically(const std::string& path, const std::string& text, std::string* error) {
+  return WriteBytesAtomically(path, text.data(), text.size(), error);
+}
+
+// The shortest decimal that reads back to the same double, with a decimal point.
+std::string FormatDouble(double value) {
+  char buffer[40];
+  for (int precision = 1; precision <= 17; ++precision) {
+    std::snprintf(buffer, sizeof(buffer), "%.*g", precision, value);
+    if (std::strtod(buffer, nullptr) == value) break;
+  }
+  std::string text = buffer;
+  if (text.find_first_of(".eEn") == std::string::npos) text += ".0";
+  return text;
+}
+
+}  // namespace
+
+// -----------------------------------------------------------------------------------------------
+
+bool RenderOptions::Check(std::string* error) const {
+  if (width < 8 || height < 8 || width > 8192 || height > 8192) {
+    *error = "image size must be in [8, 8192]^2, got " + std::to_string(width) + "x" +
+             std::to_string(height);
+  } else if (camera.model != CameraModel::kPinholeRadTan ||
+             camera.params.size() != static_cast<size_t>(PinholeRadTanModel::kNumParams)) {
+    *error = "the renderer needs a pinhole_radtan camera with 8 parameters";
+  } else if (!(camera.params[0] > 0.0) || !(camera.params[1] > 0.0)) {
+    *error = "focal lengths must be positive";
+  } else if (!(noise_sigma >= 0.0) || noise_sigma > 100.0) {
+    *error = "noise_sigma must be in [0, 100], got " + std::to_string(noise_sigma);
+  } else if (supersample < 1 || supersample > 4) {
+    *error = "supersample must be in [1, 4], got " + std::to_string(supersample);
+  } else {
+    return true;
+  }
+  return false;
+}
+
+RenderOptions DefaultRenderOptions(int width, int height) {
+  RenderOptions options;
+  const double scale = width / 640.0;
+  options.width = width;
+  options.height = height;
+  options.camera = Camera::PinholeRadTan(450.0 * scale, 450.0 * scale, (width - 1) / 2.0,
+                                         (height - 1) / 2.0, -0.05, 0.01, 0.0, 0.0);
+  return options;
+}
+
+struct SyntheticRoom::Impl {
+  RenderOptions options;
+  std::vector<SceneFace> faces;
+  std::vector<Box> boxes;
+  std::vector<MipTexture> textures;
+  std::shared_ptr<const PixelRays> rays;
+  mutable std::mutex other_rays_mutex;
+  mutable std::shared_ptr<const PixelRays> other_rays;
+
+  std::shared_ptr<const PixelRays> RaysFor(const RenderOptions& o) const {
+    if (rays->Matches(o)) return rays;
+    std::lock_guard<std::mutex> lock(other_rays_mutex);
+    if (other_rays == nullptr || !other_rays->Matches(o)) other_rays = BuildRays(o);
+    return other_rays;
+  }
+
+  // Per tile, a bit per box whose bounding sphere may meet one of the tile's rays.
+  std::vector<uint32_t> TileMasks(const PixelRays& r, const Rigid3d& T_world_camera) const {
+    std::vector<uint32_t> masks(r.tile_axis.size(), 0u);
+    const Eigen::Matrix3d R_camera_world = T_world_camera.R.transpose();
+    for (size_t b = 0; b < boxes.size(); ++b) {
+      const Eigen::Vector3d p = R_camera_world * (boxes[b].sphere_center - T_world_camera.t);
+      const double distance = p.norm();
+      const double radius = boxes[b].sphere_radius;
+      if (distance <= radius) {
+        for (uint32_t& m : masks) m |= 1u << b;
+        continue;
+      }
+      const Eigen::Vector3d direction = p / distance;
+      const double spread = std::asin(radius / distance) + 1e-9;
+      for (size_t t = 0; t < masks.size(); ++t) {
+        const double angle = std::acos(std::clamp(direction.dot(r.tile_axis[t]), -1.0, 1.0));
+        if (angle <= r.tile_half_angle[t] + spread) masks[t] |= 1u << b;
+      }
+    }
+    return masks;
+  }
+
+  Hit Cast(const Eigen::Vector3d& c, const Eigen::Vector3d& d, uint32_t mask) const {
+    Hit hit;
+    CastRoom(c, d, &hit);
+    while (mask != 0) {
+      const int b = __builtin_ctz(mask);
+      mask &= mask - 1;
+      CastBox(boxes[b], c, d, &hit);
+    }
+    return hit;
+  }
+
+  // The gray level seen along c + t d (d = R [x, y, 1], |d| = norm_d) by a ray whose pixel
+  // subtends `angle`.
+  float Shade(const Eigen::Vector3d& c, const Eigen::Vector3d& d, double norm_d, double angle,
+              uint32_t mask, int* face_out) const {
+    const Hit hit = Cast(c, d, mask);
+    *face_out = hit.face;
+    if (hit.face < 0) return 0.0f;
+    const SceneFace& face = faces[hit.face];
+    const Eigen::Vector3d q = c + hit.t * d - face.origin;
+    const double a = q.dot(face.u_axis);
+    const double b = q.dot(face.v_axis);
+    // The pixel's footprint on the surface: an ellipse of minor axis range * angle and major
+    // axis minor / cos(incidence), along the ray's projection onto the face.
+    const double minor = hit.t * norm_d * angle;
+    const double major = minor * norm_d / std::max(std::abs(face.normal.dot(d)), 0.02 * norm_d);
+    const MipTexture& texture = textures[hit.face];
+    const float fa = static_cast<float>(a);
+    const float fb = static_cast<float>(b);
+    if (major < 1.6 * minor) return texture.Sample(fa, fb, FastLog2(major * kTexelsPerMetre));
+    // Anisotropic filtering: k samples along the major axis, each at the mip level of its share
+    // of it (but no finer than the minor axis).
+    const int k = std::min(kMaxAnisotropy, static_cast<int>(std::ceil(major / minor)));
+    const double spacing = major / k;
+    const double du = d.dot(face.u_axis);
+    const double dv = d.dot(face.v_axis);
+    const double scale = spacing / std::sqrt(du * du + dv * dv);
+    const float step_a = static_cast<float>(du * scale);
+    const float step_b = static_cast<float>(dv * scale);
+    const float lod = FastLog2(std::max(spacing, minor) * kTexelsPerMetre);
+    float sum = 0.0f;
+    for (int j = 0; j < k; ++j) {
+      const float offset = j + 0.5f - 0.5f * k;
+      sum += texture.Sample(fa + offset * step_a, fb + offset * step_b, lod);
+    }
+    return sum / k;
+  }
+
+  cv::Mat Render(const Rigid3d& T_world_camera, const RenderOptions& o, int frame_index) const {
+    const std::shared_ptr<const PixelRays> r = RaysFor(o);
+    const int w = o.width;
+    const int h = o.height;
+    const std::vector<uint32_t> masks = TileMasks(*r, T_world_camera);
+    const Eigen::Matrix3d& R = T_world_camera.R;
+    const Eigen::Vector3d& c = T_world_camera.t;
+    cv::Mat values(h, w, CV_32F);
+    std::vector<int16_t> face_ids(static_cast<size_t>(w) * h, -1);
+    for (int v = 0; v < h; ++v) {
+      float* row = values.ptr<float>(v);
+      const uint32_t* tile_masks = masks.data() + static_cast<size_t>(v / kTileSize) * r->tiles_x;
+      for (int u = 0; u < w; ++u) {
+        const size_t i = static_cast<size_t>(v) * w + u;
+        if (!r->valid[i]) {
+          row[u] = 0.0f;
+          continue;
+        }
+        const Eigen::Vector2d& xy = r->xy[i];
+        const Eigen::Vector3d d = R.col(0) * xy.x() + R.col(1) * xy.y() + R.col(2);
+        int face;
+        row[u] = Shade(c, d, r->norm[i], r->angle[i], tile_masks[u / kTileSize], &face);
+        face_ids[i] = static_cast<int16_t>(face);
+      }
+    }
+
+    const int s = o.supersample;
+    if (s > 1) {
+      // Pixels with a 4-neighbour on another face straddle an edge: average s x s rays,
+      // interpolated from the neighbouring pixels' rays.
+      std::vector<uint8_t> edge(static_cast<size_t>(w) * h, 0);
+      for (int v = 0; v < h; ++v) {
+        for (int u = 0; u < w; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          if (u + 1 < w && face_ids[i] != face_ids[i + 1]) edge[i] = edge[i + 1] = 1;
+          if (v + 1 < h && face_ids[i] != face_ids[i + w]) edge[i] = edge[i + w] = 1;
+        }
+      }
+      for (int v = 0; v < h; ++v) {
+        for (int u = 0; u < w; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          if (!edge[i] || !r->valid[i]) continue;
+          const int u0 = std::max(0, u - 1), u1 = std::min(w - 1, u + 1);
+          const int v0 = std::max(0, v - 1), v1 = std::min(h - 1, v + 1);
+          const size_t iu0 = static_cast<size_t>(v) * w + u0, iu1 = static_cast<size_t>(v) * w + u1;
+          const size_t iv0 = static_cast<size_t>(v0) * w + u, iv1 = static_cast<size_t>(v1) * w + u;
+          if (!r->valid[iu0] || !r->valid[iu1] || !r->valid[iv0] || !r->valid[iv1]) continue;
+          const Eigen::Vector2d d_du = (r->xy[iu1] - r->xy[iu0]) / (u1 - u0);
+          const Eigen::Vector2d d_dv = (r->xy[iv1] - r->xy[iv0]) / (v1 - v0);
+          const uint32_t mask =
+              masks[static_cast<size_t>(v / kTileSize) * r->tiles_x + u / kTileSize];
+          const double angle = r->angle[i] / s;
+          double sum = 0.0;
+          for (int sy = 0; sy < s; ++sy) {
+            for (int sx = 0; sx < s; ++sx) {
+              const double du = (sx + 0.5) / s - 0.5;
+              const double dv = (sy + 0.5) / s - 0.5;
+              const Eigen::Vector2d xy = r->xy[i] + du * d_du + dv * d_dv;
+              const Eigen::Vector3d d = R.col(0) * xy.x() + R.col(1) * xy.y() + R.col(2);
+              int face;
+              sum += Shade(c, d, r->norm[i], angle, mask, &face);
+            }
+          }
+          values.at<float>(v, u) = static_cast<float>(sum / (s * s));
+        }
+      }
+    }
+
+    if (o.noise_sigma > 0.0) {
+      Rng rng(MixSeed(o.seed, 0x4E015Eull + static_cast<uint64_t>(frame_index)));
+      const float sigma = static_cast<float>(o.noise_sigma);
+      for (int v = 0; v < h; ++v) {
+        float* row = values.ptr<float>(v);
+        for (int u = 0; u < w; ++u) row[u] += sigma * static_cast<float>(rng.Gaussian());
+      }
+    }
+    cv::Mat image;
+    values.convertTo(image, CV_8U);  // Rounds and saturates.
+    return image;
+  }
+};
+
+SyntheticRoom::SyntheticRoom(const RenderOptions& options) : impl_(std::make_unique<Impl>()) {
+  std::string error;
+  CHECK(options.Check(&error)) << error;
+  impl_->options = options;
+  std::vector<SceneFace>& faces = impl_->faces;
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX();
+  const Eigen::Vector3d ey = Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d ez = Eigen::Vector3d::UnitZ();
+  // Room: x = 0, x = X, y = 0, y = Y, floor, ceiling, normals inwards.
+  faces.push_back(VerticalFace(Eigen::Vector3d(0, kSizeY / 2, 0), ex, kSizeY, kSizeZ, -1));
+  faces.push_back(VerticalFace(Eigen::Vector3d(kSizeX, kSizeY / 2, 0), -ex, kSizeY, kSizeZ, -1));
+  faces.push_back(VerticalFace(Eigen::Vector3d(kSizeX / 2, 0, 0), ey, kSizeX, kSizeZ, -1));
+  faces.push_back(VerticalFace(Eigen::Vector3d(kSizeX / 2, kSizeY, 0), -ey, kSizeX, kSizeZ, -1));
+  faces.push_back(MakeFace(Eigen::Vector3d::Zero(), ex * kSizeX, ey * kSizeY, ez, -1));
+  faces.push_back(
+      MakeFace(Eigen::Vector3d(0, 0, kSizeZ), ex * kSizeX, ey * kSizeY, -ez, -1));
+  CHECK_EQ(faces.size(), static_cast<size_t>(kNumRoomFaces));
+  static_assert(sizeof(kBoxes) / sizeof(kBoxes[0]) <= 32, "tile masks hold 32 boxes");
+  for (const BoxSpec& spec : kBoxes) {
+    Box box;
+    const int index = static_cast<int>(impl_->boxes.size());
+    box.center = Eigen::Vector2d(spec.x, spec.y);
+    box.half_x = spec.size_x / 2;
+    box.half_y = spec.size_y / 2;
+    box.height = spec.height;
+    box.cos_yaw = std::cos(spec.yaw_deg * kDeg);
+    box.sin_yaw = std::sin(spec.yaw_deg * kDeg);
+    box.first_face = static_cast<int>(faces.size());
+    box.sphere_center = Eigen::Vector3d(spec.x, spec.y, spec.height / 2);
+    box.sphere_radius =
+        std::sqrt(box.half_x * box.half_x + box.half_y * box.half_y + spec.height * spec.height / 4);
+    const Eigen::Vector3d bx(box.cos_yaw, box.sin_yaw, 0.0);  // Box axes in the world.
+    const Eigen::Vector3d by(-box.sin_yaw, box.cos_yaw, 0.0);
+    const Eigen::Vector3d base(spec.x, spec.y, 0.0);
+    // In the order of CastBox's local faces: -x, +x, -y, +y, top.
+    faces.push_back(VerticalFace(base - bx * box.half_x, -bx, spec.size_y, spec.height, index));
+    faces.push_back(VerticalFace(base + bx * box.half_x, bx, spec.size_y, spec.height, index));
+    faces.push_back(VerticalFace(base - by * box.half_y, -by, spec.size_x, spec.height, index));
+    faces.push_back(VerticalFace(base + by * box.half_y, by, spec.size_x, spec.height, index));
+    faces.push_back(MakeFace(base - bx * box.half_x - by * box.half_y + ez * spec.height,
+                             bx * spec.size_x, by * spec.size_y, ez, index));
+    impl_->boxes.push_back(box);
+  }
+  impl_->textures.reserve(faces.size());
+  for (size_t f = 0; f < faces.size(); ++f) {
+    const cv::Mat texture = GenerateTexture(PaddedTexels(faces[f].u_size),
+                                            PaddedTexels(faces[f].v_size), MixSeed(options.seed, f));
+    impl_->textures.emplace_back(texture);
+  }
+  impl_->rays = BuildRays(options);
+}
+
+SyntheticRoom::~SyntheticRoom() = default;
+SyntheticRoom::SyntheticRoom(SyntheticRoom&&) noexcept = default;
+SyntheticRoom& SyntheticRoom::operator=(SyntheticRoom&&) noexcept = default;
+
+const RenderOptions& SyntheticRoom::options() const { return impl_->options; }
+const std::vector<SceneFace>& SyntheticRoom::faces() const { return impl_->faces; }
+int SyntheticRoom::num_boxes() const { return static_cast<int>(impl_->boxes.size()); }
+
+bool SyntheticRoom::IsFree(const Eigen::Vector3d& p, double margin) const {
+  if (p.x() < margin || p.y() < margin || p.z() < margin || p.x() > kSizeX - margin ||
+      p.y() > kSizeY - margin || p.z() > kSizeZ - margin) {
+    return false;
+  }
+  for (const Box& box : impl_->boxes) {
+    const double qx = p.x() - box.center.x();
+    const double qy = p.y() - box.center.y();
+    const double lx = box.cos_yaw * qx + box.sin_yaw * qy;
+    const double ly = -box.sin_yaw * qx + box.cos_yaw * qy;
+    const double dx = std::max(std::abs(lx) - box.half_x, 0.0);
+    const double dy = std::max(std::abs(ly) - box.half_y, 0.0);
+    const double dz = std::max({p.z() - box.height, -p.z(), 0.0});
+    if (dx * dx + dy * dy + dz * dz <= margin * margin) return false;  // Also inside.
+  }
+  return true;
+}
+
+cv::Mat SyntheticRoom::Render(const Rigid3d& T_world_camera, int frame_index) const {
+  return impl_->Render(T_world_camera, impl_->options, frame_index);
+}
+
+cv::Mat SyntheticRoom::Render(const Rigid3d& T_world_camera, const RenderOptions& options,
+                              int frame_index) const {
+  std::string error;
+  CHECK(options.Check(&error)) << error;
+  return impl_->Render(T_world_camera, options, frame_index);
+}
+
+cv::Mat SyntheticRoom::RenderDepth(const Rigid3d& T_world_camera) const {
+  const PixelRays& r = *impl_->rays;
+  const std::vector<uint32_t> masks = impl_->TileMasks(r, T_world_camera);
+  const Eigen::Matrix3d& R = T_world_camera.R;
+  cv::Mat depth(r.height, r.width, CV_64F, cv::Scalar(0.0));
+  for (int v = 0; v < r.height; ++v) {
+    double* row = depth.ptr<double>(v);
+    for (int u = 0; u < r.width; ++u) {
+      const size_t i = static_cast<size_t>(v) * r.width + u;
+      if (!r.valid[i]) continue;
+      const Eigen::Vector3d d = R.col(0) * r.xy[i].x() + R.col(1) * r.xy[i].y() + R.col(2);
+      const Hit hit = impl_->Cast(T_world_camera.t, d,
+                                  masks[static_cast<size_t>(v / kTileSize) * r.tiles_x +
+                                        u / kTileSize]);
+      if (hit.face >= 0) row[u] = hit.t;
+    }
+  }
+  return depth;
+}
+
+bool SyntheticRoom::Depth(const Rigid3d& T_world_camera, const Eigen::Vector2d& pixel,
+                          double* depth) const {
+  Eigen::Vector2d xy;
+  if (!impl_->options.camera.Unproject(pixel, &xy)) return false;
+  const Eigen::Vector3d d = T_world_camera.R * Eigen::Vector3d(xy.x(), xy.y(), 1.0);
+  int face;
+  return CastRay(T_world_camera.t, d, depth, &face);
+}
+
+bool SyntheticRoom::CastRay(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+                            double* t, int* face) const {
+  const uint32_t all = (impl_->boxes.size() >= 32) ? ~0u : ((1u << impl_->boxes.size()) - 1u);
+  const Hit hit = impl_->Cast(origin, direction, all);
+  if (hit.face < 0) return false;
+  *t = hit.t;
+  *face = hit.face;
+  return true;
+}
+
+// -----------------------------------------------------------------------------------------------
+// Trajectories.
+
+const char* RenderScenarioName(RenderScenario scenario) {
+  switch (scenario) {
+    case RenderScenario::kExplore:
+      return "explore";
+    case RenderScenario::kLoops:
+      return "loops";
+    case RenderScenario::kTurn90:
+      return "turn90";
+    case RenderScenario::kLong:
+      return "long";
+  }
+  return "unknown";
+}
+
+bool ParseRenderScenario(const std::string& name, RenderScenario* out) {
+  for (RenderScenario s : {RenderScenario::kExplore, RenderScenario::kLoops,
+                           RenderScenario::kTurn90, RenderScenario::kLong}) {
+    if (name == RenderScenarioName(s)) {
+      *out = s;
+      return true;
+    }
+  }
+  return false;
+}
+
+namespace {
+
+constexpr int kLoopLapFrames = 540;
+
+int DefaultFrames(RenderScenario scenario) {
+  switch (scenario) {
+    case RenderScenario::kExplore:
+      return 300;
+    case RenderScenario::kLoops:
+      return 3 * kLoopLapFrames;
+    case RenderScenario::kTurn90:
+      return 300;
+    case RenderScenario::kLong:
+      return 3000;
+  }
+  return 300;
+}
+
+// A frame of a trajectory before the heading is known: the camera looks `yaw_offset` to the
+// left of the direction of travel.
+struct PathFrame {
+  Eigen::Vector3d position;
+  double yaw_offset = 0.0;
+  double pitch = 0.0;  // Up positive.
+  double roll = 0.0;
+};
+
+// A closed planar curve u -> xy, possibly changing slowly with time t.
+using Curve = std::function<Eigen::Vector2d(double u, double t)>;
+
+// Walks along a curve by arc length.
+class CurveWalker {
+ public:
+  CurveWalker(Curve curve, double u) : curve_(std::move(curve)), u_(u) {}
+  void Advance(double distance, double t) {
+    constexpr int kSubsteps = 8;
+    constexpr double kH = 1e-5;
+    for (int k = 0; k < kSubsteps; ++k) {
+      const double speed = (curve_(u_ + kH, t) - curve_(u_ - kH, t)).norm() / (2 * kH);
+      u_ += distance / kSubsteps / speed;
+    }
+  }
+  Eigen::Vector2d Point(double t) const { return curve_(u_, t); }
+
+ private:
+  Curve curve_;
+  double u_;
+};
+
+// The polar superellipse r(u) = (cos^4 u / a^4 + sin^4 u / b^4)^(-1/4): a rounded rectangle.
+Eigen::Vector2d SuperEllipse(double u, double a, double b) {
+  const double c = std::cos(u);
+  const double s = std::sin(u);
+  const double ca = c / a;
+  const double sb = s / b;
+  const double r = std::pow(ca * ca * ca * ca + sb * sb * sb * sb, -0.25);
+  return Eigen::Vector2d(4.0 + r * c, 3.0 + r * s);
+}
+
+double WrapAngle(double angle) { return std::atan2(std::sin(angle), std::cos(angle)); }
+
+double Wave(double t, double period, double phase = 0.0) {
+  return std::sin(2.0 * kPi * t / period + phase);
+}
+
+std::vector<PathFrame> ExplorePath(int n) {
+  std::vector<PathFrame> frames(n);
+  CurveWalker walker([](double u, double) { return SuperEllipse(u, 2.6, 1.65); }, -kPi / 2);
+  for (int i = 0; i < n; ++i) {
+    const double t = i / kFrameRate;
+    if (i > 0) walker.Advance(0.015 * (1.0 + 0.2 * Wave(t, 9.0)), t);
+    const Eigen::Vector2d xy = walker.Point(t);
+    frames[i].position = Eigen::Vector3d(xy.x(), xy.y(), 1.45 + 0.15 * Wave(t, 11.0));
+    frames[i].yaw_offset = (90.0 + 50.0 * Wave(t, 13.0)) * kDeg;
+    frames[i].pitch = (-8.0 + 4.0 * Wave(t, 7.0)) * kDeg;
+    frames[i].roll = 1.5 * kDeg * Wave(t, 5.0);
+  }
+  return frames;
+}
+
+std::vector<PathFrame> LoopsPath(int n) {
+  // Clockwise around the ellipse; the modulations divide the lap time (18 s), so that every lap
+  // repeats the first.
+  const auto ellipse = [](double u, double) {
+    return Eigen::Vector2d(4.0 + 2.0 * std::cos(-u), 3.0 + 1.45 * std::sin(-u));
+  };
+  double perimeter = 0.0;
+  constexpr int kSegments = 20000;
+  for (int k = 0; k < kSegments; ++k) {
+    perimeter += (ellipse(2 * kPi * (k + 1) / kSegments, 0) - ellipse(2 * kPi * k / kSegments, 0))
+                     .norm();
+  }
+  const double step = perimeter / kLoopLapFrames;
+  const double lap_seconds = kLoopLapFrames / kFrameRate;
+  std::vector<PathFrame> frames(n);
+  CurveWalker walker(ellipse, 0.0);
+  for (int i = 0; i < n; ++i) {
+    const double t = i / kFrameRate;
+    if (i > 0) walker.Advance(step, t);
+    const Eigen::Vector2d xy = walker.Point(t);
+    frames[i].position = Eigen::Vector3d(xy.x(), xy.y(), 1.35 + 0.1 * Wave(t, lap_seconds / 3));
+    frames[i].yaw_offset = (-90.0 + 12.0 * Wave(t, lap_seconds / 2)) * kDeg;
+    frames[i].pitch = (-12.0 + 3.0 * Wave(t, lap_seconds / 4)) * kDeg;
+    frames[i].roll = 1.0 * kDeg * Wave(t, lap_seconds / 5);
+  }
+  return frames;
+}
+
+std::vector<PathFrame> Turn90Path(int n) {
+  constexpr double kLegY = 4.6;
+  constexpr double kTurnX = 6.3;
+  constexpr double kRadius = 0.3;
+  constexpr double kArc = kRadius * kPi / 2;
+  constexpr double kLeg1Max = kTurnX - 1.2;           // Leg 1 starts at x >= 1.2.
+  constexpr double kLeg2Max = kLegY - kRadius - 1.3;  // Leg 2 ends at y >= 1.3.
+  const int turn_frames = std::max(1, std::min(30, n / 3));
+  const int before = (n - turn_frames) / 2;
+  const int after = n - turn_frames - before;
+  const double step = kArc / turn_frames;
+  const double step1 = std::min(step, kLeg1Max / std::max(before, 1));
+  const double step2 = std::min(step, kLeg2Max / std::max(after, 1));
+  std::vector<PathFrame> frames(n);
+  for (int i = 0; i < n; ++i) {
+    double s;  // Arc length from the start of the turn.
+    if (i <= before) {
+      s = -(before - i) * step1;
+    } else if (i <= before + turn_frames) {
+      s = (i - before) * step;
+    } else {
+      s = kArc + (i - before - turn_frames) * step2;
+    }
+    Eigen::Vector2d xy;
+    if (s < 0.0) {
+      xy = Eigen::Vector2d(kTurnX + s, kLegY);
+    } else if (s <= kArc) {
+      const double angle = kPi / 2 - s / kRadius;
+      xy = Eigen::Vector2d(kTurnX, kLegY - kRadius) +
+           kRadius * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+    } else {
+      xy = Eigen::Vector2d(kTurnX + kRadius, kLegY - kRadius - (s - kArc));
+    }
+    frames[i].position = Eigen::Vector3d(xy.x(), xy.y(), 1.4);
+    frames[i].yaw_offset = -90.0 * kDeg;
+    frames[i].pitch = -10.0 * kDeg;
+  }
+  return frames;
+}
+
+std::vector<PathFrame> LongPath(int n) {
+  const Curve curve = [](double u, double t) {
+    return SuperEllipse(-u, 2.5 + 0.2 * Wave(t, 47.0), 1.5 + 0.15 * Wave(t, 61.0));
+  };
+  std::vector<PathFrame> frames(n);
+  CurveWalker walker(curve, 0.0);
+  for (int i = 0; i < n; ++i) {
+    const double t = i / kFrameRate;
+    if (i > 0) walker.Advance(0.015 * (1.0 + 0.15 * Wave(t, 11.0)), t);
+    const Eigen::Vector2d xy = walker.Point(t);
+    frames[i].position = Eigen::Vector3d(xy.x(), xy.y(), 1.4 + 0.25 * Wave(t, 29.0));
+    frames[i].yaw_offset = (90.0 + 60.0 * Wave(t, 17.0)) * kDeg;
+    frames[i].pitch = (-5.0 + 6.0 * Wave(t, 13.0)) * kDeg;
+    frames[i].roll = 2.0 * kDeg * Wave(t, 7.3);
+  }
+  return frames;
+}
+
+// Camera to world for a camera looking along yaw (from +x towards +y) and pitch (up), rolled
+// about its optical axis. Camera axes: x right, y down, z forward.
+Eigen::Matrix3d LookRotation(double yaw, double pitch, double roll) {
+  const Eigen::Vector3d forward(std::cos(yaw) * std::cos(pitch), std::sin(yaw) * std::cos(pitch),
+                                std::sin(pitch));
+  const Eigen::Vector3d right0(std::sin(yaw), -std::cos(yaw), 0.0);
+  const Eigen::Vector3d down0 = forward.cross(right0);
+  Eigen::Matrix3d R;
+  R.col(0) = std::cos(roll) * right0 + std::sin(roll) * down0;
+  R.col(1) = -std::sin(roll) * right0 + std::cos(roll) * down0;
+  R.col(2) = forward;
+  return R;
+}
+
+// Small smooth shake: three sinusoids (0.7-3 Hz) per degree of freedom, the same every run.
+class Jitter {
+ public:
+  explicit Jitter(uint64_t seed) {
+    Rng rng(seed);
+    for (Component& c : components_) {
+      c.frequency = rng.Uniform(0.7, 3.0);
+      c.phase = rng.Uniform(0.0, 2 * kPi);
+      c.amplitude = rng.Uniform(0.5, 1.0);
+    }
+  }
+  // Position (m) and rotation vector (rad, camera frame) offsets at time t.
+  void At(double t, Eigen::Vector3d* position, Eigen::Vector3d* rotation) const {
+    constexpr double kPositionScale = 0.6e-3;
+    constexpr double kRotationScale = 0.05 * kDeg;
+    for (int dof = 0; dof < 6; ++dof) {
+      double sum = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const Component& c = components_[dof * 3 + k];
+        sum += c.amplitude * std::sin(2 * kPi * c.frequency * t + c.phase);
+      }
+      if (dof < 3) {
+        (*position)[dof] = kPositionScale * sum;
+      } else {
+        (*rotation)[dof - 3] = kRotationScale * sum;
+      }
+    }
+  }
+
+ private:
+  struct Component {
+    double frequency, phase, amplitude;
+  };
+  std::array<Component, 18> components_;
+};
+
+}  // namespace
+
+int DefaultFrameCount(RenderScenario scenario) { return DefaultFrames(scenario); }
+
+Trajectory MakeTrajectory(RenderScenario scenario, int num_frames) {
+  const int n = num_frames > 0 ? num_frames : DefaultFrames(scenario);
+  std::vector<PathFrame> path;
+  switch (scenario) {
+    case RenderScenario::kExplore:
+      path = ExplorePath(n);
+      break;
+    case RenderScenario::kLoops:
+      path = LoopsPath(n);
+      break;
+    case RenderScenario::kTurn90:
+      path = Turn90Path(n);
+      break;
+    case RenderScenario::kLong:
+      path = LongPath(n);
+      break;
+  }
+  const Jitter jitter(0x7A3E57ull + static_cast<uint64_t>(scenario));
+  // The direction of travel: central differences, extrapolated linearly at the ends (so that
+  // the first frame turns like the others), kept through a standstill.
+  auto segment_heading = [&](int i, double fallback) {  // Of the segment from i to i + 1.
+    const Eigen::Vector3d step = path[i + 1].position - path[i].position;
+    return step.head<2>().norm() > 1e-9 ? std::atan2(step.y(), step.x()) : fallback;
+  };
+  std::vector<double> headings(n, 0.0);
+  for (int i = 1; i + 1 < n; ++i) {
+    const Eigen::Vector3d step = path[i + 1].position - path[i - 1].position;
+    headings[i] =
+        step.head<2>().norm() > 1e-9 ? std::atan2(step.y(), step.x()) : headings[i - 1];
+  }
+  if (n >= 3) {
+    const double h0 = segment_heading(0, headings[1]);
+    headings[0] = h0 - 0.5 * WrapAngle(segment_heading(1, headings[1]) - h0);
+    const double h1 = segment_heading(n - 2, headings[n - 2]);
+    headings[n - 1] = h1 + 0.5 * WrapAngle(h1 - segment_heading(n - 3, headings[n - 2]));
+  } else if (n == 2) {
+    headings[0] = headings[1] = segment_heading(0, 0.0);
+  }
+  Trajectory trajectory(n);
+  for (int i = 0; i < n; ++i) {
+    const double heading = headings[i];
+    const double t = i / kFrameRate;
+    Eigen::Vector3d dp = Eigen::Vector3d::Zero();
+    Eigen::Vector3d dr = Eigen::Vector3d::Zero();
+    jitter.At(t, &dp, &dr);
+    StampedPose& pose = trajectory[i];
+    pose.timestamp = t;
+    pose.T_world_camera.R =
+        LookRotation(heading + path[i].yaw_offset, path[i].pitch, path[i].roll) * ExpSO3(dr);
+    pose.T_world_camera.t = path[i].position + dp;
+  }
+  return trajectory;
+}
+
+// -----------------------------------------------------------------------------------------------
+// Sequences.
+
+bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
+                   const RenderOptions& options, const std::string& dir, std::string* error,
+                   WriteSequenceStats* stats) {
+  using Clock = std::chrono::steady_clock;
+  if (!options.Check(error)) return false;
+  std::error_code ec;
+  std::filesystem::create_directories(dir + "/rgb", ec);
+  if (ec) {
+    *error = "cannot create directory '" + dir + "/rgb': " + ec.message();
+    return false;
+  }
+  WriteSequenceStats local_stats;
+  std::string rgb_txt = "# timestamp filename\n";
+  std::string groundtruth_txt = "# timestamp tx ty tz qx qy qz qw\n";
+  std::vector<uchar> png;
+  for (size_t i = 0; i < trajectory.size(); ++i) {
+    const StampedPose& pose = trajectory[i];
+    const Clock::time_point start = Clock::now();
+    const cv::Mat image = room.Render(pose.T_world_camera, options, static_cast<int>(i));
+    const Clock::time_point rendered = Clock::now();
+    char name[32];
+    std::snprintf(name, sizeof(name), "rgb/%06zu.png", i);
+    const std::string path = dir + "/" + name;
+    if (!cv::imencode(".png", image, png)) {
+      *error = "cannot encode '" + path + "' as PNG";
+      return false;
+    }
+    if (!WriteBytesAtomically(path, png.data(), png.size(), error)) return false;
+    local_stats.render_seconds += std::chrono::duration<double>(rendered - start).count();
+    local_stats.write_seconds += std::chrono::duration<double>(Clock::now() - rendered).count();
+    ++local_stats.frames;
+
+    char line[256];
+    std::snprintf(line, sizeof(line), "%.6f %s\n", pose.timestamp, name);
+    rgb_txt += line;
+    Eigen::Quaterniond q(pose.T_world_camera.R);
+    q.normalize();
+    if (q.w() < 0.0) q.coeffs() = -q.coeffs();
+    const Eigen::Vector3d& t = pose.T_world_camera.t;
+    std::snprintf(line, sizeof(line), "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n",
+                  pose.timestamp, t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
+    groundtruth_txt += line;
+  }
+  const std::vector<double>& k = options.camera.params;
+  std::string calibration = "%YAML:1.0\n";
+  calibration += "width: " + std::to_string(options.width) + "\n";
+  calibration += "height: " + std::to_string(options.height) + "\n";
+  const char* kNames[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"};
+  for (int j = 0; j < PinholeRadTanModel::kNumParams; ++j) {
+    calibration += std::string(kNames[j]) + ": " + FormatDouble(k[j]) + "\n";
+  }
+  if (!WriteTextAtomically(dir + "/rgb.txt", rgb_txt, error) ||
+      !WriteTextAtomically(dir + "/groundtruth.txt", groundtruth_txt, error) ||
+      !WriteTextAtomically(dir + "/calibration.yaml", calibration, error)) {
+    return false;
+  }
+  if (stats != nullptr) *stats = local_stats;
+  return true;
+}
+
+}  // namespace rba

@@ -1,0 +1,187 @@
+// A deterministic ray-casting renderer of a textured room with boxes, with exact ground truth:
+// the project's built-in image input for the frontend and its end-to-end tests.
+//
+// Scene (world frame: z up, metres): a box-shaped room [0, 8] x [0, 6] x [0, 3] whose four walls,
+// floor and ceiling are textured planes, and eight boxes standing on the floor (four in a
+// cluster around the room centre (4, 3), four near the walls; some rotated about z), each a set
+// of five textured planar faces. The layout is fixed, so that the trajectories of
+// MakeTrajectory fit every room; the seed chooses the textures.
+//
+// Textures are procedural and deterministic from the seed (a SplitMix64 stream per face, no
+// standard-library distributions, so the images are the same on every platform with IEEE
+// doubles): a smooth low-frequency base, then rectangles, checker fragments, ellipses and
+// rotated quadrilaterals from 0.6 m down to 2.5 cm, each contrasting with what it is painted on,
+// and a fine grain. They are stored at kTexelsPerMetre with a mip pyramid.
+//
+// Rendering: each pixel's ray comes from Camera::Unproject (so the image has the camera's lens
+// distortion; the rays of an image size and camera are computed once and cached), is
+// intersected with every planar face (nearest hit: boxes occlude walls and each other; boxes
+// are culled per 16 x 16 tile by their bounding spheres) and samples the face's texture
+// trilinearly at the mip level of the pixel's footprint on the surface, which removes texture
+// aliasing on distant or oblique surfaces. Pixels on a geometric edge (a neighbour sees another
+// face) are supersampled with supersample x supersample rays. Output is 8-bit gray, with
+// optional Gaussian noise drawn from a stream seeded by (seed, frame index). A 640 x 480 frame
+// takes ~10 ms on one core.
+//
+// Pixel convention: integer pixel coordinates are pixel centres (the default cx = 319.5 is the
+// centre of a 640-wide image). Depth is the z coordinate in the camera frame, so the point of
+// pixel (u, v) is p_camera = depth * [x, y, 1] with (x, y) = Camera::Unproject((u, v)).
+//
+//   RenderOptions options;                      // 640 x 480, fx = fy = 450, mild distortion
+//   SyntheticRoom room(options);                // builds the textures (~0.5 s)
+//   Trajectory trajectory = MakeTrajectory(RenderScenario::kExplore);
+//   cv::Mat image = room.Render(trajectory[0].T_world_camera);
+//   cv::Mat depth = room.RenderDepth(trajectory[0].T_world_camera);
+//   WriteSequence(room, trajectory, options, "/tmp/explore", &error);  // TUM layout
+#ifndef FRONTEND_SYNTHETIC_RENDERER_H_
+#define FRONTEND_SYNTHETIC_RENDERER_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "rba/camera.h"
+#include "rba/se3.h"
+#include "rba/stamped_pose.h"
+
+namespace rba {
+
+struct RenderOptions {
+  int width = 640;
+  int height = 480;
+  // Must be a PinholeRadTan camera.
+  Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, -0.05, 0.01, 0.0, 0.0);
+  // Scene textures (SyntheticRoom) and pixel noise.
+  uint64_t seed = 1;
+  // Standard deviation of the Gaussian pixel noise, gray levels (0: none).
+  double noise_sigma = 0.0;
+  // Rays per axis for pixels on a geometric edge (1: one ray per pixel everywhere), in [1, 4].
+  int supersample = 2;
+
+  // False with a message when a field is out of range or the camera is not PinholeRadTan.
+  bool Check(std::string* error) const;
+};
+
+// The default options at another image size: the default camera scaled by width / 640 (focal
+// lengths) with the principal point at the image centre ((width - 1) / 2, (height - 1) / 2).
+RenderOptions DefaultRenderOptions(int width, int height);
+
+// A textured planar rectangle of the scene: the points origin + a u_axis + b v_axis with
+// a in [0, u_size], b in [0, v_size], seen from the side of `normal`.
+struct SceneFace {
+  Eigen::Vector3d origin;
+  Eigen::Vector3d u_axis;  // Unit.
+  Eigen::Vector3d v_axis;  // Unit, orthogonal to u_axis.
+  Eigen::Vector3d normal;  // Unit, towards the free space.
+  double u_size = 0.0;
+  double v_size = 0.0;
+  int box = -1;  // The box the face belongs to; -1 for the room's walls, floor and ceiling.
+};
+
+// The scene and its textures. Immutable after construction: all methods are const and safe to
+// call from several threads. Movable, not copyable (the textures take ~40 MB).
+class SyntheticRoom {
+ public:
+  static constexpr double kSizeX = 8.0;  // Room extent along x, m.
+  static constexpr double kSizeY = 6.0;
+  static constexpr double kSizeZ = 3.0;  // Floor at z = 0, ceiling at z = kSizeZ.
+  static constexpr double kTexelsPerMetre = 200.0;
+
+  // Builds the textures from options.seed and caches the rays of options' image. CHECKs that
+  // options.Check() passes (a programmer error otherwise).
+  explicit SyntheticRoom(const RenderOptions& options = RenderOptions());
+  ~SyntheticRoom();
+  SyntheticRoom(SyntheticRoom&&) noexcept;
+  SyntheticRoom& operator=(SyntheticRoom&&) noexcept;
+
+  const RenderOptions& options() const;
+  // The room's six faces first (x = 0, x = kSizeX, y = 0, y = kSizeY, floor, ceiling), then
+  // five per box (its four sides and its top).
+  const std::vector<SceneFace>& faces() const;
+  int num_boxes() const;
+
+  // True if p is inside the room and outside every box, at least `margin` from all of them.
+  bool IsFree(const Eigen::Vector3d& p_world, double margin) const;
+
+  // The view from a camera pose inside the room (CV_8UC1, options() size and camera), with
+  // options().noise_sigma noise from the stream of (options().seed, frame_index). A box that
+  // contains the camera is not drawn; outside the room the image is black.
+  cv::Mat Render(const Rigid3d& T_world_camera, int frame_index = 0) const;
+  // The same scene through other image options (size, camera, noise, supersampling); the rays
+  // of the last such options are cached. options.seed seeds only the noise here.
+  cv::Mat Render(const Rigid3d& T_world_camera, const RenderOptions& options,
+                 int frame_index) const;
+
+  // Depth (z in the camera frame, m) of each pixel centre of options()' image, CV_64FC1, 0 where
+  // nothing is hit. Exactly the geometry that Render samples at pixel centres.
+  cv::Mat RenderDepth(const Rigid3d& T_world_camera) const;
+  // Depth at any (sub-)pixel of options()' camera; false if Unproject fails or nothing is hit.
+  bool Depth(const Rigid3d& T_world_camera, const Eigen::Vector2d& pixel, double* depth) const;
+
+  // The nearest face hit by the ray origin + t direction, t > 0: t and the face index into
+  // faces(). False if nothing is hit.
+  bool CastRay(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction, double* t,
+               int* face) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Camera trajectories (T_world_camera at 30 Hz: timestamps i / 30 s) through the room, smooth,
+// with a small deterministic jitter (~1 mm, ~0.1 deg at 1-3 Hz). Each keeps the camera at least
+// 0.3 m from every surface and box and at least ~1 m from whatever it looks at, and starts with
+// a sideways translation (parallax for a monocular initialiser within the first 20 frames).
+//
+//  - kExplore: counter-clockwise around the box cluster on a rounded rectangle ~1.35 m from the
+//    walls at ~1.5 cm per frame, looking inwards at the boxes with the walls behind them and
+//    sweeping +-50 deg about the sideways direction (so the motion always has parallax).
+//    Default 300 frames (~4.5 m).
+//  - kLoops: clockwise laps of an ellipse (semi-axes 2.0 and 1.45 m) around the box cluster,
+//    looking inwards, 540 frames a lap (~2 cm per frame). Default 1620 frames: 3 laps.
+//  - kTurn90: a straight leg along y = 4.6 looking sideways at the box cluster, a sharp right
+//    turn of 90 deg in 30 frames (1 s, radius 0.3 m), then a straight leg along x = 6.6. The
+//    turn is in the middle of the trajectory; legs at ~1.6 cm per frame (slower if num_frames
+//    would not fit the room). Default 300 frames.
+//  - kLong: clockwise laps of a slowly breathing rounded rectangle ~1.3-1.7 m from the walls at
+//    ~1.5 cm per frame, looking outwards at the walls and the boxes along them, sweeping +-60
+//    deg, with height and pitch varying. Default 3000 frames (~45 m, ~3 laps).
+enum class RenderScenario { kExplore, kLoops, kTurn90, kLong };
+
+// "explore", "loops", "turn90" or "long".
+const char* RenderScenarioName(RenderScenario scenario);
+// Parses a name of RenderScenarioName; false (and *out untouched) on anything else.
+bool ParseRenderScenario(const std::string& name, RenderScenario* out);
+// The scenario's default length (see above).
+int DefaultFrameCount(RenderScenario scenario);
+
+// num_frames <= 0 means DefaultFrameCount(scenario).
+Trajectory MakeTrajectory(RenderScenario scenario, int num_frames = 0);
+
+struct WriteSequenceStats {
+  int frames = 0;
+  double render_seconds = 0.0;  // Total time in Render.
+  double write_seconds = 0.0;   // Total time encoding and writing the files.
+};
+
+// Renders the trajectory through `options` (see the second Render) and writes a TUM-style
+// sequence into dir (created if needed):
+//   rgb/%06d.png       one 8-bit gray PNG per pose, frame i seeded with noise stream i;
+//   rgb.txt            "# timestamp filename" then "timestamp rgb/000000.png" lines;
+//   groundtruth.txt    "# timestamp tx ty tz qx qy qz qw" then one line per pose (camera in
+//                      world, qw >= 0);
+//   calibration.yaml   "%YAML:1.0" then key: value lines width, height, fx, fy, cx, cy, k1,
+//                      k2, p1, p2 (readable by cv::FileStorage).
+// Timestamps are written with %.6f. Each file is written to a temporary name and renamed into
+// place. False with a message naming the path on the first failure.
+bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
+                   const RenderOptions& options, const std::string& dir, std::string* error,
+                   WriteSequenceStats* stats = nullptr);
+
+}  // namespace rba
+
+#endif  // FRONTEND_SYNTHETIC_RENDERER_H_

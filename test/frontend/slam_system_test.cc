@@ -1,0 +1,90 @@
+#include "frontend/slam_system.h"
+
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "frontend/dataset.h"
+#include "rba/trajectory_io.h"
+#include "test/support/data_dir.h"
+
+namespace rba {
+namespace {
+
+struct RunStats {
+  bool initialised = false;
+  int frames = 0;
+  int tracked = 0;
+  int tracked_after_init = 0;
+  int frames_after_init = 0;
+  double ate_rmse = -1.0;
+  size_t keyframes = 0;
+  std::string message;
+};
+
+RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& options) {
+  RunStats stats;
+  std::unique_ptr<Dataset> dataset;
+  std::string error;
+  EXPECT_TRUE(OpenDataset(dataset_options, &dataset, &error)) << error;
+  if (dataset == nullptr) return stats;
+  SlamSystem slam(dataset->camera(), options);
+  Trajectory trajectory;
+  cv::Mat image;
+  for (size_t i = 0; i < dataset->size(); ++i) {
+    EXPECT_TRUE(dataset->LoadImage(i, &image, &error)) << error;
+    const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
+    ++stats.frames;
+    if (slam.initialised() && !r.initialised_here) ++stats.frames_after_init;
+    if (r.tracked) {
+      ++stats.tracked;
+      if (!r.initialised_here) ++stats.tracked_after_init;
+      trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
+    }
+  }
+  stats.initialised = slam.initialised();
+  stats.message = slam.init_message();
+  stats.keyframes = slam.map().num_keyframes();
+  if (stats.initialised && trajectory.size() >= 3 && !dataset->ground_truth().empty()) {
+    AteResult ate;
+    if (ComputeAte(trajectory, dataset->ground_truth(), AteOptions(), &ate, &error)) {
+      stats.ate_rmse = ate.rmse;
+    }
+  }
+  return stats;
+}
+
+// EuRoC V1_01 first 95 frames: the camera stands still (2 mm in all). A monocular system must
+// not initialise, and must say why.
+TEST(SlamSystemTest, StillCameraDoesNotInitialise) {
+  const std::string path = test::DataPath("euroc/V1_01_easy_95f");
+  RBA_REQUIRE_DATA_FILE(path + "/mav0/cam0/data.csv");
+  DatasetOptions dataset_options;
+  dataset_options.type = "euroc";
+  dataset_options.path = path;
+  const RunStats stats = RunSequence(dataset_options, SlamOptions());
+  EXPECT_FALSE(stats.initialised);
+  EXPECT_EQ(stats.tracked, 0);
+  EXPECT_NE(stats.message.find("parallax"), std::string::npos) << stats.message;
+}
+
+// The handheld desk sequence (VAMR), first 200 frames: it initialises by itself, keeps
+// tracking, and the Sim(3)-aligned trajectory error stays at a few centimetres (measured:
+// 3.0 cm over 175 tracked frames; the scene is 0.3 m across, 0.46 m away).
+TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) {
+  const std::string path = test::DataPath("vamr/desk_checkerboard_736");
+  RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
+  DatasetOptions dataset_options;
+  dataset_options.type = "tum";
+  dataset_options.path = path;
+  dataset_options.last_frame = 199;
+  const RunStats stats = RunSequence(dataset_options, SlamOptions());
+  ASSERT_TRUE(stats.initialised) << stats.message;
+  EXPECT_GE(stats.keyframes, 5u);
+  EXPECT_GE(stats.tracked_after_init, 0.8 * stats.frames_after_init);
+  EXPECT_GT(stats.ate_rmse, 0.0);
+  EXPECT_LT(stats.ate_rmse, 0.05);
+}
+
+}  // namespace
+}  // namespace rba

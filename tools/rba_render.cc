@@ -1,0 +1,77 @@
+// rba_render: renders a synthetic image sequence of the textured room (frontend/
+// synthetic_renderer.h) with exact ground truth, in the TUM layout (rgb/, rgb.txt,
+// groundtruth.txt, calibration.yaml), and prints what it wrote and the render time per frame.
+//
+//   rba_render --scenario=explore --frames=300 --out=/tmp/explore
+//   rba_render --scenario=long --out=/tmp/long --noise=1 --width=320 --height=240
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include <gflags/gflags.h>
+#include <glog/logging.h>
+
+#include "frontend/synthetic_renderer.h"
+
+DEFINE_string(scenario, "explore", "Trajectory: explore, loops, turn90 or long.");
+DEFINE_int32(frames, 0, "Number of frames (0: the scenario's default length).");
+DEFINE_string(out, "", "Output directory (created if needed).");
+DEFINE_uint64(seed, 1, "Texture and noise seed.");
+DEFINE_double(noise, 1.0, "Gaussian pixel noise, gray levels.");
+DEFINE_int32(width, 640, "Image width; the default camera is scaled to it.");
+DEFINE_int32(height, 480, "Image height.");
+DEFINE_int32(supersample, 2, "Rays per axis on geometric edges (1-4).");
+
+namespace rba {
+namespace {
+
+int Fail(const std::string& message) {
+  std::cerr << "rba_render: " << message << "\n";
+  return 1;
+}
+
+int Run() {
+  if (FLAGS_out.empty()) return Fail("--out=DIR is required");
+  RenderScenario scenario;
+  if (!ParseRenderScenario(FLAGS_scenario, &scenario)) {
+    return Fail("unknown --scenario '" + FLAGS_scenario + "' (explore, loops, turn90, long)");
+  }
+  if (FLAGS_frames < 0) return Fail("--frames must be >= 0");
+  RenderOptions options = DefaultRenderOptions(FLAGS_width, FLAGS_height);
+  options.seed = FLAGS_seed;
+  options.noise_sigma = FLAGS_noise;
+  options.supersample = FLAGS_supersample;
+  std::string error;
+  if (!options.Check(&error)) return Fail(error);
+
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point start = Clock::now();
+  const SyntheticRoom room(options);
+  const double build_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  const Trajectory trajectory = MakeTrajectory(scenario, FLAGS_frames);
+  WriteSequenceStats stats;
+  if (!WriteSequence(room, trajectory, options, FLAGS_out, &error, &stats)) return Fail(error);
+
+  const int n = std::max(stats.frames, 1);
+  std::printf("scenario %s, %d frames of %dx%d (seed %llu, noise %.2f, supersample %d)\n",
+              RenderScenarioName(scenario), stats.frames, options.width, options.height,
+              static_cast<unsigned long long>(options.seed), options.noise_sigma,
+              options.supersample);
+  std::printf("wrote %s/rgb/000000.png .. %06d.png, rgb.txt, groundtruth.txt, calibration.yaml\n",
+              FLAGS_out.c_str(), std::max(stats.frames - 1, 0));
+  std::printf("scene build %.3f s; render %.2f ms per frame; encode and write %.2f ms per frame\n",
+              build_seconds, 1e3 * stats.render_seconds / n, 1e3 * stats.write_seconds / n);
+  return 0;
+}
+
+}  // namespace
+}  // namespace rba
+
+int main(int argc, char** argv) {
+  gflags::SetUsageMessage("rba_render --scenario=explore --frames=300 --out=DIR");
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  google::InitGoogleLogging(argv[0]);
+  return rba::Run();
+}
