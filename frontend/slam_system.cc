@@ -422,7 +422,10 @@ bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& c
     result->message = "lost: tracking quality " + std::to_string(fraction);
     return false;
   }
-  velocity_ = T * T_camera_latest_.Inverse();  // T_current_previous, for the motion model.
+  // Motion model as PTAM updates it: the measured T_current_previous averaged with the previous
+  // velocity and decayed, so that an overshooting estimate cannot feed on itself.
+  const Vector6d measured = LogSE3(Rigid3d(T * T_camera_latest_.Inverse()));
+  velocity_ = ExpSE3(Vector6d(0.9 * (0.5 * measured + 0.5 * LogSE3(velocity_))));
   T_camera_latest_ = T;
   if (fraction >= options_.good_fraction && ShouldAddKeyframe(T, Median(depths))) {
     const auto start = std::chrono::steady_clock::now();

@@ -46,7 +46,7 @@ struct SlamOptions {
   // Tracking.
   int coarse_features = 60;
   int fine_features = 1000;
-  double coarse_radius_px = 40.0;  // Search radius of the coarse stage, level-0 pixels.
+  double coarse_radius_px = 40;  // Search radius of the coarse stage, level-0 pixels.
   double fine_radius_px = 8.0;     // Search radius of the fine stage, level-0 pixels.
   double good_fraction = 0.3;      // Found / attempted at or above this: tracking is good.
   double lost_fraction = 0.12;     // Below this (or too few found): tracking is lost.

@@ -1,5 +1,8 @@
 #include "frontend/synthetic_renderer.h"
 
+#include <glog/logging.h>
+
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -11,12 +14,9 @@
 #include <functional>
 #include <limits>
 #include <mutex>
-#include <utility>
-
-#include <Eigen/Geometry>
-#include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <utility>
 
 namespace rba {
 namespace {
@@ -44,13 +44,8 @@ class Rng {
   double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }
   // In [lo, hi).
   int Int(int lo, int hi) { return lo + static_cast<int>(Uniform() * (hi - lo)); }
-  // A standard normal deviate (Box-Muller).
-  double Gaussian() {
-    const double u1 = 1.0 - Uniform();  // (0, 1].
-    const double u2 = Uniform();
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
-  }
-  // Zero mean, unit variance, roughly normal (sum of four uniforms): one draw per call.
+  // Zero mean, unit variance, roughly normal (a sum of four uniforms, so within +-3.47): one
+  // draw per call.
   float FastGaussian() {
     const uint64_t r = Next();
     const int sum = static_cast<int>(r & 0xFFFF) + static_cast<int>((r >> 16) & 0xFFFF) +
@@ -81,10 +76,10 @@ float Contrasting(float background, Rng* rng) {
   return static_cast<float>(std::clamp(value, 0.0, 255.0));
 }
 
-// A procedural texture (CV_32F, gray levels) of width x height texels at kTexelsPerMetre.
-cv::Mat GenerateTexture(int width, int height, uint64_t seed) {
+// A procedural texture (CV_32F, gray levels) of width x height texels at ppm texels per metre;
+// `detail` multiplies the number of shapes smaller than 10 cm.
+cv::Mat GenerateTexture(int width, int height, double ppm, double detail, uint64_t seed) {
   Rng rng(seed);
-  const double ppm = SyntheticRoom::kTexelsPerMetre;
   // A smooth base: random levels on a ~0.5 m grid, interpolated bicubically.
   const int coarse_w = std::max(2, static_cast<int>(width / (0.5 * ppm)) + 2);
   const int coarse_h = std::max(2, static_cast<int>(height / (0.5 * ppm)) + 2);
@@ -104,7 +99,8 @@ cv::Mat GenerateTexture(int width, int height, uint64_t seed) {
                                       {0.07, 0.12}, {0.04, 0.06}, {0.025, 0.04}};
   const double area = width * height / (ppm * ppm);
   for (const Scale& scale : kScales) {
-    const int count = static_cast<int>(std::lround(scale.density * area / (scale.size * scale.size)));
+    const double density = scale.size < 0.1 ? detail * scale.density : scale.density;
+    const int count = static_cast<int>(std::lround(density * area / (scale.size * scale.size)));
     for (int i = 0; i < count; ++i) {
       const double w = scale.size * ppm * rng.Uniform(0.4, 1.6);
       const double h = scale.size * ppm * rng.Uniform(0.4, 1.6);
@@ -138,8 +134,8 @@ cv::Mat GenerateTexture(int width, int height, uint64_t seed) {
         }
       } else if (kind < 0.85) {
         cv::ellipse(texture, cv::Point(static_cast<int>(cx), static_cast<int>(cy)),
-                    cv::Size(static_cast<int>(w / 2), static_cast<int>(h / 2)),
-                    rng.Uniform(0, 180), 0, 360, cv::Scalar(value), cv::FILLED, cv::LINE_8);
+                    cv::Size(static_cast<int>(w / 2), static_cast<int>(h / 2)), rng.Uniform(0, 180),
+                    0, 360, cv::Scalar(value), cv::FILLED, cv::LINE_8);
       } else {
         // A rotated quadrilateral (a rectangle or, with one corner pulled, a kite).
         const double angle = rng.Uniform(0, kPi);
@@ -182,7 +178,9 @@ struct MipTexture {
   std::vector<cv::Mat> mats;
   std::array<Level, kNumMipLevels> levels;
 
-  explicit MipTexture(const cv::Mat& texture32f) {
+  float texels_per_metre = 0.0f;  // Of level 0.
+
+  MipTexture(const cv::Mat& texture32f, double ppm) : texels_per_metre(static_cast<float>(ppm)) {
     cv::Mat current = texture32f;
     const cv::Mat kernel = (cv::Mat_<float>(1, 3) << 0.25f, 0.5f, 0.25f);
     for (int l = 0; l < kNumMipLevels; ++l) {
@@ -200,7 +198,7 @@ struct MipTexture {
       Level& level = levels[l];
       level.data = level8.ptr<uint8_t>(0);
       level.step = static_cast<int>(level8.step[0]);
-      level.texels_per_metre = static_cast<float>(SyntheticRoom::kTexelsPerMetre / (1 << l));
+      level.texels_per_metre = static_cast<float>(ppm / (1 << l));
       level.max_x = level8.cols - 1.001f;
       level.max_y = level8.rows - 1.001f;
     }
@@ -247,9 +245,9 @@ inline float FastLog2(double value) {
   return exponent + (-0.34484843f * m + 2.02466578f) * m - 0.67487759f;
 }
 
-int PaddedTexels(double metres) {
+int PaddedTexels(double metres, double ppm) {
   constexpr int kMultiple = 1 << (kNumMipLevels - 1);
-  const int texels = static_cast<int>(std::ceil(metres * SyntheticRoom::kTexelsPerMetre));
+  const int texels = static_cast<int>(std::ceil(metres * ppm));
   return std::max(2, (texels + kMultiple - 1) / kMultiple) * kMultiple;
 }
 
@@ -271,7 +269,7 @@ struct BoxSpec {
 
 // The fixed layout: a cluster around the room centre, and boxes along the walls.
 constexpr BoxSpec kBoxes[] = {
-    {3.55, 2.65, 0.8, 0.6, 1.0, 0.0},  {4.45, 3.35, 0.6, 0.6, 1.6, 25.0},
+    {3.55, 2.65, 0.8, 0.6, 1.0, 0.0},   {4.45, 3.35, 0.6, 0.6, 1.6, 25.0},
     {4.4, 2.45, 0.5, 0.4, 0.55, -15.0}, {3.5, 3.45, 0.45, 0.45, 0.75, 40.0},
     {0.4, 3.0, 0.5, 1.2, 0.9, 0.0},     {7.5, 0.55, 0.6, 0.6, 1.3, 12.0},
     {5.8, 5.6, 1.0, 0.5, 0.6, 0.0},     {1.2, 0.5, 0.7, 0.5, 0.8, -20.0},
@@ -329,8 +327,7 @@ inline void CastRoom(const Eigen::Vector3d& c, const Eigen::Vector3d& d, Hit* hi
 }
 
 // Slab test in the box frame; only entering hits count (a camera inside the box sees through).
-inline void CastBox(const Box& box, const Eigen::Vector3d& c, const Eigen::Vector3d& d,
-                    Hit* hit) {
+inline void CastBox(const Box& box, const Eigen::Vector3d& c, const Eigen::Vector3d& d, Hit* hit) {
   const double qx = c.x() - box.center.x();
   const double qy = c.y() - box.center.y();
   const double o[3] = {box.cos_yaw * qx + box.sin_yaw * qy, -box.sin_yaw * qx + box.cos_yaw * qy,
@@ -385,8 +382,7 @@ struct PixelRays {
   std::vector<double> tile_half_angle;     // Every ray of the tile lies within this of the axis.
 
   bool Matches(const RenderOptions& options) const {
-    return width == options.width && height == options.height &&
-           params == options.camera.params;
+    return width == options.width && height == options.height && params == options.camera.params;
   }
 };
 
@@ -506,16 +502,30 @@ bool WriteTextAtomically(const std::string& path, const std::string& text, std::
   return WriteBytesAtomically(path, text.data(), text.size(), error);
 }
 
-// The shortest decimal that reads back to the same double, with a decimal point.
+// The shortest decimal that reads back to the same double, with a decimal point: fixed
+// notation where it is exact within 17 digits after the point, else exponent notation.
 std::string FormatDouble(double value) {
-  char buffer[40];
+  char buffer[64];
+  bool found = false;
+  if (std::abs(value) < 1e15) {
+    for (int precision = 1; precision <= 17 && !found; ++precision) {
+      std::snprintf(buffer, sizeof(buffer), "%.*f", precision, value);
+      found = std::strtod(buffer, nullptr) == value;
+    }
+    if (found) {
+      // Trailing zeros beyond the first decimal carry nothing.
+      std::string text = buffer;
+      while (text.size() >= 2 && text.back() == '0' && text[text.size() - 2] != '.') {
+        text.pop_back();
+      }
+      return text;
+    }
+  }
   for (int precision = 1; precision <= 17; ++precision) {
-    std::snprintf(buffer, sizeof(buffer), "%.*g", precision, value);
+    std::snprintf(buffer, sizeof(buffer), "%.*e", precision, value);
     if (std::strtod(buffer, nullptr) == value) break;
   }
-  std::string text = buffer;
-  if (text.find_first_of(".eEn") == std::string::npos) text += ".0";
-  return text;
+  return buffer;
 }
 
 }  // namespace
@@ -589,8 +599,13 @@ struct SyntheticRoom::Impl {
     return masks;
   }
 
+  // The nearest hit among the room and the boxes of `mask`; none from outside the room.
   Hit Cast(const Eigen::Vector3d& c, const Eigen::Vector3d& d, uint32_t mask) const {
     Hit hit;
+    if (!(c.x() > 0.0 && c.y() > 0.0 && c.z() > 0.0 && c.x() < kSizeX && c.y() < kSizeY &&
+          c.z() < kSizeZ)) {
+      return hit;
+    }
     CastRoom(c, d, &hit);
     while (mask != 0) {
       const int b = __builtin_ctz(mask);
@@ -600,41 +615,60 @@ struct SyntheticRoom::Impl {
     return hit;
   }
 
-  // The gray level seen along c + t d (d = R [x, y, 1], |d| = norm_d) by a ray whose pixel
-  // subtends `angle`.
-  float Shade(const Eigen::Vector3d& c, const Eigen::Vector3d& d, double norm_d, double angle,
-              uint32_t mask, int* face_out) const {
+  // What a ray sees: where to sample which texture, and how (k samples step apart along the
+  // footprint's major axis, at mip level lod).
+  struct Lookup {
+    int face = -1;
+    int k = 1;
+    float a = 0.0f, b = 0.0f;  // Face coordinates of the hit, m.
+    float lod = 0.0f;
+    float step_a = 0.0f, step_b = 0.0f;
+  };
+
+  // The lookup of the ray c + t d (d = R [x, y, 1], |d| = norm_d) whose pixel subtends `angle`.
+  Lookup Prepare(const Eigen::Vector3d& c, const Eigen::Vector3d& d, double norm_d, double angle,
+                 uint32_t mask) const {
+    Lookup lookup;
     const Hit hit = Cast(c, d, mask);
-    *face_out = hit.face;
-    if (hit.face < 0) return 0.0f;
+    if (hit.face < 0) return lookup;
+    lookup.face = hit.face;
     const SceneFace& face = faces[hit.face];
     const Eigen::Vector3d q = c + hit.t * d - face.origin;
-    const double a = q.dot(face.u_axis);
-    const double b = q.dot(face.v_axis);
+    lookup.a = static_cast<float>(q.dot(face.u_axis));
+    lookup.b = static_cast<float>(q.dot(face.v_axis));
     // The pixel's footprint on the surface: an ellipse of minor axis range * angle and major
     // axis minor / cos(incidence), along the ray's projection onto the face.
     const double minor = hit.t * norm_d * angle;
     const double major = minor * norm_d / std::max(std::abs(face.normal.dot(d)), 0.02 * norm_d);
-    const MipTexture& texture = textures[hit.face];
-    const float fa = static_cast<float>(a);
-    const float fb = static_cast<float>(b);
-    if (major < 1.6 * minor) return texture.Sample(fa, fb, FastLog2(major * kTexelsPerMetre));
+    const double ppm = textures[hit.face].texels_per_metre;
+    if (major < 1.6 * minor) {
+      lookup.lod = FastLog2(major * ppm);
+      return lookup;
+    }
     // Anisotropic filtering: k samples along the major axis, each at the mip level of its share
     // of it (but no finer than the minor axis).
-    const int k = std::min(kMaxAnisotropy, static_cast<int>(std::ceil(major / minor)));
-    const double spacing = major / k;
+    lookup.k = std::min(kMaxAnisotropy, static_cast<int>(std::ceil(major / minor)));
+    const double spacing = major / lookup.k;
     const double du = d.dot(face.u_axis);
     const double dv = d.dot(face.v_axis);
     const double scale = spacing / std::sqrt(du * du + dv * dv);
-    const float step_a = static_cast<float>(du * scale);
-    const float step_b = static_cast<float>(dv * scale);
-    const float lod = FastLog2(std::max(spacing, minor) * kTexelsPerMetre);
+    lookup.step_a = static_cast<float>(du * scale);
+    lookup.step_b = static_cast<float>(dv * scale);
+    lookup.lod = FastLog2(std::max(spacing, minor) * ppm);
+    return lookup;
+  }
+
+  float Sample(const Lookup& lookup) const {
+    if (lookup.face < 0) return 0.0f;
+    const MipTexture& texture = textures[lookup.face];
+    if (lookup.k == 1) return texture.Sample(lookup.a, lookup.b, lookup.lod);
     float sum = 0.0f;
-    for (int j = 0; j < k; ++j) {
-      const float offset = j + 0.5f - 0.5f * k;
-      sum += texture.Sample(fa + offset * step_a, fb + offset * step_b, lod);
+    for (int j = 0; j < lookup.k; ++j) {
+      const float offset = j + 0.5f - 0.5f * lookup.k;
+      sum += texture.Sample(lookup.a + offset * lookup.step_a, lookup.b + offset * lookup.step_b,
+                            lookup.lod);
     }
-    return sum / k;
+    return sum / lookup.k;
   }
 
   cv::Mat Render(const Rigid3d& T_world_camera, const RenderOptions& o, int frame_index) const {
@@ -646,21 +680,24 @@ struct SyntheticRoom::Impl {
     const Eigen::Vector3d& c = T_world_camera.t;
     cv::Mat values(h, w, CV_32F);
     std::vector<int16_t> face_ids(static_cast<size_t>(w) * h, -1);
+    std::vector<Lookup> lookups(w);
     for (int v = 0; v < h; ++v) {
-      float* row = values.ptr<float>(v);
+      // A row in two passes, geometry then textures: each loop is simpler, and the second
+      // overlaps the texture fetches of neighbouring pixels.
       const uint32_t* tile_masks = masks.data() + static_cast<size_t>(v / kTileSize) * r->tiles_x;
       for (int u = 0; u < w; ++u) {
         const size_t i = static_cast<size_t>(v) * w + u;
         if (!r->valid[i]) {
-          row[u] = 0.0f;
+          lookups[u] = Lookup();
           continue;
         }
         const Eigen::Vector2d& xy = r->xy[i];
         const Eigen::Vector3d d = R.col(0) * xy.x() + R.col(1) * xy.y() + R.col(2);
-        int face;
-        row[u] = Shade(c, d, r->norm[i], r->angle[i], tile_masks[u / kTileSize], &face);
-        face_ids[i] = static_cast<int16_t>(face);
+        lookups[u] = Prepare(c, d, r->norm[i], r->angle[i], tile_masks[u / kTileSize]);
+        face_ids[i] = static_cast<int16_t>(lookups[u].face);
       }
+      float* row = values.ptr<float>(v);
+      for (int u = 0; u < w; ++u) row[u] = Sample(lookups[u]);
     }
 
     const int s = o.supersample;
@@ -696,8 +733,7 @@ struct SyntheticRoom::Impl {
               const double dv = (sy + 0.5) / s - 0.5;
               const Eigen::Vector2d xy = r->xy[i] + du * d_du + dv * d_dv;
               const Eigen::Vector3d d = R.col(0) * xy.x() + R.col(1) * xy.y() + R.col(2);
-              int face;
-              sum += Shade(c, d, r->norm[i], angle, mask, &face);
+              sum += Sample(Prepare(c, d, r->norm[i], angle, mask));
             }
           }
           values.at<float>(v, u) = static_cast<float>(sum / (s * s));
@@ -710,7 +746,7 @@ struct SyntheticRoom::Impl {
       const float sigma = static_cast<float>(o.noise_sigma);
       for (int v = 0; v < h; ++v) {
         float* row = values.ptr<float>(v);
-        for (int u = 0; u < w; ++u) row[u] += sigma * static_cast<float>(rng.Gaussian());
+        for (int u = 0; u < w; ++u) row[u] += sigma * rng.FastGaussian();
       }
     }
     cv::Mat image;
@@ -733,8 +769,7 @@ SyntheticRoom::SyntheticRoom(const RenderOptions& options) : impl_(std::make_uni
   faces.push_back(VerticalFace(Eigen::Vector3d(kSizeX / 2, 0, 0), ey, kSizeX, kSizeZ, -1));
   faces.push_back(VerticalFace(Eigen::Vector3d(kSizeX / 2, kSizeY, 0), -ey, kSizeX, kSizeZ, -1));
   faces.push_back(MakeFace(Eigen::Vector3d::Zero(), ex * kSizeX, ey * kSizeY, ez, -1));
-  faces.push_back(
-      MakeFace(Eigen::Vector3d(0, 0, kSizeZ), ex * kSizeX, ey * kSizeY, -ez, -1));
+  faces.push_back(MakeFace(Eigen::Vector3d(0, 0, kSizeZ), ex * kSizeX, ey * kSizeY, -ez, -1));
   CHECK_EQ(faces.size(), static_cast<size_t>(kNumRoomFaces));
   static_assert(sizeof(kBoxes) / sizeof(kBoxes[0]) <= 32, "tile masks hold 32 boxes");
   for (const BoxSpec& spec : kBoxes) {
@@ -748,8 +783,8 @@ SyntheticRoom::SyntheticRoom(const RenderOptions& options) : impl_(std::make_uni
     box.sin_yaw = std::sin(spec.yaw_deg * kDeg);
     box.first_face = static_cast<int>(faces.size());
     box.sphere_center = Eigen::Vector3d(spec.x, spec.y, spec.height / 2);
-    box.sphere_radius =
-        std::sqrt(box.half_x * box.half_x + box.half_y * box.half_y + spec.height * spec.height / 4);
+    box.sphere_radius = std::sqrt(box.half_x * box.half_x + box.half_y * box.half_y +
+                                  spec.height * spec.height / 4);
     const Eigen::Vector3d bx(box.cos_yaw, box.sin_yaw, 0.0);  // Box axes in the world.
     const Eigen::Vector3d by(-box.sin_yaw, box.cos_yaw, 0.0);
     const Eigen::Vector3d base(spec.x, spec.y, 0.0);
@@ -764,9 +799,13 @@ SyntheticRoom::SyntheticRoom(const RenderOptions& options) : impl_(std::make_uni
   }
   impl_->textures.reserve(faces.size());
   for (size_t f = 0; f < faces.size(); ++f) {
-    const cv::Mat texture = GenerateTexture(PaddedTexels(faces[f].u_size),
-                                            PaddedTexels(faces[f].v_size), MixSeed(options.seed, f));
-    impl_->textures.emplace_back(texture);
+    // Boxes are seen from closer: twice the texel density and more fine detail.
+    const bool box = faces[f].box >= 0;
+    const double ppm = box ? 2 * kTexelsPerMetre : kTexelsPerMetre;
+    const cv::Mat texture =
+        GenerateTexture(PaddedTexels(faces[f].u_size, ppm), PaddedTexels(faces[f].v_size, ppm), ppm,
+                        box ? 3.0 : 1.0, MixSeed(options.seed, f));
+    impl_->textures.emplace_back(texture, ppm);
   }
   impl_->rays = BuildRays(options);
 }
@@ -819,9 +858,9 @@ cv::Mat SyntheticRoom::RenderDepth(const Rigid3d& T_world_camera) const {
       const size_t i = static_cast<size_t>(v) * r.width + u;
       if (!r.valid[i]) continue;
       const Eigen::Vector3d d = R.col(0) * r.xy[i].x() + R.col(1) * r.xy[i].y() + R.col(2);
-      const Hit hit = impl_->Cast(T_world_camera.t, d,
-                                  masks[static_cast<size_t>(v / kTileSize) * r.tiles_x +
-                                        u / kTileSize]);
+      const Hit hit =
+          impl_->Cast(T_world_camera.t, d,
+                      masks[static_cast<size_t>(v / kTileSize) * r.tiles_x + u / kTileSize]);
       if (hit.face >= 0) row[u] = hit.t;
     }
   }
@@ -959,13 +998,13 @@ std::vector<PathFrame> LoopsPath(int n) {
   // Clockwise around the ellipse; the modulations divide the lap time (18 s), so that every lap
   // repeats the first.
   const auto ellipse = [](double u, double) {
-    return Eigen::Vector2d(4.0 + 2.0 * std::cos(-u), 3.0 + 1.45 * std::sin(-u));
+    return Eigen::Vector2d(4.0 + 2.0 * std::cos(-u), 3.0 + 1.55 * std::sin(-u));
   };
   double perimeter = 0.0;
   constexpr int kSegments = 20000;
   for (int k = 0; k < kSegments; ++k) {
-    perimeter += (ellipse(2 * kPi * (k + 1) / kSegments, 0) - ellipse(2 * kPi * k / kSegments, 0))
-                     .norm();
+    perimeter +=
+        (ellipse(2 * kPi * (k + 1) / kSegments, 0) - ellipse(2 * kPi * k / kSegments, 0)).norm();
   }
   const double step = perimeter / kLoopLapFrames;
   const double lap_seconds = kLoopLapFrames / kFrameRate;
@@ -1034,7 +1073,7 @@ std::vector<PathFrame> LongPath(int n) {
     if (i > 0) walker.Advance(0.015 * (1.0 + 0.15 * Wave(t, 11.0)), t);
     const Eigen::Vector2d xy = walker.Point(t);
     frames[i].position = Eigen::Vector3d(xy.x(), xy.y(), 1.4 + 0.25 * Wave(t, 29.0));
-    frames[i].yaw_offset = (90.0 + 60.0 * Wave(t, 17.0)) * kDeg;
+    frames[i].yaw_offset = (90.0 + 65.0 * Wave(t, 17.0)) * kDeg;
     frames[i].pitch = (-5.0 + 6.0 * Wave(t, 13.0)) * kDeg;
     frames[i].roll = 2.0 * kDeg * Wave(t, 7.3);
   }
@@ -1122,8 +1161,7 @@ Trajectory MakeTrajectory(RenderScenario scenario, int num_frames) {
   std::vector<double> headings(n, 0.0);
   for (int i = 1; i + 1 < n; ++i) {
     const Eigen::Vector3d step = path[i + 1].position - path[i - 1].position;
-    headings[i] =
-        step.head<2>().norm() > 1e-9 ? std::atan2(step.y(), step.x()) : headings[i - 1];
+    headings[i] = step.head<2>().norm() > 1e-9 ? std::atan2(step.y(), step.x()) : headings[i - 1];
   }
   if (n >= 3) {
     const double h0 = segment_heading(0, headings[1]);
@@ -1191,8 +1229,8 @@ bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
     q.normalize();
     if (q.w() < 0.0) q.coeffs() = -q.coeffs();
     const Eigen::Vector3d& t = pose.T_world_camera.t;
-    std::snprintf(line, sizeof(line), "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n",
-                  pose.timestamp, t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
+    std::snprintf(line, sizeof(line), "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", pose.timestamp,
+                  t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
     groundtruth_txt += line;
   }
   const std::vector<double>& k = options.camera.params;

@@ -7,11 +7,11 @@
 // of five textured planar faces. The layout is fixed, so that the trajectories of
 // MakeTrajectory fit every room; the seed chooses the textures.
 //
-// Textures are procedural and deterministic from the seed (a SplitMix64 stream per face, no
-// standard-library distributions, so the images are the same on every platform with IEEE
-// doubles): a smooth low-frequency base, then rectangles, checker fragments, ellipses and
-// rotated quadrilaterals from 0.6 m down to 2.5 cm, each contrasting with what it is painted on,
-// and a fine grain. They are stored at kTexelsPerMetre with a mip pyramid.
+// Textures are procedural and deterministic from the seed (a SplitMix64 stream per face and no
+// standard-library distributions, whose output differs between standard libraries): a smooth
+// low-frequency base, then rectangles, checker fragments, ellipses and rotated quadrilaterals
+// from 0.6 m down to 2.5 cm, each contrasting with what it is painted on, and a fine grain.
+// They are stored at kTexelsPerMetre (boxes, seen from closer: twice that) with a mip pyramid.
 //
 // Rendering: each pixel's ray comes from Camera::Unproject (so the image has the camera's lens
 // distortion; the rays of an image size and camera are computed once and cached), is
@@ -20,15 +20,16 @@
 // trilinearly at the mip level of the pixel's footprint on the surface, which removes texture
 // aliasing on distant or oblique surfaces. Pixels on a geometric edge (a neighbour sees another
 // face) are supersampled with supersample x supersample rays. Output is 8-bit gray, with
-// optional Gaussian noise drawn from a stream seeded by (seed, frame index). A 640 x 480 frame
-// takes ~10 ms on one core.
+// optional pixel noise drawn from a stream seeded by (seed, frame index): zero mean, standard
+// deviation noise_sigma, nearly Gaussian (a sum of four uniforms). A 640 x 480 frame takes
+// ~15-25 ms on one core (scene construction ~0.2 s).
 //
 // Pixel convention: integer pixel coordinates are pixel centres (the default cx = 319.5 is the
 // centre of a 640-wide image). Depth is the z coordinate in the camera frame, so the point of
 // pixel (u, v) is p_camera = depth * [x, y, 1] with (x, y) = Camera::Unproject((u, v)).
 //
 //   RenderOptions options;                      // 640 x 480, fx = fy = 450, mild distortion
-//   SyntheticRoom room(options);                // builds the textures (~0.5 s)
+//   SyntheticRoom room(options);                // builds the textures (~0.2 s)
 //   Trajectory trajectory = MakeTrajectory(RenderScenario::kExplore);
 //   cv::Mat image = room.Render(trajectory[0].T_world_camera);
 //   cv::Mat depth = room.RenderDepth(trajectory[0].T_world_camera);
@@ -36,13 +37,12 @@
 #ifndef FRONTEND_SYNTHETIC_RENDERER_H_
 #define FRONTEND_SYNTHETIC_RENDERER_H_
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core.hpp>
 
 #include "rba/camera.h"
 #include "rba/se3.h"
@@ -57,7 +57,7 @@ struct RenderOptions {
   Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, -0.05, 0.01, 0.0, 0.0);
   // Scene textures (SyntheticRoom) and pixel noise.
   uint64_t seed = 1;
-  // Standard deviation of the Gaussian pixel noise, gray levels (0: none).
+  // Standard deviation of the pixel noise, gray levels (0: none).
   double noise_sigma = 0.0;
   // Rays per axis for pixels on a geometric edge (1: one ray per pixel everywhere), in [1, 4].
   int supersample = 2;
@@ -83,13 +83,13 @@ struct SceneFace {
 };
 
 // The scene and its textures. Immutable after construction: all methods are const and safe to
-// call from several threads. Movable, not copyable (the textures take ~40 MB).
+// call from several threads. Movable, not copyable (the textures take ~15 MB).
 class SyntheticRoom {
  public:
   static constexpr double kSizeX = 8.0;  // Room extent along x, m.
   static constexpr double kSizeY = 6.0;
-  static constexpr double kSizeZ = 3.0;  // Floor at z = 0, ceiling at z = kSizeZ.
-  static constexpr double kTexelsPerMetre = 200.0;
+  static constexpr double kSizeZ = 3.0;             // Floor at z = 0, ceiling at z = kSizeZ.
+  static constexpr double kTexelsPerMetre = 200.0;  // Room surfaces; boxes have twice this.
 
   // Builds the textures from options.seed and caches the rays of options' image. CHECKs that
   // options.Check() passes (a programmer error otherwise).
@@ -141,15 +141,17 @@ class SyntheticRoom {
 //    walls at ~1.5 cm per frame, looking inwards at the boxes with the walls behind them and
 //    sweeping +-50 deg about the sideways direction (so the motion always has parallax).
 //    Default 300 frames (~4.5 m).
-//  - kLoops: clockwise laps of an ellipse (semi-axes 2.0 and 1.45 m) around the box cluster,
+//  - kLoops: clockwise laps of an ellipse (semi-axes 2.0 and 1.55 m) around the box cluster,
 //    looking inwards, 540 frames a lap (~2 cm per frame). Default 1620 frames: 3 laps.
 //  - kTurn90: a straight leg along y = 4.6 looking sideways at the box cluster, a sharp right
-//    turn of 90 deg in 30 frames (1 s, radius 0.3 m), then a straight leg along x = 6.6. The
-//    turn is in the middle of the trajectory; legs at ~1.6 cm per frame (slower if num_frames
-//    would not fit the room). Default 300 frames.
+//    turn of 90 deg in 30 frames (1 s, radius 0.3 m; min(30, num_frames / 3) frames for short
+//    trajectories), then a straight leg along x = 6.6, looking at the cluster again. The turn is
+//    in the middle of the trajectory; legs at ~1.6 cm per frame (slower if num_frames would not
+//    fit the room). Default 300 frames.
 //  - kLong: clockwise laps of a slowly breathing rounded rectangle ~1.3-1.7 m from the walls at
-//    ~1.5 cm per frame, looking outwards at the walls and the boxes along them, sweeping +-60
-//    deg, with height and pitch varying. Default 3000 frames (~45 m, ~3 laps).
+//    ~1.5 cm per frame, looking outwards at the walls and the boxes along them, sweeping +-65
+//    deg (from ahead along the wall to behind), with height and pitch varying. Default 3000
+//    frames (~45 m, ~3 laps).
 enum class RenderScenario { kExplore, kLoops, kTurn90, kLong };
 
 // "explore", "loops", "turn90" or "long".

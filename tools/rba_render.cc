@@ -4,14 +4,14 @@
 //
 //   rba_render --scenario=explore --frames=300 --out=/tmp/explore
 //   rba_render --scenario=long --out=/tmp/long --noise=1 --width=320 --height=240
+#include <gflags/gflags.h>
+#include <glog/logging.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <string>
-
-#include <gflags/gflags.h>
-#include <glog/logging.h>
 
 #include "frontend/synthetic_renderer.h"
 

@@ -3,20 +3,20 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
-#include <opencv2/core.hpp>
-#include <opencv2/features2d.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "rba/camera.h"
 #include "rba/se3.h"
@@ -135,7 +135,6 @@ TEST(SyntheticRoomTest, SameSeedSameBytesOtherSeedOtherImage) {
   // The noise stream follows the frame index.
   const Rigid3d& pose = trajectory[0].T_world_camera;
   const double noise_only = MeanAbsDifference(a.Render(pose, 0), a.Render(pose, 1));
-  printf("DEBUG noise_only %f other seed %f\n", noise_only, 0.0);
   EXPECT_GT(noise_only, 0.3);
   EXPECT_LT(noise_only, 2.0);
 
@@ -161,8 +160,8 @@ TEST(SyntheticRoomTest, SupersamplingChangesOnlyEdgePixels) {
   RenderOptions supersampled = options;
   supersampled.supersample = 2;
   const Rigid3d pose = MakeTrajectory(RenderScenario::kExplore, 1)[0].T_world_camera;
-  const int changed = CountDifferentPixels(room.Render(pose, 0), room.Render(pose, supersampled, 0));
-  printf("DEBUG changed %d\n", changed);
+  const int changed =
+      CountDifferentPixels(room.Render(pose, 0), room.Render(pose, supersampled, 0));
   EXPECT_GT(changed, 100);  // Box silhouettes and room corners are in view.
   EXPECT_LT(changed, 320 * 240 / 10);
 }
@@ -212,7 +211,6 @@ TEST(SyntheticRoomTest, DepthAgreesWithGeometry) {
     }
   }
   EXPECT_GT(box_hits, 200);
-  printf("DEBUG box hits %d\n", box_hits);  // The boxes are in view and occlude the walls.
 }
 
 TEST(SyntheticRoomTest, PhotometricConsistencyAcrossViews) {
@@ -265,7 +263,6 @@ TEST(SyntheticRoomTest, PhotometricConsistencyAcrossViews) {
     return values[static_cast<size_t>(q * (values.size() - 1))];
   };
   const double median = percentile(right, 0.5);
-  printf("DEBUG n %zu median %f p90 %f wrong %f\n", right.size(), median, percentile(right, 0.9), percentile(wrong, 0.5));
   EXPECT_LT(median, 3.0);
   EXPECT_LT(percentile(right, 0.9), 12.0);
   // A two-pixel error in the correspondence is clearly worse.
@@ -281,7 +278,6 @@ TEST(SyntheticRoomTest, EveryScenarioHasRichTexture) {
       std::vector<cv::KeyPoint> corners;
       cv::FAST(image, corners, 20, true);
       EXPECT_GE(corners.size(), 300u) << RenderScenarioName(scenario) << " frame " << index;
-      printf("DEBUG %s %zu corners %zu\n", RenderScenarioName(scenario), index, corners.size());
     }
   }
 }
@@ -289,8 +285,8 @@ TEST(SyntheticRoomTest, EveryScenarioHasRichTexture) {
 TEST(SyntheticRoomTest, IsFree) {
   const SyntheticRoom room(SmallOptions());
   EXPECT_TRUE(room.IsFree(Eigen::Vector3d(2.0, 1.5, 1.5), 0.3));
-  EXPECT_FALSE(room.IsFree(Eigen::Vector3d(2.0, 1.5, 1.5), 1.6));   // Near the floor.
-  EXPECT_FALSE(room.IsFree(Eigen::Vector3d(-0.1, 1.5, 1.5), 0.0));  // Outside the room.
+  EXPECT_FALSE(room.IsFree(Eigen::Vector3d(2.0, 1.5, 1.5), 1.6));    // Near the floor.
+  EXPECT_FALSE(room.IsFree(Eigen::Vector3d(-0.1, 1.5, 1.5), 0.0));   // Outside the room.
   EXPECT_FALSE(room.IsFree(Eigen::Vector3d(3.55, 2.65, 0.5), 0.0));  // Inside the first box.
   EXPECT_FALSE(room.IsFree(Eigen::Vector3d(3.55, 2.65, 1.1), 0.2));  // Just above it.
   EXPECT_TRUE(room.IsFree(Eigen::Vector3d(3.55, 2.65, 1.3), 0.2));
@@ -341,7 +337,6 @@ TEST(TrajectoryTest, ViewsKeepTheirDistance) {
         }
       }
       std::sort(ranges.begin(), ranges.end());
-      static double lowest = 1e9, lowest_median = 1e9; if (ranges.front() < lowest || ranges[ranges.size()/2] < lowest_median) { lowest = std::min(lowest, ranges.front()); lowest_median = std::min(lowest_median, ranges[ranges.size()/2]); printf("DEBUG %s frame %zu min %f median %f\n", RenderScenarioName(scenario), i, lowest, lowest_median); }
       EXPECT_GT(ranges.front(), 0.5) << "frame " << i;
       EXPECT_GT(ranges[ranges.size() / 2], 1.0) << "frame " << i;
     }
