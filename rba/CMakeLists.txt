@@ -5,6 +5,7 @@ add_library(rba
   keyframe_tree.cc
   scale_anchor_manifold.cc
   map.cc
+  pose_cache.cc
   se3.cc
   synthetic_scene.cc
   trajectory_io.cc

@@ -9,6 +9,7 @@
 
 #include "rba/chain_reprojection_error.h"
 #include "rba/keyframe_tree.h"
+#include "rba/pose_cache.h"
 #include "rba/scale_anchor_manifold.h"
 
 namespace rba {
@@ -38,6 +39,18 @@ ceres::CostFunction* MakeCost(CameraModel model, JacobianType type, const Measur
   }
   LOG(FATAL) << "unknown camera model";
   return nullptr;
+}
+
+void UsePoseCache(ceres::CostFunction* cost, CameraModel model,
+                  std::vector<const PoseCache::Entry*> links) {
+  switch (model) {
+    case CameraModel::kPinholeRadTan:
+      static_cast<ChainReprojectionCost<PinholeRadTanModel>*>(cost)->UsePoseCache(std::move(links));
+      return;
+    case CameraModel::kBal:
+      static_cast<ChainReprojectionCost<BalModel>*>(cost)->UsePoseCache(std::move(links));
+      return;
+  }
 }
 
 std::unique_ptr<ceres::LossFunction> MakeLoss(LossType type, double scale) {
@@ -179,7 +192,14 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   std::vector<Eigen::Vector3d> points(map->num_landmarks());
   for (LandmarkId i = 0; i < points.size(); ++i) points[i] = map->landmark(i).position;
 
+  // Per-keyframe exp, inverse and left Jacobian, shared by the analytic residuals (Ceres'
+  // evaluation callbacks are incompatible with inner iterations).
+  const bool use_cache = options.jacobian == JacobianType::kAnalytic &&
+                         !options.solver.use_inner_iterations;
+  PoseCache cache(num_keyframes);
+  std::vector<const PoseCache::Entry*> entry_of(num_keyframes, nullptr);
   ceres::Problem::Options problem_options;
+  if (use_cache) problem_options.evaluation_callback = &cache;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   // Residual blocks are only added, never removed: skip the bookkeeping that removal needs.
   problem_options.enable_fast_removal = false;
@@ -215,10 +235,18 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
       }
     }
     const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
-    problem.AddResidualBlock(
-        MakeCost(camera.model, options.jacobian, z, layout,
-                 options.optimize_intrinsics ? no_intrinsics : camera.params),
-        loss.get(), blocks);
+    ceres::CostFunction* cost = MakeCost(camera.model, options.jacobian, z, layout,
+                                         options.optimize_intrinsics ? no_intrinsics : camera.params);
+    if (use_cache) {
+      std::vector<const PoseCache::Entry*> links;
+      for (const ChainLink& link : chain) {
+        const PoseCache::Entry*& entry = entry_of[link.keyframe];
+        if (entry == nullptr) entry = cache.Add(blocks_of[link.keyframe].data());
+        links.push_back(entry);
+      }
+      UsePoseCache(cost, camera.model, std::move(links));
+    }
+    problem.AddResidualBlock(cost, loss.get(), blocks);
     landmark_used[z.landmark] = 1;
   }
   for (KeyframeId k : selection.constant_keyframes) {

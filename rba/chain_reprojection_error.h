@@ -36,6 +36,7 @@
 #include <Eigen/Core>
 #include <glog/logging.h>
 
+#include "rba/pose_cache.h"
 #include "rba/se3.h"
 
 namespace rba {
@@ -143,6 +144,14 @@ class ChainReprojectionCost final : public ceres::CostFunction {
     return new ChainReprojectionCost(pixel, sigma, layout, constant_intrinsics);
   }
 
+  // Read each link's exp(xi), inverse and left Jacobian from a PoseCache (one entry per link,
+  // for the link's parameter block) instead of computing them per residual. The problem must
+  // have the cache as its evaluation callback.
+  void UsePoseCache(std::vector<const PoseCache::Entry*> links) {
+    CHECK_EQ(links.size(), layout_.inverse.size());
+    cached_ = std::move(links);
+  }
+
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;
 
@@ -154,6 +163,7 @@ class ChainReprojectionCost final : public ceres::CostFunction {
   double inv_sigma_;
   ChainLayout layout_;
   std::vector<double> constant_intrinsics_;
+  std::vector<const PoseCache::Entry*> cached_;  // Empty: compute from the parameters.
 };
 
 template <typename Model>
@@ -169,6 +179,11 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
     // Residual only (every trial step): carry the point through the chain, store nothing.
     Eigen::Vector3d p(parameters[0][0], parameters[0][1], parameters[0][2]);
     for (int m = n - 1; m >= 0; --m) {
+      if (!cached_.empty()) {
+        const Rigid3d& A = layout_.inverse[m] ? cached_[m]->T_inverse : cached_[m]->T;
+        p = A.R * p + A.t;
+        continue;
+      }
       const Rigid3d link = ExpSE3(parameters[1 + m]);
       p = layout_.inverse[m] ? Eigen::Vector3d(link.R.transpose() * (p - link.t))
                              : Eigen::Vector3d(link.R * p + link.t);
@@ -197,6 +212,12 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
   }
   q[n] = Eigen::Vector3d(parameters[0][0], parameters[0][1], parameters[0][2]);
   for (int m = n - 1; m >= 0; --m) {
+    if (!cached_.empty()) {
+      const Rigid3d& A = layout_.inverse[m] ? cached_[m]->T_inverse : cached_[m]->T;
+      rotation[m] = A.R;
+      q[m] = A.R * q[m + 1] + A.t;
+      continue;
+    }
     const Rigid3d link = ExpSE3(parameters[1 + m]);
     if (layout_.inverse[m]) {
       rotation[m] = link.R.transpose();
@@ -253,8 +274,9 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
         d_phi = -M * Hat(q[m]);
       }
       // Chain rule through exp(xi + d) ~= exp(Jl(xi) d) exp(xi), Jl = [Jso3, Q; 0, Jso3].
-      const Vector6d xi = Eigen::Map<const Vector6d>(parameters[1 + m]);
-      const Matrix6d Jl = LeftJacobianSE3(xi);
+      Matrix6d computed;
+      if (cached_.empty()) computed = LeftJacobianSE3(Vector6d(Eigen::Map<const Vector6d>(parameters[1 + m])));
+      const Matrix6d& Jl = cached_.empty() ? computed : cached_[m]->left_jacobian;
       Eigen::Map<Eigen::Matrix<double, 2, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> d_xi(
           J, Eigen::OuterStride<>(stride));
       d_xi.leftCols<3>() = d_rho * Jl.topLeftCorner<3, 3>();

@@ -193,6 +193,30 @@ TYPED_TEST(ChainReprojectionErrorTest, LongChainsBeyondTheInlineBuffer) {
   }
 }
 
+TYPED_TEST(ChainReprojectionErrorTest, PoseCacheGivesTheSameResidualAndJacobians) {
+  using Model = TypeParam;
+  for (bool optimise_intrinsics : {false, true}) {
+    const ChainCase c = MakeCase<Model>(4, 2, optimise_intrinsics, 21);
+    const auto plain = Analytic<Model>(c);
+    auto cached = Analytic<Model>(c);
+    PoseCache cache(c.keyframe_blocks.size());
+    std::vector<const PoseCache::Entry*> links;
+    for (int m = 0; m < c.layout.num_links(); ++m) links.push_back(cache.Add(c.keyframe_blocks[m].data()));
+    static_cast<ChainReprojectionCost<Model>*>(cached.get())->UsePoseCache(links);
+    cache.PrepareForEvaluation(/*evaluate_jacobians=*/true, /*new_evaluation_point=*/true);
+    Eigen::Vector2d r_plain, r_cached;
+    const auto J_plain = EvaluateJacobians(*plain, c, &r_plain);
+    const auto J_cached = EvaluateJacobians(*cached, c, &r_cached);
+    EXPECT_LT((r_plain - r_cached).norm(), 1e-12);
+    for (size_t b = 0; b < J_plain.size(); ++b) {
+      EXPECT_LT((J_plain[b] - J_cached[b]).norm(), 1e-12 * (1 + J_plain[b].norm())) << b;
+    }
+    Eigen::Vector2d r_only;
+    ASSERT_TRUE(cached->Evaluate(c.Blocks().data(), r_only.data(), nullptr));
+    EXPECT_LT((r_only - r_plain).norm(), 1e-12);
+  }
+}
+
 TYPED_TEST(ChainReprojectionErrorTest, NullJacobianBlocksAreSkipped) {
   using Model = TypeParam;
   const ChainCase c = MakeCase<Model>(3, 1, false, 5);
