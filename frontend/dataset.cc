@@ -21,6 +21,7 @@
 #include <utility>
 
 #include "rba/trajectory_io.h"
+#include "rba/text_io.h"
 
 namespace rba {
 namespace {
@@ -33,16 +34,6 @@ void SetError(std::string* error, const std::string& message) {
 
 std::string At(const std::string& path, int line) { return path + ":" + std::to_string(line); }
 
-std::string Quote(const std::string& token) {
-  constexpr size_t kMaxShown = 40;
-  std::string out = "'";
-  for (size_t i = 0; i < token.size() && i < kMaxShown; ++i) {
-    const unsigned char c = static_cast<unsigned char>(token[i]);
-    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  if (token.size() > kMaxShown) out += "...";
-  return out + "'";
-}
 
 std::string Trim(const std::string& s) {
   const size_t b = s.find_first_not_of(" \t\r\v\f");
@@ -70,24 +61,6 @@ bool ParseInt64(const std::string& token, int64_t* value) {
   return true;
 }
 
-bool ReadLines(const std::string& path, std::vector<std::string>* lines, std::string* error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    SetError(error, path + ": cannot open: " + std::strerror(errno));
-    return false;
-  }
-  lines->clear();
-  std::string line;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines->push_back(line);
-  }
-  if (in.bad()) {
-    SetError(error, path + ": read error");
-    return false;
-  }
-  return true;
-}
 
 // The line without a comment: '#' at its start or after a blank.
 std::string StripComment(const std::string& line) {
@@ -140,7 +113,7 @@ class YamlSubset {
   bool Parse(const std::string& path, std::string* error) {
     path_ = path;
     std::vector<std::string> lines;
-    if (!ReadLines(path, &lines, error)) return false;
+    if (!ReadTextLines(path, &lines, error)) return false;
     std::vector<std::pair<int, std::string>> stack;  // Indentation and key of open maps.
     Entry* open_block = nullptr;                     // A key whose "- item" lines follow.
     for (size_t i = 0; i < lines.size(); ++i) {
@@ -158,7 +131,7 @@ class YamlSubset {
       open_block = nullptr;
       const size_t colon = FindKeyColon(content);
       if (colon == std::string::npos) {
-        SetError(error, At(path, line_number) + ": expected 'key: value', found " + Quote(content));
+        SetError(error, At(path, line_number) + ": expected 'key: value', found " + QuoteToken(content));
         return false;
       }
       while (!stack.empty() && stack.back().first >= indent) stack.pop_back();
@@ -215,7 +188,7 @@ class YamlSubset {
     if (entry == nullptr) return !required;
     if (entry->is_sequence || !ParseDouble(entry->scalar, value)) {
       SetError(error, At(path_, entry->line) + ": key '" + key +
-                          "': " + Quote(entry->is_sequence ? "[...]" : entry->scalar) +
+                          "': " + QuoteToken(entry->is_sequence ? "[...]" : entry->scalar) +
                           " is not a finite number");
       return false;
     }
@@ -228,7 +201,7 @@ class YamlSubset {
     int64_t v = 0;
     if (entry->is_sequence || !ParseInt64(entry->scalar, &v) || v < 0 || v > (1 << 20)) {
       SetError(error, At(path_, entry->line) + ": key '" + key +
-                          "': " + Quote(entry->is_sequence ? "[...]" : entry->scalar) +
+                          "': " + QuoteToken(entry->is_sequence ? "[...]" : entry->scalar) +
                           " is not an integer in [0, 2^20]");
       return false;
     }
@@ -264,7 +237,7 @@ class YamlSubset {
     for (size_t k = 0; k < count; ++k) {
       if (!ParseDouble(entry->items[k], &(*values)[k])) {
         SetError(error, At(path_, entry->line) + ": key '" + key + "': item " +
-                            std::to_string(k + 1) + " " + Quote(entry->items[k]) +
+                            std::to_string(k + 1) + " " + QuoteToken(entry->items[k]) +
                             " is not a finite number");
         return false;
       }
@@ -479,7 +452,7 @@ class DatasetBuilder {
     const std::string folder = options_.path;
     const std::string list = folder + "/rgb.txt";
     std::vector<std::string> lines;
-    if (!ReadLines(list, &lines, error)) return false;
+    if (!ReadTextLines(list, &lines, error)) return false;
     for (size_t i = 0; i < lines.size(); ++i) {
       const std::string content = Trim(lines[i]);
       if (content.empty() || content[0] == '#') continue;
@@ -493,7 +466,7 @@ class DatasetBuilder {
       }
       Dataset::Frame frame;
       if (!ParseDouble(fields[0], &frame.timestamp)) {
-        SetError(error, where + ": timestamp " + Quote(fields[0]) + " is not a number");
+        SetError(error, where + ": timestamp " + QuoteToken(fields[0]) + " is not a number");
         return false;
       }
       frame.name = fields[1];
@@ -558,7 +531,7 @@ class DatasetBuilder {
     }
     const std::string list = mav0 + "/cam0/data.csv";
     std::vector<std::string> lines;
-    if (!ReadLines(list, &lines, error)) return false;
+    if (!ReadTextLines(list, &lines, error)) return false;
     for (size_t i = 0; i < lines.size(); ++i) {
       const std::vector<std::string> fields = SplitCsv(lines[i]);
       if (fields.empty()) continue;
@@ -571,7 +544,7 @@ class DatasetBuilder {
       }
       int64_t ns = 0;
       if (!ParseInt64(fields[0], &ns)) {
-        SetError(error, where + ": timestamp " + Quote(fields[0]) +
+        SetError(error, where + ": timestamp " + QuoteToken(fields[0]) +
                             " is not an integer number of nanoseconds");
         return false;
       }
@@ -678,7 +651,7 @@ class DatasetBuilder {
 
   bool ReadKittiCalib(const std::string& path, std::string* error) {
     std::vector<std::string> lines;
-    if (!ReadLines(path, &lines, error)) return false;
+    if (!ReadTextLines(path, &lines, error)) return false;
     for (size_t i = 0; i < lines.size(); ++i) {
       const std::vector<std::string> fields = SplitBlanks(lines[i]);
       if (fields.empty() || fields[0] != "P0:") continue;
@@ -692,7 +665,7 @@ class DatasetBuilder {
       for (int k = 0; k < 12; ++k) {
         if (!ParseDouble(fields[k + 1], &P[k])) {
           SetError(error, where + ": P0 entry " + std::to_string(k + 1) + " " +
-                              Quote(fields[k + 1]) + " is not a finite number");
+                              QuoteToken(fields[k + 1]) + " is not a finite number");
           return false;
         }
       }
@@ -825,7 +798,7 @@ std::string Dataset::description() const {
 bool DatasetOptions::Check(std::string* error) const {
   if (type != "tum" && type != "euroc" && type != "kitti" && type != "folder" && type != "video") {
     SetError(error,
-             "dataset type " + Quote(type) + " is not one of tum, euroc, kitti, folder, video");
+             "dataset type " + QuoteToken(type) + " is not one of tum, euroc, kitti, folder, video");
     return false;
   }
   if (path.empty()) {
@@ -933,12 +906,12 @@ bool ReadEurocSensorYaml(const std::string& path, bool need_camera, EurocCameraS
     }
     if (camera_model != "pinhole") {
       SetError(error, At(path, yaml.LineOf("camera_model")) + ": camera_model " +
-                          Quote(camera_model) + " is not supported (pinhole only)");
+                          QuoteToken(camera_model) + " is not supported (pinhole only)");
       return false;
     }
     if (distortion_model != "radial-tangential" && distortion_model != "radtan") {
       SetError(error, At(path, yaml.LineOf("distortion_model")) + ": distortion_model " +
-                          Quote(distortion_model) + " is not supported (radial-tangential only)");
+                          QuoteToken(distortion_model) + " is not supported (radial-tangential only)");
       return false;
     }
     std::vector<double> intrinsics;

@@ -7,6 +7,7 @@ add_library(rba
   map.cc
   pose_cache.cc
   se3.cc
+  text_io.cc
   synthetic_scene.cc
   trajectory_io.cc
 )

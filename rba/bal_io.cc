@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "rba/camera.h"
+#include "rba/text_io.h"
 
 namespace rba {
 namespace {
@@ -39,18 +40,6 @@ constexpr const char* kPointCoordinateNames[3] = {"X", "Y", "Z"};
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 bool IsSpace(char c) { return IsBlank(c) || c == '\n'; }
 
-// A token for an error message: quoted, shortened, with unprintable bytes replaced.
-std::string Quote(std::string_view token) {
-  constexpr size_t kMaxShown = 40;
-  std::string out = "'";
-  for (size_t i = 0; i < token.size() && i < kMaxShown; ++i) {
-    const unsigned char c = static_cast<unsigned char>(token[i]);
-    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  if (token.size() > kMaxShown) out += "...";
-  out += "'";
-  return out;
-}
 
 // A cursor over the whole file text that counts lines. The text is a std::string, so that it
 // is NUL-terminated and std::strtod / std::strtoll stop at its end.
@@ -169,7 +158,7 @@ class BalParser {
       }
       const std::string_view token = scanner_.Token();
       if (!ParseInteger(token, &counts[i]) || counts[i] < 0) {
-        return Fail(line, std::string("header: ") + kNames[i] + " " + Quote(token) +
+        return Fail(line, std::string("header: ") + kNames[i] + " " + QuoteToken(token) +
                               " is not a non-negative integer; " + kExpected);
       }
       if (counts[i] >= kMaxCount) {
@@ -179,7 +168,7 @@ class BalParser {
     }
     if (!scanner_.AtEndOfLine()) {
       return Fail(line,
-                  "header: unexpected extra field " + Quote(scanner_.Token()) + "; " + kExpected);
+                  "header: unexpected extra field " + QuoteToken(scanner_.Token()) + "; " + kExpected);
     }
     scanner_.NextLine();
     num_cameras_ = counts[0];
@@ -198,7 +187,7 @@ class BalParser {
                               std::to_string(num_observations_) + ": ";
     long long value = 0;
     if (!ParseInteger(token, &value)) {
-      return Fail(line, where + name + " " + Quote(token) + " is not an integer");
+      return Fail(line, where + name + " " + QuoteToken(token) + " is not an integer");
     }
     if (value < 0) {
       return Fail(line, where + "negative " + name + " " + std::to_string(value));
@@ -238,7 +227,7 @@ class BalParser {
         tokens[i] = scanner_.Token();
       }
       if (!scanner_.AtEndOfLine()) {
-        return Fail(line, where + ": unexpected extra field " + Quote(scanner_.Token()) +
+        return Fail(line, where + ": unexpected extra field " + QuoteToken(scanner_.Token()) +
                               "; expected 4 fields " + kObservationFields);
       }
       scanner_.NextLine();
@@ -252,10 +241,10 @@ class BalParser {
           case NumberStatus::kOk:
             break;
           case NumberStatus::kNotANumber:
-            return Fail(line, where + ": " + kNames[2 + i] + " " + Quote(tokens[2 + i]) +
+            return Fail(line, where + ": " + kNames[2 + i] + " " + QuoteToken(tokens[2 + i]) +
                                   " is not a number");
           case NumberStatus::kNotFinite:
-            return Fail(line, where + ": " + kNames[2 + i] + " " + Quote(tokens[2 + i]) +
+            return Fail(line, where + ": " + kNames[2 + i] + " " + QuoteToken(tokens[2 + i]) +
                                   " is not a finite number");
         }
       }
@@ -282,9 +271,9 @@ class BalParser {
         case NumberStatus::kOk:
           break;
         case NumberStatus::kNotANumber:
-          return Fail(line, what(i) + ": " + Quote(token) + " is not a number");
+          return Fail(line, what(i) + ": " + QuoteToken(token) + " is not a number");
         case NumberStatus::kNotFinite:
-          return Fail(line, what(i) + ": " + Quote(token) + " is not a finite number");
+          return Fail(line, what(i) + ": " + QuoteToken(token) + " is not a finite number");
       }
       values->push_back(value);
     }
@@ -309,7 +298,7 @@ class BalParser {
     scanner_.SkipWhitespace();
     if (scanner_.AtEnd()) return true;
     const int line = scanner_.line();
-    return Fail(line, "unexpected content " + Quote(scanner_.Token()) +
+    return Fail(line, "unexpected content " + QuoteToken(scanner_.Token()) +
                           " after the last point coordinate (" + Counts() + ")");
   }
 

@@ -18,6 +18,7 @@
 #include <tuple>
 
 #include "rba/se3.h"
+#include "rba/text_io.h"
 
 namespace rba {
 namespace {
@@ -33,25 +34,6 @@ void SetError(std::string* error, const std::string& message) {
 
 std::string At(const std::string& path, int line) { return path + ":" + std::to_string(line); }
 
-// The lines of a text file, without their line ends ('\n' or "\r\n").
-bool ReadLines(const std::string& path, std::vector<std::string>* lines, std::string* error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    SetError(error, path + ": cannot open: " + std::strerror(errno));
-    return false;
-  }
-  lines->clear();
-  std::string line;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines->push_back(line);
-  }
-  if (in.bad()) {
-    SetError(error, path + ": read error");
-    return false;
-  }
-  return true;
-}
 
 // The fields of a line before any '#', split at blanks (and commas when `commas`).
 std::vector<std::string> SplitFields(const std::string& line, bool commas) {
@@ -93,16 +75,6 @@ std::vector<std::string> SplitCsv(const std::string& line) {
   return fields;
 }
 
-std::string Quote(const std::string& token) {
-  constexpr size_t kMaxShown = 40;
-  std::string out = "'";
-  for (size_t i = 0; i < token.size() && i < kMaxShown; ++i) {
-    const unsigned char c = static_cast<unsigned char>(token[i]);
-    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  if (token.size() > kMaxShown) out += "...";
-  return out + "'";
-}
 
 bool ParseDouble(const std::string& token, double* value) {
   if (token.empty()) return false;
@@ -130,7 +102,7 @@ bool ParseNumbers(const std::vector<std::string>& fields, size_t begin, size_t c
   for (size_t k = 0; k < count; ++k) {
     if (!ParseDouble(fields[begin + k], &out[k])) {
       SetError(error, where + ": field " + std::to_string(begin + k + 1) + " " +
-                          Quote(fields[begin + k]) + " is not a finite number");
+                          QuoteToken(fields[begin + k]) + " is not a finite number");
       return false;
     }
   }
@@ -214,7 +186,7 @@ double Median(std::vector<double> values) {
 
 bool ReadTumTrajectory(const std::string& path, Trajectory* trajectory, std::string* error) {
   std::vector<std::string> lines;
-  if (!ReadLines(path, &lines, error)) return false;
+  if (!ReadTextLines(path, &lines, error)) return false;
   Trajectory out;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> fields = SplitFields(lines[i], /*commas=*/true);
@@ -264,7 +236,7 @@ bool WriteTumTrajectory(const std::string& path, const Trajectory& trajectory, s
 
 bool ReadKittiTimes(const std::string& path, std::vector<double>* times, std::string* error) {
   std::vector<std::string> lines;
-  if (!ReadLines(path, &lines, error)) return false;
+  if (!ReadTextLines(path, &lines, error)) return false;
   std::vector<double> out;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> fields = SplitFields(lines[i], /*commas=*/false);
@@ -286,7 +258,7 @@ bool ReadKittiTimes(const std::string& path, std::vector<double>* times, std::st
 bool ReadKittiTrajectory(const std::string& poses_path, const std::string& times_path,
                          Trajectory* trajectory, std::string* error) {
   std::vector<std::string> lines;
-  if (!ReadLines(poses_path, &lines, error)) return false;
+  if (!ReadTextLines(poses_path, &lines, error)) return false;
   Trajectory out;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> fields = SplitFields(lines[i], /*commas=*/false);
@@ -338,7 +310,7 @@ bool WriteKittiPoses(const std::string& path, const Trajectory& trajectory, std:
 
 bool ReadEurocGroundTruth(const std::string& path, Trajectory* T_world_body, std::string* error) {
   std::vector<std::string> lines;
-  if (!ReadLines(path, &lines, error)) return false;
+  if (!ReadTextLines(path, &lines, error)) return false;
   Trajectory out;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> fields = SplitCsv(lines[i]);
@@ -353,7 +325,7 @@ bool ReadEurocGroundTruth(const std::string& path, Trajectory* T_world_body, std
     }
     int64_t ns;
     if (!ParseInt64(fields[0], &ns)) {
-      SetError(error, where + ": timestamp " + Quote(fields[0]) +
+      SetError(error, where + ": timestamp " + QuoteToken(fields[0]) +
                           " is not an integer number of nanoseconds");
       return false;
     }

@@ -1,4 +1,5 @@
-add_library(rba_tools_common STATIC json_report.cc run_outputs.cc solver_flags.cc svg_plot.cc)
+add_library(rba_tools_common STATIC input_flags.cc json_report.cc run_outputs.cc solver_flags.cc
+            svg_plot.cc)
 target_link_libraries(rba_tools_common PUBLIC rba::rba gflags)
 target_include_directories(rba_tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 

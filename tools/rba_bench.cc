@@ -32,22 +32,12 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
+#include "tools/input_flags.h"
 #include "tools/json_report.h"
 #include "tools/solver_flags.h"
 #include "tools/svg_plot.h"
 
-// The input flags have rba_solve's names and meanings.
-DEFINE_string(bal, "", "BAL problem file (otherwise a synthetic scene is generated).");
-DEFINE_string(synthetic, "explore", "Synthetic trajectory: explore, loop or turn90.");
-DEFINE_int32(keyframes, 60, "Synthetic scene: number of keyframes.");
-DEFINE_uint64(seed, 1, "Synthetic scene: random seed (scene and perturbation).");
-DEFINE_double(pixel_noise, 0.5, "Synthetic scene: measurement noise, pixels.");
-DEFINE_double(outliers, 0.0,
-              "Synthetic scene: share of outlier measurements (0: the matches are inliers, as in "
-              "the paper's comparison, where the tracker had already removed outliers).");
-DEFINE_double(perturb_rotation, 0.01, "Synthetic scene: start perturbation of twists, rad.");
-DEFINE_double(perturb_translation, 0.02, "Synthetic scene: start perturbation of twists, m.");
-DEFINE_double(perturb_point, 0.05, "Synthetic scene: start perturbation of landmarks, m.");
+// Input flags (--bal, --synthetic, ...) are those of tools/input_flags.h, shared with rba_solve.
 DEFINE_string(mode, "",
               "single or incremental (default: single for --bal, incremental for synthetic).");
 DEFINE_int32(start_keyframes, 3, "Incremental mode: keyframes in the first problem (>= 2).");
@@ -427,19 +417,6 @@ bool CheckFlags(bool is_bal, std::string* mode, std::string* error) {
     return fail("--start_keyframes must be >= 2, got " + std::to_string(FLAGS_start_keyframes));
   }
   if (FLAGS_step < 1) return fail("--step must be >= 1, got " + std::to_string(FLAGS_step));
-  if (!is_bal) {
-    const std::pair<const char*, double> sigmas[] = {
-        {"perturb_rotation", FLAGS_perturb_rotation},
-        {"perturb_translation", FLAGS_perturb_translation},
-        {"perturb_point", FLAGS_perturb_point}};
-    for (const auto& [name, value] : sigmas) {
-      if (!(value >= 0.0) || !std::isfinite(value)) {
-        char buffer[32];
-        std::snprintf(buffer, sizeof(buffer), "%g", value);
-        return fail(std::string("--") + name + " must be >= 0, got " + buffer);
-      }
-    }
-  }
   return true;
 }
 
@@ -454,37 +431,11 @@ int Run() {
   std::string mode = FLAGS_mode;
   if (!CheckFlags(is_bal, &mode, &error)) return Fail(error);
 
-  Map input;
-  SyntheticScene synthetic;
-  std::string input_name;
-  if (is_bal) {
-    BalScene scene;
-    if (!ReadBal(FLAGS_bal, &scene, &error)) return Fail(error);
-    input = std::move(scene.map);
-    input_name = std::filesystem::path(FLAGS_bal).filename().string();
-    if (!gflags::GetCommandLineFlagInfoOrDie("optimize_intrinsics").is_default) {
-      options.optimize_intrinsics = FLAGS_optimize_intrinsics;
-    } else {
-      options.optimize_intrinsics = true;  // BAL problems estimate f, k1, k2 per camera.
-    }
-  } else {
-    SyntheticSceneOptions scene_options;
-    if (!ParseSyntheticTrajectory(FLAGS_synthetic, &scene_options.trajectory)) {
-      return Fail("--synthetic must be explore, loop or turn90, got '" + FLAGS_synthetic + "'");
-    }
-    scene_options.num_keyframes = FLAGS_keyframes;
-    scene_options.seed = FLAGS_seed;
-    scene_options.pixel_noise = FLAGS_pixel_noise;
-    scene_options.outlier_fraction = FLAGS_outliers;
-    scene_options.tree = tree;
-    if (!scene_options.Check(&error)) return Fail(error);
-    if (!GenerateSyntheticScene(scene_options, &synthetic, &error)) return Fail(error);
-    input = synthetic.map;
-    PerturbMap(FLAGS_perturb_rotation, FLAGS_perturb_translation, FLAGS_perturb_point,
-               FLAGS_seed + 1, &input);
-    input_name = "synthetic " + FLAGS_synthetic + ", " + std::to_string(FLAGS_keyframes) +
-                 " keyframes, seed " + std::to_string(FLAGS_seed);
-  }
+  AdjustmentInput loaded;
+  if (!LoadAdjustmentInput(tree, &options, &loaded, &error)) return Fail(error);
+  Map input = std::move(loaded.start);
+  const SyntheticScene& synthetic = loaded.synthetic;
+  std::string input_name = loaded.name;
   const size_t num_keyframes = input.num_keyframes();
   if (mode == "incremental" && static_cast<size_t>(FLAGS_start_keyframes) > num_keyframes) {
     return Fail("--start_keyframes=" + std::to_string(FLAGS_start_keyframes) +
@@ -599,6 +550,8 @@ int main(int argc, char** argv) {
   gflags::SetUsageMessage(
       "Compares global- and relative-frame bundle adjustment on a BAL file or a synthetic "
       "scene; writes bench.csv, SVG plots and summary.json to --out (see --helpshort).");
+  // The paper compares the frames on the tracker's matches, outliers already removed.
+  gflags::SetCommandLineOptionWithMode("outliers", "0", gflags::SET_FLAGS_DEFAULT);
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");

@@ -14,18 +14,10 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
+#include "tools/input_flags.h"
 #include "tools/json_report.h"
 #include "tools/solver_flags.h"
 
-DEFINE_string(bal, "", "BAL problem file to solve (otherwise a synthetic scene is generated).");
-DEFINE_string(synthetic, "explore", "Synthetic trajectory: explore, loop or turn90.");
-DEFINE_int32(keyframes, 60, "Synthetic scene: number of keyframes.");
-DEFINE_uint64(seed, 1, "Synthetic scene: random seed (scene and perturbation).");
-DEFINE_double(pixel_noise, 0.5, "Synthetic scene: measurement noise, pixels.");
-DEFINE_double(outliers, 0.02, "Synthetic scene: share of outlier measurements.");
-DEFINE_double(perturb_rotation, 0.01, "Synthetic scene: start perturbation of twists, rad.");
-DEFINE_double(perturb_translation, 0.02, "Synthetic scene: start perturbation of twists, m.");
-DEFINE_double(perturb_point, 0.05, "Synthetic scene: start perturbation of landmarks, m.");
 DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.");
 DEFINE_string(output, "", "BAL input only: write the solved problem here (BAL format).");
 DEFINE_string(report, "", "Write a JSON report of the solve to this file.");
@@ -71,36 +63,12 @@ int Run() {
   }
   if (!FLAGS_output.empty() && FLAGS_bal.empty()) return Fail("--output needs --bal");
 
-  Map input;  // In either frame; converted below.
-  Rigid3d T_world_root;
-  SyntheticScene synthetic;
-  const bool is_bal = !FLAGS_bal.empty();
-  if (is_bal) {
-    BalScene scene;
-    if (!ReadBal(FLAGS_bal, &scene, &error)) return Fail(error);
-    input = std::move(scene.map);
-    T_world_root = scene.T_world_root;
-    if (!gflags::GetCommandLineFlagInfoOrDie("optimize_intrinsics").is_default) {
-      options.optimize_intrinsics = FLAGS_optimize_intrinsics;
-    } else {
-      options.optimize_intrinsics = true;  // BAL problems estimate f, k1, k2 per camera.
-    }
-  } else {
-    SyntheticSceneOptions scene_options;
-    if (!ParseSyntheticTrajectory(FLAGS_synthetic, &scene_options.trajectory)) {
-      return Fail("--synthetic must be explore, loop or turn90, got '" + FLAGS_synthetic + "'");
-    }
-    scene_options.num_keyframes = FLAGS_keyframes;
-    scene_options.seed = FLAGS_seed;
-    scene_options.pixel_noise = FLAGS_pixel_noise;
-    scene_options.outlier_fraction = FLAGS_outliers;
-    scene_options.tree = tree;
-    if (!scene_options.Check(&error)) return Fail(error);
-    if (!GenerateSyntheticScene(scene_options, &synthetic, &error)) return Fail(error);
-    input = synthetic.map;
-    PerturbMap(FLAGS_perturb_rotation, FLAGS_perturb_translation, FLAGS_perturb_point,
-               FLAGS_seed + 1, &input);
-  }
+  AdjustmentInput loaded;
+  if (!LoadAdjustmentInput(tree, &options, &loaded, &error)) return Fail(error);
+  const bool is_bal = loaded.is_bal;
+  const Map& input = loaded.start;
+  const SyntheticScene& synthetic = loaded.synthetic;
+  const Rigid3d& T_world_root = loaded.T_world_root;
   // Both frames start from the same state: the input, re-expressed exactly.
   Map map = FLAGS_frame == "global" ? ToGlobalFrame(input) : ToRelativeFrame(input, tree);
 
