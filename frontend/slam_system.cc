@@ -1,12 +1,12 @@
 #include "frontend/slam_system.h"
 
+#include <glog/logging.h>
+
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
-
-#include <Eigen/LU>
-#include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -161,12 +161,11 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   FrameResult result;
   result.state = TrackingState::kNotInitialised;
   const auto start = std::chrono::steady_clock::now();
-  if (init_reference_.empty() ||
-      frame_index_ - init_reference_frame_ > options_.init_max_frames ||
+  if (init_reference_.empty() || frame_index_ - init_reference_frame_ > options_.init_max_frames ||
       static_cast<int>(init_previous_points_.size()) < options_.init_min_tracks) {
     ResetInitialisation(gray, timestamp);
-    init_message_ = "collecting parallax from reference frame " +
-                    std::to_string(init_reference_frame_);
+    init_message_ =
+        "collecting parallax from reference frame " + std::to_string(init_reference_frame_);
     if (!last_init_failure_.empty()) init_message_ += "; last attempt: " + last_init_failure_;
     result.message = init_message_;
     result.tracking_ms = MillisecondsSince(start);
@@ -178,13 +177,13 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   std::vector<float> err;
   cv::calcOpticalFlowPyrLK(init_previous_, gray, init_previous_points_, next, status, err,
                            cv::Size(21, 21), 3);
-  cv::calcOpticalFlowPyrLK(gray, init_previous_, next, back, status_back, err, cv::Size(21, 21),
-                           3);
+  cv::calcOpticalFlowPyrLK(gray, init_previous_, next, back, status_back, err, cv::Size(21, 21), 3);
   std::vector<cv::Point2f> kept_reference, kept_next;
   for (size_t i = 0; i < next.size(); ++i) {
-    const bool inside = next[i].x >= 0 && next[i].y >= 0 && next[i].x < gray.cols - 1 &&
-                        next[i].y < gray.rows - 1;
-    if (status[i] && status_back[i] && inside && cv::norm(back[i] - init_previous_points_[i]) < 0.5) {
+    const bool inside =
+        next[i].x >= 0 && next[i].y >= 0 && next[i].x < gray.cols - 1 && next[i].y < gray.rows - 1;
+    if (status[i] && status_back[i] && inside &&
+        cv::norm(back[i] - init_previous_points_[i]) < 0.5) {
       kept_reference.push_back(init_reference_points_[i]);
       kept_next.push_back(next[i]);
     }
@@ -404,8 +403,8 @@ bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& c
   if (static_cast<int>(found.size()) < options_.min_found ||
       !OptimizeCameraPose(found, &T, &inlier)) {
     result->found = static_cast<int>(found.size());
-    result->message = "lost: " + std::to_string(found.size()) + " of " +
-                      std::to_string(attempted) + " landmarks found";
+    result->message = "lost: " + std::to_string(found.size()) + " of " + std::to_string(attempted) +
+                      " landmarks found";
     return false;
   }
   std::vector<Found> inliers;
@@ -479,11 +478,13 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
   const size_t n = map_.num_keyframes();
   std::vector<int> shared(n, 0);
   std::vector<int> children(n, 0);
-  for (KeyframeId k = 0; k < n; ++k) children[k] = static_cast<int>(map_.keyframe(k).children.size());
+  for (KeyframeId k = 0; k < n; ++k)
+    children[k] = static_cast<int>(map_.keyframe(k).children.size());
   for (const Found& f : found) {
     for (KeyframeId k : observers_[f.landmark]) ++shared[k];
   }
-  KeyframeId parent = options_.global_frame ? map_.root() : ChooseParent(shared, children, options_.tree);
+  KeyframeId parent =
+      options_.global_frame ? map_.root() : ChooseParent(shared, children, options_.tree);
   if (parent == kInvalidKeyframe) parent = latest_;
   const Rigid3d T_latest_camera = T_camera_latest.Inverse();
   const Rigid3d T_parent_new = T_latest_keyframe_[parent].Inverse() * T_latest_camera;
@@ -580,9 +581,9 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
     for (int s = 0; s <= steps; ++s) {
       const Eigen::Vector2d at = near_px + (far_px - near_px) * (double(s) / std::max(1, steps));
       if (at.x() < 0 || at.y() < 0 || at.x() >= width || at.y() >= height) continue;
-      const PatchMatch match = SearchPatch(patch, other_data.pyramid, other_data.corners,
-                                           other_data.grids[patch.search_level()], at, radius,
-                                           options_.patch);
+      const PatchMatch match =
+          SearchPatch(patch, other_data.pyramid, other_data.corners,
+                      other_data.grids[patch.search_level()], at, radius, options_.patch);
       if (match.found && (!best.found || match.mean_zssd < best.mean_zssd)) best = match;
     }
     if (!best.found) continue;
@@ -590,9 +591,9 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
     Eigen::Vector2d other_normalized;
     if (!camera_.Unproject(best.pixel_level0, &other_normalized)) continue;
     const Eigen::Vector3d d1 = ray.normalized();
-    const Eigen::Vector3d d2 =
-        (T_other_new.R.transpose() * Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0))
-            .normalized();
+    const Eigen::Vector3d d2 = (T_other_new.R.transpose() *
+                                Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0))
+                                   .normalized();
     const Eigen::Vector3d o2 = T_other_new.Inverse().t;
     const Eigen::Vector3d w = -o2;
     const double a = d1.dot(d1), b = d1.dot(d2), cc = d2.dot(d2), d = d1.dot(w), e = d2.dot(w);
@@ -624,8 +625,8 @@ void SlamSystem::BundleAdjust(KeyframeId new_keyframe, FrameResult* result) {
   BundleAdjusterOptions options = options_.ba;
   ProblemSelection selection;
   ++keyframes_since_full_ba_;
-  const bool full = options_.full_ba_interval > 0 &&
-                    keyframes_since_full_ba_ >= options_.full_ba_interval;
+  const bool full =
+      options_.full_ba_interval > 0 && keyframes_since_full_ba_ >= options_.full_ba_interval;
   if (full) {
     options.solver.max_num_iterations = options_.full_ba_iterations;
     keyframes_since_full_ba_ = 0;

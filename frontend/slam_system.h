@@ -11,10 +11,9 @@
 #define FRONTEND_SLAM_SYSTEM_H_
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "frontend/corner_grid.h"
 #include "frontend/feature_detector.h"
@@ -40,16 +39,16 @@ struct SlamOptions {
   // Initialisation: corners of a reference frame followed by pyramidal Lucas-Kanade.
   int init_corners = 1000;
   int init_min_tracks = 80;
-  int init_max_frames = 90;   // Frames after which the reference frame is renewed.
-  int init_min_frames = 5;    // Frames between the reference and the first attempt.
+  int init_max_frames = 90;  // Frames after which the reference frame is renewed.
+  int init_min_frames = 5;   // Frames between the reference and the first attempt.
 
   // Tracking.
   int coarse_features = 60;
   int fine_features = 1000;
   double coarse_radius_px = 40;  // Search radius of the coarse stage, level-0 pixels.
-  double fine_radius_px = 8.0;     // Search radius of the fine stage, level-0 pixels.
-  double good_fraction = 0.3;      // Found / attempted at or above this: tracking is good.
-  double lost_fraction = 0.12;     // Below this (or too few found): tracking is lost.
+  double fine_radius_px = 8.0;   // Search radius of the fine stage, level-0 pixels.
+  double good_fraction = 0.2;    // Found / attempted at or above this: tracking is good.
+  double lost_fraction = 0.08;   // Below this (or too few found): tracking is lost.
   int min_found = 25;
 
   // Keyframes.
@@ -69,16 +68,16 @@ const char* TrackingStateName(TrackingState state);
 
 struct FrameResult {
   TrackingState state = TrackingState::kNotInitialised;
-  bool tracked = false;          // A pose was estimated for this frame.
+  bool tracked = false;  // A pose was estimated for this frame.
   bool new_keyframe = false;
   bool initialised_here = false;
-  Rigid3d T_world_camera;        // When tracked.
-  int attempted = 0;             // Fine-stage landmarks searched and found.
+  Rigid3d T_world_camera;  // When tracked.
+  int attempted = 0;       // Fine-stage landmarks searched and found.
   int found = 0;
-  double tracking_ms = 0.0;      // Tracking only (no image decoding, no mapping).
-  double mapping_ms = 0.0;       // Keyframe insertion and adjustments after this frame.
-  double ba_ms = 0.0;            // Of which bundle adjustment.
-  std::string message;           // Why not initialised, lost, etc.
+  double tracking_ms = 0.0;  // Tracking only (no image decoding, no mapping).
+  double mapping_ms = 0.0;   // Keyframe insertion and adjustments after this frame.
+  double ba_ms = 0.0;        // Of which bundle adjustment.
+  std::string message;       // Why not initialised, lost, etc.
 };
 
 class SlamSystem {
@@ -169,8 +168,8 @@ class SlamSystem {
   // Tracking state.
   TrackingState state_ = TrackingState::kNotInitialised;
   KeyframeId latest_ = kInvalidKeyframe;
-  Rigid3d T_camera_latest_;    // Current camera pose relative to the latest keyframe.
-  Rigid3d velocity_;           // T_previous_current of the last two frames.
+  Rigid3d T_camera_latest_;  // Current camera pose relative to the latest keyframe.
+  Rigid3d velocity_;         // T_previous_current of the last two frames.
   int frames_since_keyframe_ = 0;
   int keyframes_since_full_ba_ = 0;
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.

@@ -6,9 +6,9 @@
 #ifndef RBA_POSE_CACHE_H_
 #define RBA_POSE_CACHE_H_
 
-#include <vector>
-
 #include <ceres/evaluation_callback.h>
+
+#include <vector>
 
 #include "rba/se3.h"
 
@@ -20,7 +20,7 @@ class PoseCache final : public ceres::EvaluationCallback {
     const double* twist = nullptr;  // The parameter block (its first six values).
     Rigid3d T;                      // exp(xi).
     Rigid3d T_inverse;
-    Matrix6d left_jacobian;         // Valid after an evaluation with Jacobians.
+    Matrix6d left_jacobian;  // Valid after an evaluation with Jacobians.
   };
 
   // Reserves room for `capacity` entries; Add never reallocates beyond it, so the entries'

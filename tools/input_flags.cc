@@ -60,8 +60,8 @@ bool LoadAdjustmentInput(const ParentRuleOptions& tree, BundleAdjusterOptions* o
   if (!scene_options.Check(error)) return false;
   if (!GenerateSyntheticScene(scene_options, &input->synthetic, error)) return false;
   input->start = input->synthetic.map;
-  PerturbMap(FLAGS_perturb_rotation, FLAGS_perturb_translation, FLAGS_perturb_point,
-             FLAGS_seed + 1, &input->start);
+  PerturbMap(FLAGS_perturb_rotation, FLAGS_perturb_translation, FLAGS_perturb_point, FLAGS_seed + 1,
+             &input->start);
   input->name = "synthetic " + FLAGS_synthetic + ", " + std::to_string(FLAGS_keyframes) +
                 " keyframes, seed " + std::to_string(FLAGS_seed);
   return true;

@@ -4,9 +4,9 @@
 #ifndef TOOLS_INPUT_FLAGS_H_
 #define TOOLS_INPUT_FLAGS_H_
 
-#include <string>
-
 #include <gflags/gflags.h>
+
+#include <string>
 
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -27,10 +27,10 @@ namespace rba {
 
 struct AdjustmentInput {
   bool is_bal = false;
-  Map start;             // Global frame for BAL; the perturbed relative-frame scene otherwise.
-  Rigid3d T_world_root;  // BAL only: to write results back in the file's frame.
+  Map start;                 // Global frame for BAL; the perturbed relative-frame scene otherwise.
+  Rigid3d T_world_root;      // BAL only: to write results back in the file's frame.
   SyntheticScene synthetic;  // Synthetic only: the ground truth.
-  std::string name;      // For reports: the file name, or the scene and its seed.
+  std::string name;          // For reports: the file name, or the scene and its seed.
 };
 
 // Reads or generates the input. For BAL input, intrinsics are estimated unless

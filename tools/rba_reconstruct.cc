@@ -4,15 +4,15 @@
 //
 // Writes to --out: trajectory.txt (every tracked frame, TUM format, camera in world),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres) and report.json.
+#include <gflags/gflags.h>
+#include <glog/logging.h>
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <string>
-#include <sys/stat.h>
-
-#include <gflags/gflags.h>
-#include <glog/logging.h>
 
 #include "frontend/dataset.h"
 #include "frontend/slam_system.h"
@@ -30,12 +30,19 @@ DEFINE_int32(last_frame, -1, "Last frame to process (inclusive; -1: all).");
 DEFINE_int32(step, 1, "Process every step-th frame.");
 DEFINE_string(frame, "relative", "Bundle adjustment frame: relative or global.");
 DEFINE_int32(keyframe_min_frames, 10, "At least this many frames between keyframes.");
-DEFINE_double(keyframe_translation, 0.08, "Keyframe when the camera has moved this share of "
+DEFINE_double(keyframe_translation, 0.08,
+              "Keyframe when the camera has moved this share of "
               "the median scene depth from every keyframe.");
 DEFINE_int32(full_ba_interval, 5, "A full adjustment every this many keyframes.");
 DEFINE_bool(stop_on_missing_image, false, "Stop at an unreadable image instead of skipping it.");
 DEFINE_bool(progress, true, "Print progress while running.");
 DEFINE_bool(verbose, false, "Print a line for every frame.");
+DEFINE_double(coarse_radius, 40.0, "Coarse tracking stage search radius, level-0 pixels.");
+DEFINE_double(fine_radius, 8.0, "Fine tracking stage search radius, level-0 pixels.");
+DEFINE_double(
+    good_fraction, 0.2,
+    "Tracking is good (keyframes allowed) when this share of the searched landmarks is found.");
+DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
 DEFINE_double(max_dt, 0.02, "Ground-truth association tolerance, seconds.");
 
 namespace rba {
@@ -77,6 +84,10 @@ int Run() {
   options.min_frames_between_keyframes = FLAGS_keyframe_min_frames;
   options.keyframe_translation_ratio = FLAGS_keyframe_translation;
   options.full_ba_interval = FLAGS_full_ba_interval;
+  options.coarse_radius_px = FLAGS_coarse_radius;
+  options.fine_radius_px = FLAGS_fine_radius;
+  options.good_fraction = FLAGS_good_fraction;
+  options.lost_fraction = FLAGS_lost_fraction;
   if (!options.Check(&error)) return Fail(error);
   if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
 
@@ -108,13 +119,14 @@ int Run() {
       ++lost;
     }
     if (!r.message.empty()) last_message = r.message;
-    if (FLAGS_verbose || (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
-      std::printf("frame %zu/%zu %s: %d/%d found, %.1f ms track, %.1f ms map, %zu keyframes, "
-                  "%zu landmarks%s%s\n",
-                  i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
-                  r.tracking_ms, r.mapping_ms, slam.map().num_keyframes(),
-                  slam.map().num_landmarks(), r.message.empty() ? "" : ": ",
-                  r.message.c_str());
+    if (FLAGS_verbose ||
+        (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
+      std::printf(
+          "frame %zu/%zu %s: %d/%d found, %.1f ms track, %.1f ms map, %zu keyframes, "
+          "%zu landmarks%s%s\n",
+          i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted, r.tracking_ms,
+          r.mapping_ms, slam.map().num_keyframes(), slam.map().num_landmarks(),
+          r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
   AdjustmentSummary final_summary;

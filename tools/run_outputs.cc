@@ -1,9 +1,10 @@
 #include "tools/run_outputs.h"
 
+#include <sys/stat.h>
+
 #include <cerrno>
 #include <cstring>
 #include <sstream>
-#include <sys/stat.h>
 
 #include "rba/trajectory_io.h"
 
@@ -51,8 +52,7 @@ std::string MapToPly(const Map& map) {
   return out.str();
 }
 
-bool WriteRunOutputs(const std::string& directory, const RunOutputs& outputs,
-                     std::string* error) {
+bool WriteRunOutputs(const std::string& directory, const RunOutputs& outputs, std::string* error) {
   if (!MakeDirectories(directory, error)) return false;
   const std::string dir = directory + "/";
   if (!WriteTumTrajectory(dir + "trajectory.txt", outputs.trajectory, error)) return false;

@@ -13,10 +13,10 @@
 namespace rba {
 
 struct RunOutputs {
-  Trajectory trajectory;              // trajectory.txt (always written, possibly empty).
-  Trajectory keyframes;               // keyframes.txt, when a map exists.
-  const Map* map = nullptr;           // map.ply, when not null.
-  const JsonReport* report = nullptr; // report.json, when not null.
+  Trajectory trajectory;               // trajectory.txt (always written, possibly empty).
+  Trajectory keyframes;                // keyframes.txt, when a map exists.
+  const Map* map = nullptr;            // map.ply, when not null.
+  const JsonReport* report = nullptr;  // report.json, when not null.
 };
 
 // mkdir -p; false with the path in *error.

@@ -1,8 +1,8 @@
 #include "frontend/slam_system.h"
 
-#include <memory>
-
 #include <gtest/gtest.h>
+
+#include <memory>
 
 #include "frontend/dataset.h"
 #include "frontend/synthetic_renderer.h"
@@ -70,8 +70,9 @@ TEST(SlamSystemTest, StillCameraDoesNotInitialise) {
 }
 
 // The handheld desk sequence (VAMR), first 200 frames: it initialises by itself, keeps
-// tracking, and the Sim(3)-aligned trajectory error stays at a few centimetres (measured:
-// 3.0 cm over 175 tracked frames; the scene is 0.3 m across, 0.46 m away).
+// tracking, and the Sim(3)-aligned trajectory error stays at a few centimetres (the scene is
+// 0.3 m across, 0.46 m away; on all 736 frames: 92 percent tracked after initialisation,
+// 2.6 cm).
 TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) {
   const std::string path = test::DataPath("vamr/desk_checkerboard_736");
   RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
@@ -82,9 +83,31 @@ TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) {
   const RunStats stats = RunSequence(dataset_options, SlamOptions());
   ASSERT_TRUE(stats.initialised) << stats.message;
   EXPECT_GE(stats.keyframes, 5u);
-  EXPECT_GE(stats.tracked_after_init, 0.8 * stats.frames_after_init);
+  EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.05);
+}
+
+// KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz): with
+// keyframes allowed every frame and wider search radii it initialises, tracks at least 90
+// percent of the frames after initialisation, and the Sim(3)-aligned ATE stays at a few
+// centimetres over 45 m (measured: all 46 frames after initialisation, 2.4 cm; COLMAP 3.8
+// reaches 2.0 cm here in about 5 minutes).
+TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
+  const std::string path = test::DataPath("kitti/odometry_06_first51");
+  RBA_REQUIRE_DATA_FILE(path + "/sequences/06/times.txt");
+  DatasetOptions dataset_options;
+  dataset_options.type = "kitti";
+  dataset_options.path = path;
+  SlamOptions options;
+  options.min_frames_between_keyframes = 1;
+  options.coarse_radius_px = 80.0;
+  options.fine_radius_px = 16.0;
+  const RunStats stats = RunSequence(dataset_options, options);
+  ASSERT_TRUE(stats.initialised) << stats.message;
+  EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
+  EXPECT_GT(stats.ate_rmse, 0.0);
+  EXPECT_LT(stats.ate_rmse, 0.06);
 }
 
 // End to end on the built-in rendered room (explore, 200 frames, 1 grey level of noise): it
@@ -99,7 +122,8 @@ TEST(SlamSystemTest, RenderedSequenceIsTrackedThroughout) {
   Trajectory estimate;
   int after_init = 0, tracked_after_init = 0;
   for (size_t i = 0; i < truth.size(); ++i) {
-    const FrameResult r = slam.ProcessFrame(room.Render(truth[i].T_world_camera, i), truth[i].timestamp);
+    const FrameResult r =
+        slam.ProcessFrame(room.Render(truth[i].T_world_camera, i), truth[i].timestamp);
     if (slam.initialised() && !r.initialised_here) {
       ++after_init;
       tracked_after_init += r.tracked ? 1 : 0;
