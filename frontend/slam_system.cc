@@ -269,6 +269,35 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   return result;
 }
 
+bool SlamSystem::SeedMap(const cv::Mat& gray, double timestamp,
+                         const std::vector<Eigen::Vector2d>& pixels,
+                         const std::vector<Eigen::Vector3d>& points_camera) {
+  CHECK_EQ(pixels.size(), points_camera.size());
+  if (initialised_ || pixels.size() < 6) return false;
+  ++frame_index_;
+  map_ = Map();
+  map_.AddCamera(camera_);
+  map_.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  map_.mutable_timestamp(0) = timestamp;
+  const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
+  std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
+  std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+  keyframe_data_.push_back(MakeKeyframeData(pyramid, std::move(corners), std::move(grids)));
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    const LandmarkId id = AddLandmark(0, points_camera[i], pixels[i], 0);
+    AddMeasurement(id, 0, pixels[i], 0);
+  }
+  initialised_ = true;
+  init_frame_ = frame_index_;
+  init_message_ = "seeded with " + std::to_string(pixels.size()) + " landmarks";
+  latest_ = 0;
+  T_camera_latest_ = Rigid3d::Identity();
+  velocity_ = Rigid3d::Identity();
+  state_ = TrackingState::kTracking;
+  frames_since_keyframe_ = 0;
+  return true;
+}
+
 Eigen::Matrix2d SlamSystem::PatchWarp(const Eigen::Vector3d& p_source,
                                       const Rigid3d& T_camera_source) const {
   // A fronto-parallel patch in the source keyframe: X(a) = p_source + [a1, a2, 0].

@@ -86,6 +86,14 @@ class SlamSystem {
 
   FrameResult ProcessFrame(const cv::Mat& gray, double timestamp);
 
+  // Starts from a known map instead of two-view initialisation: `gray` becomes the root
+  // keyframe, with a landmark at each given point (camera coordinates of that frame, metric)
+  // measured at its pixel. For tests of the tracker against a correct map, and for callers that
+  // know depth (stereo, RGB-D, a known target). False if the system is already initialised or
+  // fewer than 6 points are given.
+  bool SeedMap(const cv::Mat& gray, double timestamp, const std::vector<Eigen::Vector2d>& pixels,
+               const std::vector<Eigen::Vector3d>& points_camera);
+
   // A last full adjustment (call at the end of a sequence); false with a message on failure.
   bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
 

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <memory>
+#include <opencv2/video/tracking.hpp>
 
 #include "frontend/dataset.h"
 #include "frontend/synthetic_renderer.h"
@@ -86,6 +88,105 @@ TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) {
   EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.05);
+}
+
+// Corners of a rendered frame with their exact camera-frame points from the renderer's depth.
+void CornersWithDepth(const SyntheticRoom& room, const RenderOptions& render,
+                      const Rigid3d& T_world_camera, const cv::Mat& image, size_t max_points,
+                      std::vector<Eigen::Vector2d>* pixels, std::vector<Eigen::Vector3d>* points) {
+  FeatureDetectorOptions detector;
+  detector.num_levels = 1;
+  std::vector<Corner> corners = DetectCorners(ImagePyramid::Build(image, 1), detector);
+  std::sort(corners.begin(), corners.end(),
+            [](const Corner& a, const Corner& b) { return a.score > b.score; });
+  for (const Corner& c : corners) {
+    if (pixels->size() >= max_points) break;
+    const Eigen::Vector2d pixel = c.Level0();
+    double depth;
+    Eigen::Vector2d normalized;
+    if (!room.Depth(T_world_camera, pixel, &depth) || !render.camera.Unproject(pixel, &normalized))
+      continue;
+    pixels->push_back(pixel);
+    points->push_back(depth * Eigen::Vector3d(normalized.x(), normalized.y(), 1.0));
+  }
+}
+
+double AngleDeg(const Eigen::Matrix3d& R) {
+  return std::acos(std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// The tracker against a correct map: seeded with the rendered first frame's corners at their
+// exact depths, it follows the next 40 rendered frames and recovers each pose within 5 mm and
+// 0.2 degrees (the room is metres across; the camera moves 1-2 cm per frame; measured: worst
+// 0.9 mm and 0.015 degrees).
+TEST(SlamSystemTest, TrackerRecoversRenderedPosesFromACorrectMap) {
+  const RenderOptions render;
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kExplore, 41);
+  const cv::Mat first = room.Render(truth[0].T_world_camera, 0);
+  std::vector<Eigen::Vector2d> pixels;
+  std::vector<Eigen::Vector3d> points;
+  CornersWithDepth(room, render, truth[0].T_world_camera, first, 800, &pixels, &points);
+  ASSERT_GE(pixels.size(), 300u);
+  SlamOptions options;
+  options.min_frames_between_keyframes = 1000;  // Track against the seeded map only.
+  SlamSystem slam(render.camera, options);
+  ASSERT_TRUE(slam.SeedMap(first, truth[0].timestamp, pixels, points));
+  double worst_position = 0.0, worst_angle = 0.0;
+  for (size_t i = 1; i < truth.size(); ++i) {
+    const FrameResult r =
+        slam.ProcessFrame(room.Render(truth[i].T_world_camera, i), truth[i].timestamp);
+    ASSERT_TRUE(r.tracked) << "frame " << i << ": " << r.message;
+    const Rigid3d expected = truth[0].T_world_camera.Inverse() * truth[i].T_world_camera;
+    worst_position = std::max(worst_position, (r.T_world_camera.t - expected.t).norm());
+    worst_angle = std::max(worst_angle, AngleDeg(r.T_world_camera.R.transpose() * expected.R));
+  }
+  std::printf("worst of 40 frames: %.2f mm, %.3f deg\n", worst_position * 1e3, worst_angle);
+  EXPECT_LT(worst_position, 0.005);
+  EXPECT_LT(worst_angle, 0.2);
+}
+
+// Initialisation on a rendered pair (frames 0 and 25 of the exploration, corners followed by
+// Lucas-Kanade as the system does): the relative pose is recovered up to scale (measured:
+// rotation 0.10 degrees, translation direction 0.22 degrees off).
+TEST(SlamSystemTest, InitialisationOnARenderedPairRecoversTheRelativePose) {
+  const RenderOptions render;
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kExplore, 26);
+  cv::Mat previous = room.Render(truth[0].T_world_camera, 0);
+  std::vector<Eigen::Vector2d> first_pixels;
+  std::vector<Eigen::Vector3d> unused;
+  CornersWithDepth(room, render, truth[0].T_world_camera, previous, 1000, &first_pixels, &unused);
+  std::vector<cv::Point2f> tracked;
+  for (const auto& p : first_pixels) tracked.emplace_back(p.x(), p.y());
+  std::vector<bool> alive(tracked.size(), true);
+  for (size_t i = 1; i < truth.size(); ++i) {
+    const cv::Mat next = room.Render(truth[i].T_world_camera, i);
+    std::vector<cv::Point2f> moved;
+    std::vector<uchar> status;
+    std::vector<float> err;
+    cv::calcOpticalFlowPyrLK(previous, next, tracked, moved, status, err, cv::Size(21, 21), 3);
+    for (size_t k = 0; k < tracked.size(); ++k) alive[k] = alive[k] && status[k];
+    tracked = moved;
+    previous = next;
+  }
+  std::vector<Eigen::Vector2d> a, b;
+  for (size_t k = 0; k < tracked.size(); ++k) {
+    if (!alive[k]) continue;
+    a.push_back(first_pixels[k]);
+    b.emplace_back(tracked[k].x, tracked[k].y);
+  }
+  ASSERT_GE(a.size(), 200u);
+  const TwoViewResult result = InitializeTwoView(render.camera, a, b, TwoViewOptions());
+  ASSERT_TRUE(result.success) << result.reason;
+  const Rigid3d expected = truth[0].T_world_camera.Inverse() * truth.back().T_world_camera;
+  EXPECT_LT(AngleDeg(result.T_first_second.R.transpose() * expected.R), 0.3);
+  const double cosine = result.T_first_second.t.normalized().dot(expected.t.normalized());
+  std::printf("rotation error %.3f deg, translation direction error %.3f deg (%s)\n",
+              AngleDeg(result.T_first_second.R.transpose() * expected.R),
+              std::acos(std::min(1.0, cosine)) * 180.0 / M_PI, result.model.c_str());
+  EXPECT_GT(cosine, std::cos(3.0 * M_PI / 180.0))
+      << "translation direction off by " << std::acos(std::min(1.0, cosine)) * 180 / M_PI << " deg";
 }
 
 // KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz): with
