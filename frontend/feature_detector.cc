@@ -41,43 +41,40 @@ bool FeatureDetectorOptions::Check(std::string* error) const {
 
 std::vector<Corner> DetectCorners(const ImagePyramid& pyramid,
                                   const FeatureDetectorOptions& options) {
+  // One FAST pass per level at the lower threshold, then the strongest per_cell corners of
+  // every grid cell. A cell with enough corners above `threshold` keeps those (they are the
+  // strongest); a cell with fewer is filled from the weaker ones, which is what a second pass
+  // at min_threshold over that cell would add. One pass per level instead of one per cell.
   std::vector<Corner> corners;
   std::vector<cv::KeyPoint> keypoints;
   for (int level = 0; level < static_cast<int>(pyramid.levels.size()); ++level) {
     const cv::Mat& image = pyramid.levels[level];
     const int cell = std::max(16, options.cell_size >> level);
     const int b = options.border;
-    for (int y0 = b; y0 < image.rows - b; y0 += cell) {
-      for (int x0 = b; x0 < image.cols - b; x0 += cell) {
-        const cv::Rect roi(x0, y0, std::min(cell, image.cols - b - x0),
-                           std::min(cell, image.rows - b - y0));
-        if (roi.width < 7 || roi.height < 7) continue;
-        // FAST needs a 3-pixel ring: detect on the cell grown by 3, keep those inside the cell.
-        const cv::Rect grown = (roi + cv::Size(6, 6)) - cv::Point(3, 3);
-        const cv::Rect padded = grown & cv::Rect(0, 0, image.cols, image.rows);
-        for (int threshold : {options.threshold, options.min_threshold}) {
-          keypoints.clear();
-          cv::FAST(image(padded), keypoints, threshold, /*nonmaxSuppression=*/true);
-          const cv::Point offset = padded.tl();
-          keypoints.erase(std::remove_if(keypoints.begin(), keypoints.end(),
-                                         [&](const cv::KeyPoint& k) {
-                                           return !roi.contains(cv::Point(k.pt) + offset);
-                                         }),
-                          keypoints.end());
-          if (static_cast<int>(keypoints.size()) >= options.per_cell || threshold == options.min_threshold) {
-            break;
-          }
-        }
-        std::sort(keypoints.begin(), keypoints.end(),
-                  [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
-        const int keep = std::min<int>(options.per_cell, keypoints.size());
-        for (int i = 0; i < keep; ++i) {
-          Corner c;
-          c.position = Eigen::Vector2f(keypoints[i].pt.x + padded.x, keypoints[i].pt.y + padded.y);
-          c.level = level;
-          c.score = keypoints[i].response;
-          corners.push_back(c);
-        }
+    if (image.cols <= 2 * b + 7 || image.rows <= 2 * b + 7) continue;
+    keypoints.clear();
+    cv::FAST(image, keypoints, options.min_threshold, /*nonmaxSuppression=*/true);
+    const int cells_x = (image.cols - 2 * b + cell - 1) / cell;
+    const int cells_y = (image.rows - 2 * b + cell - 1) / cell;
+    std::vector<std::vector<const cv::KeyPoint*>> buckets(cells_x * cells_y);
+    for (const cv::KeyPoint& k : keypoints) {
+      const int x = static_cast<int>(k.pt.x);
+      const int y = static_cast<int>(k.pt.y);
+      if (x < b || y < b || x >= image.cols - b || y >= image.rows - b) continue;
+      buckets[(x - b) / cell + cells_x * ((y - b) / cell)].push_back(&k);
+    }
+    for (auto& bucket : buckets) {
+      const size_t keep = std::min<size_t>(options.per_cell, bucket.size());
+      std::partial_sort(bucket.begin(), bucket.begin() + keep, bucket.end(),
+                        [](const cv::KeyPoint* a, const cv::KeyPoint* b) {
+                          return a->response > b->response;
+                        });
+      for (size_t i = 0; i < keep; ++i) {
+        Corner c;
+        c.position = Eigen::Vector2f(bucket[i]->pt.x, bucket[i]->pt.y);
+        c.level = level;
+        c.score = bucket[i]->response;
+        corners.push_back(c);
       }
     }
   }

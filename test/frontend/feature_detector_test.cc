@@ -151,18 +151,20 @@ TEST(FeatureDetectorTest, LowerThresholdRecoversLowContrastCorners) {
       EXPECT_GE(CountInside(b, cell, 0), 1) << "low-contrast cell at " << x0 << ", " << y0;
     }
   }
-  // The retry is only for cells with too few corners: a cell that has per_cell corners at the
-  // threshold keeps the same ones.
-  std::map<std::tuple<int, int, int>, std::vector<Eigen::Vector2f>> cells_a, cells_b;
-  for (const Corner& c : a) cells_a[CellOf(c, without_retry)].push_back(c.position);
-  for (const Corner& c : b) cells_b[CellOf(c, with_retry)].push_back(c.position);
+  // The lower threshold only fills cells with too few corners: a cell that has per_cell corners
+  // at the threshold keeps corners at or above it (the same ones, up to FAST's non-maximum
+  // suppression, which sees more candidates at the lower threshold).
+  std::map<std::tuple<int, int, int>, std::vector<float>> scores_b;
+  std::map<std::tuple<int, int, int>, int> count_a;
+  for (const Corner& c : a) ++count_a[CellOf(c, without_retry)];
+  for (const Corner& c : b) scores_b[CellOf(c, with_retry)].push_back(c.score);
   int same = 0;
-  for (const auto& [cell, positions] : cells_a) {
-    if (static_cast<int>(positions.size()) < without_retry.per_cell) {
-      EXPECT_GE(cells_b[cell].size(), positions.size());
+  for (const auto& [cell, count] : count_a) {
+    if (count < without_retry.per_cell) {
+      EXPECT_GE(static_cast<int>(scores_b[cell].size()), count);
       continue;
     }
-    EXPECT_EQ(cells_b[cell], positions);
+    for (float score : scores_b[cell]) EXPECT_GE(score, without_retry.threshold);
     ++same;
   }
   EXPECT_GT(same, 300);
