@@ -531,6 +531,19 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
   frames_since_keyframe_ = 0;
   result->new_keyframe = true;
 
+  // Search the new keyframe for every other landmark that should be visible in it (the tracker
+  // searched at most fine_features of them).
+  std::vector<Found> all = found;
+  const KeyframeData& data = keyframe_data_[id];
+  if (options_.keyframe_search_budget > 0) {
+    SearchLandmarks(data.pyramid, data.corners, data.grids, Rigid3d::Identity(),
+                    /*coarse=*/false, options_.keyframe_search_budget, options_.fine_radius_px,
+                    &all);
+  }
+  for (size_t i = found.size(); i < all.size(); ++i) {
+    AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
+  }
+
   std::vector<double> depths;
   for (const Found& f : found) {
     const Landmark& lm = map_.landmark(f.landmark);

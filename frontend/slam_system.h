@@ -55,6 +55,9 @@ struct SlamOptions {
   int min_frames_between_keyframes = 10;
   double keyframe_translation_ratio = 0.08;  // Of the median scene depth.
   int new_landmarks_per_keyframe = 400;
+  // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
+  // long forward motion (KITTI) the old landmarks' patches mislead more than they help.
+  int keyframe_search_budget = 3000;
   int local_ba_neighbours = 4;
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;

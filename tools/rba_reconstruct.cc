@@ -42,6 +42,8 @@ DEFINE_double(fine_radius, 8.0, "Fine tracking stage search radius, level-0 pixe
 DEFINE_double(
     good_fraction, 0.2,
     "Tracking is good (keyframes allowed) when this share of the searched landmarks is found.");
+DEFINE_int32(keyframe_search_budget, 3000,
+             "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
 DEFINE_double(max_dt, 0.02, "Ground-truth association tolerance, seconds.");
 
@@ -88,6 +90,7 @@ int Run() {
   options.fine_radius_px = FLAGS_fine_radius;
   options.good_fraction = FLAGS_good_fraction;
   options.lost_fraction = FLAGS_lost_fraction;
+  options.keyframe_search_budget = FLAGS_keyframe_search_budget;
   if (!options.Check(&error)) return Fail(error);
   if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
 

@@ -204,6 +204,7 @@ TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   options.min_frames_between_keyframes = 1;
   options.coarse_radius_px = 80.0;
   options.fine_radius_px = 16.0;
+  options.keyframe_search_budget = 0;
   const RunStats stats = RunSequence(dataset_options, options);
   ASSERT_TRUE(stats.initialised) << stats.message;
   EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
