@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <thread>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -74,6 +75,7 @@ SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options)
     : camera_(camera), options_(options) {
   CHECK(camera.model == CameraModel::kPinholeRadTan);
   map_.AddCamera(camera);
+  if (options_.threaded_mapping) mapper_ = std::thread([this] { MappingLoop(); });
 }
 
 std::vector<CornerGrid> SlamSystem::MakeGrids(const ImagePyramid& pyramid,
@@ -97,15 +99,19 @@ SlamSystem::KeyframeData SlamSystem::MakeKeyframeData(const ImagePyramid& pyrami
 }
 
 FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
+  std::unique_lock<std::mutex> lock(mutex_);
   ++frame_index_;
   current_timestamp_ = timestamp;
   if (!initialised_) return TryInitialise(gray, timestamp);
+  lock.unlock();
 
   FrameResult result;
   const auto start = std::chrono::steady_clock::now();
+  // Detection reads only the image: outside the lock, beside the mapping thread.
   const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
   std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
   std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+  lock.lock();
 
   // Transforms from every keyframe into the latest one, once per frame (not per point).
   T_latest_keyframe_.resize(map_.num_keyframes());
@@ -273,6 +279,7 @@ bool SlamSystem::SeedMap(const cv::Mat& gray, double timestamp,
                          const std::vector<Eigen::Vector2d>& pixels,
                          const std::vector<Eigen::Vector3d>& points_camera) {
   CHECK_EQ(pixels.size(), points_camera.size());
+  std::lock_guard<std::mutex> lock(mutex_);
   if (initialised_ || pixels.size() < 6) return false;
   ++frame_index_;
   map_ = Map();
@@ -315,7 +322,8 @@ Eigen::Matrix2d SlamSystem::PatchWarp(const Eigen::Vector3d& p_source,
 
 int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
                                 const std::vector<CornerGrid>& grids,
-                                const Rigid3d& T_camera_latest, bool coarse, int budget,
+                                const std::vector<Rigid3d>& T_reference_keyframe,
+                                const Rigid3d& T_camera_reference, bool coarse, int budget,
                                 double radius, std::vector<Found>* found) {
   struct Candidate {
     LandmarkId id;
@@ -326,9 +334,10 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
   const int width = pyramid.levels[0].cols;
   const int height = pyramid.levels[0].rows;
   const int num_levels = static_cast<int>(pyramid.levels.size());
-  std::vector<Rigid3d> T_camera_keyframe(map_.num_keyframes());
-  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
-    T_camera_keyframe[k] = T_camera_latest * T_latest_keyframe_[k];
+  const size_t num_keyframes = T_reference_keyframe.size();
+  std::vector<Rigid3d> T_camera_keyframe(num_keyframes);
+  for (KeyframeId k = 0; k < num_keyframes; ++k) {
+    T_camera_keyframe[k] = T_camera_reference * T_reference_keyframe[k];
   }
   std::vector<char> already(map_.num_landmarks(), 0);
   for (const Found& f : *found) already[f.landmark] = 1;
@@ -343,6 +352,7 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
     const Landmark& lm = map_.landmark(i);
     if (lm.removed || already[i]) continue;
     const LandmarkSource& source = sources_[i];
+    if (lm.reference >= num_keyframes || source.keyframe >= num_keyframes) continue;
     const Eigen::Vector3d p = T_camera_keyframe[lm.reference] * lm.position;
     if (p.z() < 1e-3) continue;
     Eigen::Vector2d uv;
@@ -350,7 +360,7 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
     if (uv.x() < 8 || uv.y() < 8 || uv.x() > width - 9 || uv.y() > height - 9) continue;
     // Patch warp from the source keyframe and the search level from its scale.
     const Rigid3d T_source_reference =
-        T_latest_keyframe_[source.keyframe].Inverse() * T_latest_keyframe_[lm.reference];
+        T_reference_keyframe[source.keyframe].Inverse() * T_reference_keyframe[lm.reference];
     const Eigen::Vector3d p_source = T_source_reference * lm.position;
     if (p_source.z() < 1e-3) continue;
     const Eigen::Matrix2d warp = PatchWarp(p_source, T_camera_keyframe[source.keyframe]);
@@ -419,15 +429,16 @@ bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& c
   std::vector<Found> found;
   std::vector<bool> inlier;
   const int coarse_attempted =
-      SearchLandmarks(pyramid, corners, grids, T, /*coarse=*/true, options_.coarse_features,
-                      options_.coarse_radius_px, &found);
+      SearchLandmarks(pyramid, corners, grids, T_latest_keyframe_, T, /*coarse=*/true,
+                      options_.coarse_features, options_.coarse_radius_px, &found);
   if (coarse_attempted > 0 && static_cast<int>(found.size()) >= 10) {
     Rigid3d refined = T;
     if (OptimizeCameraPose(found, &refined, &inlier)) T = refined;
   }
   found.clear();
-  const int attempted = SearchLandmarks(pyramid, corners, grids, T, /*coarse=*/false,
-                                        options_.fine_features, options_.fine_radius_px, &found);
+  const int attempted =
+      SearchLandmarks(pyramid, corners, grids, T_latest_keyframe_, T, /*coarse=*/false,
+                      options_.fine_features, options_.fine_radius_px, &found);
   result->attempted = attempted;
   if (static_cast<int>(found.size()) < options_.min_found ||
       !OptimizeCameraPose(found, &T, &inlier)) {
@@ -465,6 +476,7 @@ bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& c
 
 bool SlamSystem::ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth) const {
   if (frames_since_keyframe_ + 1 < options_.min_frames_between_keyframes) return false;
+  if (queue_.size() >= 3) return false;  // The mapper is behind: wait for it (PTAM's rule).
   if (!(median_depth > 0.0)) return false;
   // Distance from the camera centre to the nearest keyframe centre, against the scene depth.
   const Eigen::Vector3d center = T_camera_latest.Inverse().t;
@@ -531,26 +543,47 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
   frames_since_keyframe_ = 0;
   result->new_keyframe = true;
 
-  // Search the new keyframe for every other landmark that should be visible in it (the tracker
-  // searched at most fine_features of them).
-  std::vector<Found> all = found;
-  const KeyframeData& data = keyframe_data_[id];
-  if (options_.keyframe_search_budget > 0) {
-    SearchLandmarks(data.pyramid, data.corners, data.grids, Rigid3d::Identity(),
-                    /*coarse=*/false, options_.keyframe_search_budget, options_.fine_radius_px,
-                    &all);
-  }
-  for (size_t i = found.size(); i < all.size(); ++i) {
-    AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
-  }
-
   std::vector<double> depths;
   for (const Found& f : found) {
     const Landmark& lm = map_.landmark(f.landmark);
     depths.push_back((T_latest_keyframe_[lm.reference] * lm.position).z());
   }
-  TriangulateNewLandmarks(id, Median(depths));
-  BundleAdjust(id, result);
+  MappingJob job{id, Median(depths), found.size()};
+  if (options_.threaded_mapping) {
+    queue_.push_back(job);
+    queue_changed_.notify_all();
+  } else {
+    MapKeyframe(job, nullptr, result);
+  }
+}
+
+void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock,
+                             FrameResult* result) {
+  // Search the new keyframe for every other landmark that should be visible in it (the tracker
+  // searched at most fine_features of them), then triangulate new ones.
+  const KeyframeId id = job.keyframe;
+  if (options_.keyframe_search_budget > 0) {
+    std::vector<Rigid3d> T_id_keyframe(map_.num_keyframes());
+    const Rigid3d T_id_root = map_.T_root_keyframe(id).Inverse();
+    for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
+      T_id_keyframe[k] = T_id_root * map_.T_root_keyframe(k);
+    }
+    std::vector<Found> all;
+    for (size_t i = 0; i < map_.num_measurements(); ++i) {
+      const Measurement& m = map_.measurements()[i];
+      if (m.keyframe == id) all.push_back({m.landmark, m.pixel, 0});
+    }
+    const size_t known = all.size();
+    const KeyframeData& data = keyframe_data_[id];
+    SearchLandmarks(data.pyramid, data.corners, data.grids, T_id_keyframe, Rigid3d::Identity(),
+                    /*coarse=*/false, options_.keyframe_search_budget, options_.fine_radius_px,
+                    &all);
+    for (size_t i = known; i < all.size(); ++i) {
+      AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
+    }
+  }
+  TriangulateNewLandmarks(id, job.median_depth);
+  BundleAdjust(id, lock, result);
 }
 
 KeyframeId SlamSystem::NearestKeyframe(KeyframeId keyframe) const {
@@ -662,7 +695,8 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
   return added;
 }
 
-void SlamSystem::BundleAdjust(KeyframeId new_keyframe, FrameResult* result) {
+void SlamSystem::BundleAdjust(KeyframeId new_keyframe, std::unique_lock<std::mutex>* lock,
+                              FrameResult* result) {
   const auto start = std::chrono::steady_clock::now();
   BundleAdjusterOptions options = options_.ba;
   ProblemSelection selection;
@@ -704,18 +738,34 @@ void SlamSystem::BundleAdjust(KeyframeId new_keyframe, FrameResult* result) {
   }
   AdjustmentSummary summary;
   std::string error;
-  if (!Adjust(options, selection, &map_, &summary, &error)) {
-    LOG(WARNING) << "bundle adjustment failed: " << error;
+  if (lock == nullptr) {
+    if (!Adjust(options, selection, &map_, &summary, &error)) {
+      LOG(WARNING) << "bundle adjustment failed: " << error;
+    }
+  } else {
+    // Hand-over with the tracker: the problem is solved on a copy without the lock, and its
+    // values are written back under it. The tracker only appends keyframes, landmarks and
+    // measurements meanwhile, so every id of the copy is still valid, and nothing else changes
+    // the values the copy holds (this thread is the only one that adjusts).
+    Map copy = map_;
+    lock->unlock();
+    const bool ok = Adjust(options, selection, &copy, &summary, &error);
+    lock->lock();
+    if (!ok) {
+      LOG(WARNING) << "bundle adjustment failed: " << error;
+    } else {
+      for (KeyframeId k = 1; k < copy.num_keyframes(); ++k) {
+        map_.mutable_twist(k) = copy.keyframe(k).twist_parent_keyframe;
+      }
+      for (LandmarkId i = 0; i < copy.num_landmarks(); ++i) {
+        map_.mutable_position(i) = copy.landmark(i).position;
+      }
+    }
   }
   FlagOutliersAndCull();
-  // Refresh the cached transforms for the next frame's tracking.
-  const Rigid3d T_latest_root = map_.T_root_keyframe(latest_).Inverse();
-  for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
-    T_latest_keyframe_[k] = T_latest_root * map_.T_root_keyframe(k);
-  }
   const double ms = MillisecondsSince(start);
   ba_ms_.push_back(ms);
-  result->ba_ms += ms;
+  if (result != nullptr) result->ba_ms += ms;
 }
 
 void SlamSystem::FlagOutliersAndCull() {
@@ -763,7 +813,40 @@ bool SlamSystem::Relocalise(const ImagePyramid& pyramid) {
   return true;
 }
 
+void SlamSystem::MappingLoop() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (true) {
+    queue_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+    if (queue_.empty()) return;  // Stopping, and nothing left to map.
+    const MappingJob job = queue_.front();
+    queue_.pop_front();
+    mapping_busy_ = true;
+    MapKeyframe(job, &lock, nullptr);
+    mapping_busy_ = false;
+    queue_changed_.notify_all();
+  }
+}
+
+void SlamSystem::WaitForMapping() {
+  if (!options_.threaded_mapping) return;
+  std::unique_lock<std::mutex> lock(mutex_);
+  queue_changed_.wait(lock, [this] { return queue_.empty() && !mapping_busy_; });
+}
+
+SlamSystem::~SlamSystem() {
+  if (mapper_.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    queue_changed_.notify_all();
+    mapper_.join();
+  }
+}
+
 bool SlamSystem::FinalAdjustment(AdjustmentSummary* summary, std::string* error) {
+  WaitForMapping();
+  std::lock_guard<std::mutex> lock(mutex_);
   if (!initialised_) {
     *error = "not initialised";
     return false;

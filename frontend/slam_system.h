@@ -4,15 +4,21 @@
 // as PTAM does it (a local adjustment of the new keyframe and its four nearest neighbours, and
 // periodic full adjustments), in the relative or the global frame.
 //
-// Frames are processed in order by ProcessFrame. Mapping runs in the same thread, after the
-// frame that made a keyframe, so a run is deterministic (the split mapper of issue 4 moves the
-// adjustments into threads of their own).
+// Frames are processed in order by ProcessFrame. With threaded_mapping, new keyframes are
+// mapped (searched for existing landmarks, new landmarks triangulated, bundle adjusted) in a
+// mapping thread while tracking goes on, as PTAM does; the hand-over is described beside the
+// mutex below. Without it, each keyframe is mapped right after the frame that made it, so a
+// run is deterministic (the tests' mode). The split mapper of issue 4 replaces this mapping.
 #ifndef FRONTEND_SLAM_SYSTEM_H_
 #define FRONTEND_SLAM_SYSTEM_H_
 
+#include <condition_variable>
+#include <deque>
 #include <memory>
+#include <mutex>
 #include <opencv2/core.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "frontend/corner_grid.h"
@@ -58,6 +64,9 @@ struct SlamOptions {
   // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
   // long forward motion (KITTI) the old landmarks' patches mislead more than they help.
   int keyframe_search_budget = 3000;
+  // Map new keyframes (search, triangulation, bundle adjustment) in a thread of their own, as
+  // PTAM does; false maps them right after the frame that made them (deterministic).
+  bool threaded_mapping = false;
   int local_ba_neighbours = 4;
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;
@@ -86,6 +95,9 @@ struct FrameResult {
 class SlamSystem {
  public:
   SlamSystem(const Camera& camera, const SlamOptions& options);
+  ~SlamSystem();
+  SlamSystem(const SlamSystem&) = delete;
+  SlamSystem& operator=(const SlamSystem&) = delete;
 
   FrameResult ProcessFrame(const cv::Mat& gray, double timestamp);
 
@@ -97,8 +109,11 @@ class SlamSystem {
   bool SeedMap(const cv::Mat& gray, double timestamp, const std::vector<Eigen::Vector2d>& pixels,
                const std::vector<Eigen::Vector3d>& points_camera);
 
-  // A last full adjustment (call at the end of a sequence); false with a message on failure.
+  // Waits for the mapping thread to map every queued keyframe, then makes a last full
+  // adjustment (call at the end of a sequence); false with a message on failure. The accessors
+  // below are for when no frame is being processed and the mapper is idle (after this call).
   bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
+  void WaitForMapping();
 
   bool initialised() const { return initialised_; }
   const Map& map() const { return map_; }
@@ -131,9 +146,13 @@ class SlamSystem {
   bool Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
              const std::vector<CornerGrid>& grids, FrameResult* result);
   // Searches landmarks for a camera at T_camera_latest; appends what it found.
+  // T_reference_keyframe: every keyframe's pose in the reference frame; T_camera_reference:
+  // the camera in it.
   int SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
-                      const std::vector<CornerGrid>& grids, const Rigid3d& T_camera_latest,
-                      bool coarse, int budget, double radius, std::vector<Found>* found);
+                      const std::vector<CornerGrid>& grids,
+                      const std::vector<Rigid3d>& T_reference_keyframe,
+                      const Rigid3d& T_camera_reference, bool coarse, int budget, double radius,
+                      std::vector<Found>* found);
   bool OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_camera_latest,
                           std::vector<bool>* inlier);
   bool Relocalise(const ImagePyramid& pyramid);
@@ -143,7 +162,18 @@ class SlamSystem {
                    const std::vector<Found>& found, FrameResult* result);
   int TriangulateNewLandmarks(KeyframeId new_keyframe, double median_depth);
   KeyframeId NearestKeyframe(KeyframeId keyframe) const;
-  void BundleAdjust(KeyframeId new_keyframe, FrameResult* result);
+  struct MappingJob {
+    KeyframeId keyframe;
+    double median_depth;
+    size_t tracked;
+  };
+  // Keyframe search, triangulation and adjustment of a new keyframe. With `lock` (the mapping
+  // thread), the adjustment's solve runs with the lock released.
+  void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock,
+                   FrameResult* result);
+  void BundleAdjust(KeyframeId new_keyframe, std::unique_lock<std::mutex>* lock,
+                    FrameResult* result);
+  void MappingLoop();
   void FlagOutliersAndCull();
   KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
                                 std::vector<CornerGrid> grids) const;
@@ -185,6 +215,17 @@ class SlamSystem {
   int keyframes_since_full_ba_ = 0;
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
   std::vector<double> ba_ms_;
+
+  // The mapping thread and its hand-over with the tracker. One mutex guards all the state
+  // above; the tracker holds it while it tracks a frame (not while it detects corners), the
+  // mapper while it searches and triangulates and while it copies a problem and writes the
+  // results back, never while a solve runs.
+  std::mutex mutex_;
+  std::condition_variable queue_changed_;
+  std::deque<MappingJob> queue_;
+  bool mapping_busy_ = false;
+  bool stop_ = false;
+  std::thread mapper_;
 };
 
 }  // namespace rba

@@ -42,6 +42,11 @@ DEFINE_double(fine_radius, 8.0, "Fine tracking stage search radius, level-0 pixe
 DEFINE_double(
     good_fraction, 0.2,
     "Tracking is good (keyframes allowed) when this share of the searched landmarks is found.");
+DEFINE_bool(threaded_mapping, false,
+            "Map keyframes in a mapping thread while tracking goes on, as PTAM does live. Off by "
+            "default: offline, frames arrive faster than real time and the tracker would "
+            "outrun the mapper; each keyframe is then mapped right after its frame "
+            "(deterministic).");
 DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
@@ -91,6 +96,7 @@ int Run() {
   options.good_fraction = FLAGS_good_fraction;
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
+  options.threaded_mapping = FLAGS_threaded_mapping;
   if (!options.Check(&error)) return Fail(error);
   if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
 
@@ -143,6 +149,7 @@ int Run() {
   report.Set("dataset", FLAGS_dataset);
   report.Set("path", FLAGS_path);
   report.Set("frame", FLAGS_frame);
+  report.Set("threaded_mapping", FLAGS_threaded_mapping);
   report.Set("frames", dataset->size());
   report.Set("frames_skipped", skipped);
   report.Set("frames_tracked", tracked);

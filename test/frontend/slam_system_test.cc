@@ -45,6 +45,7 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
       trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
     }
   }
+  slam.WaitForMapping();
   stats.initialised = slam.initialised();
   stats.message = slam.init_message();
   stats.keyframes = slam.map().num_keyframes();
@@ -210,6 +211,25 @@ TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.06);
+}
+
+// The same desk frames with mapping in its own thread (PTAM's arrangement): tracking goes on
+// while keyframes are mapped, with the same bounds as the sequential run.
+TEST(SlamSystemTest, DeskSequenceWithAMappingThread) {
+  const std::string path = test::DataPath("vamr/desk_checkerboard_736");
+  RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
+  DatasetOptions dataset_options;
+  dataset_options.type = "tum";
+  dataset_options.path = path;
+  dataset_options.last_frame = 199;
+  SlamOptions options;
+  options.threaded_mapping = true;
+  const RunStats stats = RunSequence(dataset_options, options);
+  ASSERT_TRUE(stats.initialised) << stats.message;
+  EXPECT_GE(stats.keyframes, 5u);
+  EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
+  EXPECT_GT(stats.ate_rmse, 0.0);
+  EXPECT_LT(stats.ate_rmse, 0.05);
 }
 
 // End to end on the built-in rendered room (explore, 200 frames, 1 grey level of noise): it
