@@ -7,9 +7,9 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
-#include <thread>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <thread>
 
 namespace rba {
 namespace {

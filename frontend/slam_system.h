@@ -169,8 +169,7 @@ class SlamSystem {
   };
   // Keyframe search, triangulation and adjustment of a new keyframe. With `lock` (the mapping
   // thread), the adjustment's solve runs with the lock released.
-  void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock,
-                   FrameResult* result);
+  void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock, FrameResult* result);
   void BundleAdjust(KeyframeId new_keyframe, std::unique_lock<std::mutex>* lock,
                     FrameResult* result);
   void MappingLoop();

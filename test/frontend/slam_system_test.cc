@@ -147,6 +147,40 @@ TEST(SlamSystemTest, TrackerRecoversRenderedPosesFromACorrectMap) {
   EXPECT_LT(worst_angle, 0.2);
 }
 
+// Lost and found: after frames from a view the map does not cover, the tracker says it is lost,
+// and when the camera returns to where it was lost it relocalises (from the nearest keyframe's
+// view) and tracks again.
+TEST(SlamSystemTest, LostCameraRelocalises) {
+  const RenderOptions render;
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kExplore, 11);
+  const Trajectory elsewhere = MakeTrajectory(RenderScenario::kTurn90, 300);
+  const cv::Mat first = room.Render(truth[0].T_world_camera, 0);
+  std::vector<Eigen::Vector2d> pixels;
+  std::vector<Eigen::Vector3d> points;
+  CornersWithDepth(room, render, truth[0].T_world_camera, first, 800, &pixels, &points);
+  SlamOptions options;
+  options.min_frames_between_keyframes = 1000;
+  SlamSystem slam(render.camera, options);
+  ASSERT_TRUE(slam.SeedMap(first, 0.0, pixels, points));
+  for (size_t i = 1; i <= 5; ++i) {
+    ASSERT_TRUE(slam.ProcessFrame(room.Render(truth[i].T_world_camera, i), i).tracked) << i;
+  }
+  // Frames of another part of the room (the end of the 90-degree turn scenario).
+  for (int i = 0; i < 3; ++i) {
+    const FrameResult r =
+        slam.ProcessFrame(room.Render(elsewhere[299 - i].T_world_camera, 100 + i), 6 + i);
+    EXPECT_FALSE(r.tracked);
+    EXPECT_EQ(r.state, TrackingState::kLost);
+    EXPECT_NE(r.message.find("lost"), std::string::npos) << r.message;
+  }
+  // Back near the start.
+  const FrameResult back = slam.ProcessFrame(room.Render(truth[6].T_world_camera, 6), 10);
+  ASSERT_TRUE(back.tracked) << back.message;
+  const Rigid3d expected = truth[0].T_world_camera.Inverse() * truth[6].T_world_camera;
+  EXPECT_LT((back.T_world_camera.t - expected.t).norm(), 0.01);
+}
+
 // Initialisation on a rendered pair (frames 0 and 25 of the exploration, corners followed by
 // Lucas-Kanade as the system does): the relative pose is recovered up to scale (measured:
 // rotation 0.10 degrees, translation direction 0.22 degrees off).
