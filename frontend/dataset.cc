@@ -42,24 +42,7 @@ std::string Trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-bool ParseDouble(const std::string& token, double* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  const double v = std::strtod(token.c_str(), &end);
-  if (end != token.c_str() + token.size() || !std::isfinite(v)) return false;
-  *value = v;
-  return true;
-}
 
-bool ParseInt64(const std::string& token, int64_t* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(token.c_str(), &end, 10);
-  if (end != token.c_str() + token.size() || errno == ERANGE) return false;
-  *value = static_cast<int64_t>(v);
-  return true;
-}
 
 
 // The line without a comment: '#' at its start or after a blank.

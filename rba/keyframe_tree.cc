@@ -95,6 +95,21 @@ std::vector<KeyframeId> FirstObservers(const Map& map) {
   return first;
 }
 
+TreeStatistics ComputeTreeStatistics(const Map& map) {
+  TreeStatistics stats;
+  for (const Keyframe& kf : map.keyframes()) stats.max_depth = std::max(stats.max_depth, kf.depth);
+  size_t total = 0;
+  for (const Measurement& z : map.measurements()) {
+    const size_t n = Chain(map, z.keyframe, map.landmark(z.landmark).reference).size();
+    total += n;
+    stats.max_chain_length = std::max(stats.max_chain_length, static_cast<int>(n));
+  }
+  if (map.num_measurements() > 0) {
+    stats.mean_chain_length = static_cast<double>(total) / map.num_measurements();
+  }
+  return stats;
+}
+
 Map ToRelativeFrame(const Map& map, const ParentRuleOptions& options) {
   std::string error;
   Map out = Reexpress(map, CovisibilityTreeParents(map, options), FirstObservers(map), &error);

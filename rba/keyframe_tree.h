@@ -49,6 +49,15 @@ std::vector<KeyframeId> CovisibilityTreeParents(const Map& map, const ParentRule
 // triangulated it first); landmarks with no measurement keep their reference.
 std::vector<KeyframeId> FirstObservers(const Map& map);
 
+// Depth of the tree and the length of the chain between observer and reference over all
+// measurements (what makes a relative-frame problem costlier than a global-frame one).
+struct TreeStatistics {
+  int max_depth = 0;
+  double mean_chain_length = 0.0;
+  int max_chain_length = 0;
+};
+TreeStatistics ComputeTreeStatistics(const Map& map);
+
 // The map re-expressed in the covisibility tree, landmarks in their first observers.
 Map ToRelativeFrame(const Map& map, const ParentRuleOptions& options = {});
 

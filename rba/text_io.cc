@@ -1,6 +1,8 @@
 #include "rba/text_io.h"
 
 #include <cerrno>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 
@@ -34,6 +36,26 @@ std::string QuoteToken(std::string_view token) {
   }
   if (token.size() > kMaxShown) out += "...";
   return out + "'";
+}
+
+bool ParseDouble(const std::string& token, double* value) {
+  if (token.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(token.c_str(), &end);
+  if (end != token.c_str() + token.size() || !std::isfinite(v)) return false;
+  *value = v;
+  return true;
+}
+
+bool ParseInt64(const std::string& token, int64_t* value) {
+  if (token.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  const long long v = std::strtoll(token.c_str(), &end, 10);
+  if (end != token.c_str() + token.size() || errno == ERANGE) return false;
+  *value = static_cast<int64_t>(v);
+  return true;
 }
 
 }  // namespace rba

@@ -3,6 +3,7 @@
 #ifndef RBA_TEXT_IO_H_
 #define RBA_TEXT_IO_H_
 
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -16,6 +17,11 @@ bool ReadTextLines(const std::string& path, std::vector<std::string>* lines, std
 // A token for an error message: in single quotes, shortened to 40 characters, with
 // unprintable bytes replaced by '?'.
 std::string QuoteToken(std::string_view token);
+
+// Whole-token number parsing: false on an empty token, trailing characters, a non-finite double
+// or an out-of-range integer.
+bool ParseDouble(const std::string& token, double* value);
+bool ParseInt64(const std::string& token, int64_t* value);
 
 }  // namespace rba
 

@@ -76,25 +76,7 @@ std::vector<std::string> SplitCsv(const std::string& line) {
 }
 
 
-bool ParseDouble(const std::string& token, double* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(token.c_str(), &end);
-  if (end != token.c_str() + token.size() || !std::isfinite(v)) return false;
-  *value = v;
-  return true;
-}
 
-bool ParseInt64(const std::string& token, int64_t* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(token.c_str(), &end, 10);
-  if (end != token.c_str() + token.size() || errno == ERANGE) return false;
-  *value = static_cast<int64_t>(v);
-  return true;
-}
 
 // Parses fields[begin, begin + count) as finite numbers; on failure sets *error at `where`.
 bool ParseNumbers(const std::vector<std::string>& fields, size_t begin, size_t count,

@@ -37,3 +37,6 @@ frontend_test(slam_system_test frontend/slam_system_test.cc)
 # The installed package works for another CMake project (find_package(rba), rba::rba).
 add_test(NAME package_find_and_link
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/run.sh ${PROJECT_BINARY_DIR})
+
+rba_test(partition_test split_map/partition_test.cc)
+target_link_libraries(partition_test PRIVATE rba_split_map)

@@ -58,26 +58,6 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-struct TreeStats {
-  int max_depth = 0;
-  double mean_chain_length = 0.0;
-  int max_chain_length = 0;
-};
-
-// As rba_solve reports it: depth of the keyframe tree, and the length of the chain between
-// observer and reference over all measurements.
-TreeStats ComputeTreeStats(const Map& map) {
-  TreeStats stats;
-  for (const Keyframe& kf : map.keyframes()) stats.max_depth = std::max(stats.max_depth, kf.depth);
-  size_t total = 0;
-  for (const Measurement& z : map.measurements()) {
-    const size_t n = Chain(map, z.keyframe, map.landmark(z.landmark).reference).size();
-    total += n;
-    stats.max_chain_length = std::max(stats.max_chain_length, static_cast<int>(n));
-  }
-  if (map.num_measurements() > 0) stats.mean_chain_length = double(total) / map.num_measurements();
-  return stats;
-}
 
 // One frame's current estimate of every keyframe, landmark and camera of the input, in the
 // root keyframe's frame, so that it can be re-expressed in any tree.
@@ -221,7 +201,7 @@ struct Row {
   AdjustmentSummary global;
   AdjustmentSummary relative;
   double normalized_distance = kNaN;
-  TreeStats tree;
+  TreeStatistics tree;
   double global_position_rmse = kNaN;  // Synthetic input only.
   double relative_position_rmse = kNaN;
   // Why a solve failed (empty if it did not); its final cost and rms are then NaN.
@@ -260,7 +240,7 @@ void SolveBoth(const BundleAdjusterOptions& options, Map* global, Map* relative,
   row->keyframes = relative->num_keyframes();
   row->landmarks = relative->num_landmarks();
   row->observations = relative->num_measurements();
-  row->tree = ComputeTreeStats(*relative);
+  row->tree = ComputeTreeStatistics(*relative);
   SolveOne(options, "global", global, &row->global, &row->global_error);
   SolveOne(options, "relative", relative, &row->relative, &row->relative_error);
   if (row->global_error.empty() && row->relative_error.empty()) {

@@ -33,24 +33,6 @@ int Fail(const std::string& message) {
   return 1;
 }
 
-struct TreeStats {
-  int max_depth = 0;
-  double mean_chain_length = 0.0;
-  int max_chain_length = 0;
-};
-
-TreeStats ComputeTreeStats(const Map& map) {
-  TreeStats stats;
-  for (const Keyframe& kf : map.keyframes()) stats.max_depth = std::max(stats.max_depth, kf.depth);
-  size_t total = 0;
-  for (const Measurement& z : map.measurements()) {
-    const size_t n = Chain(map, z.keyframe, map.landmark(z.landmark).reference).size();
-    total += n;
-    stats.max_chain_length = std::max(stats.max_chain_length, static_cast<int>(n));
-  }
-  if (map.num_measurements() > 0) stats.mean_chain_length = double(total) / map.num_measurements();
-  return stats;
-}
 
 int Run() {
   std::string error;
@@ -72,7 +54,7 @@ int Run() {
   // Both frames start from the same state: the input, re-expressed exactly.
   Map map = FLAGS_frame == "global" ? ToGlobalFrame(input) : ToRelativeFrame(input, tree);
 
-  const TreeStats tree_stats = ComputeTreeStats(map);
+  const TreeStatistics tree_stats = ComputeTreeStatistics(map);
   const ReprojectionStats initial = ComputeReprojectionStats(map);
   AdjustmentSummary summary;
   if (!Adjust(options, ProblemSelection(), &map, &summary, &error)) return Fail(error);

@@ -1,0 +1,10 @@
+# SCISM (conditionally independent split mapping): the partition of a relative-frame map into
+# the local and bulk problems. Depends on rba only, never on frontend.
+add_library(rba_split_map
+  partition.cc
+)
+add_library(rba::split_map ALIAS rba_split_map)
+target_include_directories(rba_split_map PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(rba_split_map PUBLIC rba::rba)
