@@ -548,7 +548,7 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
     const Landmark& lm = map_.landmark(f.landmark);
     depths.push_back((T_latest_keyframe_[lm.reference] * lm.position).z());
   }
-  MappingJob job{id, Median(depths), found.size()};
+  MappingJob job{id, Median(depths)};
   if (options_.threaded_mapping) {
     queue_.push_back(job);
     queue_changed_.notify_all();

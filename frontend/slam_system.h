@@ -164,8 +164,7 @@ class SlamSystem {
   KeyframeId NearestKeyframe(KeyframeId keyframe) const;
   struct MappingJob {
     KeyframeId keyframe;
-    double median_depth;
-    size_t tracked;
+    double median_depth;  // Of the landmarks tracked in it: sets the triangulation's depth range.
   };
   // Keyframe search, triangulation and adjustment of a new keyframe. With `lock` (the mapping
   // thread), the adjustment's solve runs with the lock released.
