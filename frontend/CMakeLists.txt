@@ -11,8 +11,15 @@ add_library(rba_frontend
   two_view_initializer.cc
 )
 add_library(rba::frontend ALIAS rba_frontend)
+set_target_properties(rba_frontend PROPERTIES EXPORT_NAME frontend)
 target_include_directories(rba_frontend PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(rba_frontend PUBLIC rba::rba ${OpenCV_LIBS})
 target_include_directories(rba_frontend SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+
+install(TARGETS rba_frontend EXPORT rbaTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/frontend
+  FILES_MATCHING PATTERN "*.h")

@@ -5,3 +5,6 @@ set(CMAKE_CXX_STANDARD 17)
 find_package(rba REQUIRED)
 add_executable(consumer main.cc)
 target_link_libraries(consumer PRIVATE rba::rba)
+
+add_executable(frontend_consumer frontend_main.cc)
+target_link_libraries(frontend_consumer PRIVATE rba::frontend)

@@ -11,3 +11,4 @@ cmake -S "$source_dir" -B "$prefix/build" -DCMAKE_PREFIX_PATH="$prefix/install" 
   -DCMAKE_BUILD_TYPE=Release > "$prefix/configure.log" || { cat "$prefix/configure.log"; exit 1; }
 cmake --build "$prefix/build" > "$prefix/build.log" || { cat "$prefix/build.log"; exit 1; }
 "$prefix/build/consumer"
+"$prefix/build/frontend_consumer"
