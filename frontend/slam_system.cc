@@ -112,6 +112,9 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
   std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
   lock.lock();
+  if (options_.threaded_mapping && options_.wait_for_mapper) {
+    queue_changed_.wait(lock, [this] { return queue_.size() < 3; });
+  }
 
   // Transforms from every keyframe into the latest one, once per frame (not per point).
   T_latest_keyframe_.resize(map_.num_keyframes());

@@ -67,6 +67,10 @@ struct SlamOptions {
   // Map new keyframes (search, triangulation, bundle adjustment) in a thread of their own, as
   // PTAM does; false maps them right after the frame that made them (deterministic).
   bool threaded_mapping = false;
+  // With threaded_mapping: before tracking a frame, wait while three keyframes are queued, so
+  // that an offline run (frames faster than real time) never loses keyframes to a busy
+  // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
+  bool wait_for_mapper = true;
   int local_ba_neighbours = 4;
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;

@@ -2,6 +2,7 @@
 # the local and bulk problems. Depends on rba only, never on frontend.
 add_library(rba_split_map
   partition.cc
+  scism_schedule.cc
 )
 add_library(rba::split_map ALIAS rba_split_map)
 target_include_directories(rba_split_map PUBLIC

@@ -40,3 +40,6 @@ add_test(NAME package_find_and_link
 
 rba_test(partition_test split_map/partition_test.cc)
 target_link_libraries(partition_test PRIVATE rba_split_map)
+
+rba_test(scism_schedule_test split_map/scism_schedule_test.cc)
+target_link_libraries(scism_schedule_test PRIVATE rba_split_map)

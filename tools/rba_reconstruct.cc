@@ -43,10 +43,12 @@ DEFINE_double(
     good_fraction, 0.2,
     "Tracking is good (keyframes allowed) when this share of the searched landmarks is found.");
 DEFINE_bool(threaded_mapping, false,
-            "Map keyframes in a mapping thread while tracking goes on, as PTAM does live. Off by "
-            "default: offline, frames arrive faster than real time and the tracker would "
-            "outrun the mapper; each keyframe is then mapped right after its frame "
-            "(deterministic).");
+            "Map keyframes in a mapping thread while tracking goes on, as PTAM does. Off by "
+            "default, so that a run is deterministic (each keyframe mapped right after its "
+            "frame).");
+DEFINE_bool(wait_for_mapper, true,
+            "With --threaded_mapping: hold the next frame while three keyframes wait to be "
+            "mapped (offline; false drops keyframes instead, as a live system must).");
 DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
@@ -97,6 +99,7 @@ int Run() {
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
   options.threaded_mapping = FLAGS_threaded_mapping;
+  options.wait_for_mapper = FLAGS_wait_for_mapper;
   if (!options.Check(&error)) return Fail(error);
   if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
 
