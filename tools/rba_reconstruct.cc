@@ -178,6 +178,13 @@ int Run() {
   report.Set("rms_reprojection_px",
              slam.initialised() ? ComputeReprojectionStats(slam.map()).rms_px : 0.0);
   report.Set("message", last_message);
+  if (slam.initialised()) {
+    // The cost (1/2 sum of Huber-robustified squared residuals in sigma units, all inlier
+    // measurements) of the map as the mapping left it, and after one complete adjustment
+    // started from it: the gap is what the mapping's partial adjustments left undone.
+    report.Set("total_reprojection_error", final_summary.initial_cost);
+    report.Set("full_ba_reprojection_error", final_summary.final_cost);
+  }
   if (slam.initialised() && !dataset->ground_truth().empty() && trajectory.size() >= 3) {
     AteOptions ate_options;
     ate_options.max_dt = FLAGS_max_dt;

@@ -1,0 +1,167 @@
+// The hand-over rules of SCISM (Holmes and Murray, section 6.4) as a deterministic state
+// machine. It decides what each local and bulk adjustment contains and what happens when one
+// completes; it solves nothing and starts no thread. A driver (threaded or scripted) feeds it
+// the events in the order they happen and runs the requests it returns with rba::Adjust:
+//
+//   OnKeyframeAdded  the frontend added a keyframe (and its landmarks and measurements);
+//   OnLocalFinished  the running local adjustment finished, its results already in the map;
+//   OnBulkFinished   the running bulk adjustment finished, its results already in the map.
+//
+// There is always at most one local and one bulk adjustment running. The local one starts with
+// the second keyframe and is restarted at every OnLocalFinished; the bulk one is started only
+// there (cases 3 and 4 below), when |K_B| > 1, as in the paper.
+//
+// Ownership. While a bulk adjustment runs it owns a snapshot, fixed when it started: its
+// keyframes K_B^run, landmarks X_B^run and measurements Z_B^run. The local request built while it
+// runs never optimises any of them: its keyframes meet K_B^run at most in the partition keyframe
+// p (held constant in the local problem), and a landmark of X_B^run never joins the local
+// problem, even when the partition definitions (split_map/partition.h) would now put it in X_L;
+// its measurements from the local map are then excluded until the bulk is done.
+//
+// Every inlier measurement of the map is at every moment in exactly one of:
+//   - the running local request (AdjustmentRequest::selection.measurements);
+//   - the running bulk request (Z_B^run);
+//   - limbo: the bulk side of the current partition (Z_B) that no running bulk holds, waiting
+//     for the next bulk request (after a partition move, the measurements between the old and
+//     the new partition; while the bulk never ran, the few measurements of K_B = {p});
+//   - excluded: every other measurement of the current partition, the crossing ones (and those
+//     of X_B^run landmarks seen from the local map); they rejoin the bulk problem when the
+//     partition is rebuilt with no bulk running (cases 3 and 4), unless they still cross it;
+//   - pending: added to the map since the running local request was built; the next
+//     OnLocalFinished assigns them.
+// Limbo keyframes and landmarks are, likewise, those of K_B and X_B outside the running bulk.
+//
+// The four cases of OnLocalFinished (n is the newest keyframe, |K_L|max = max_local_keyframes):
+//   1. Bulk running and p's subtree, with the keyframes that arrived since, holds n and at most
+//      |K_L|max keyframes: keep p, K_L = p's subtree (the old K_L plus the new keyframes below
+//      it: updated, not rebuilt), re-derive X_L/Z_L for the same p, restart the local.
+//   2. Bulk running, otherwise (K_L would exceed |K_L|max, or n is not below p): move the
+//      partition: p' = head of K_L rebuilt from n (ComputePartition), raised no higher than a
+//      keyframe with no child in K_B^run (so the new K_L meets K_B^run only in p' at most). What
+//      lies between the old and the new partition joins limbo. Restart the local.
+//   3. Bulk not running and it has run before (it finished; its results are in the map):
+//      rebuild K_L from n and then K_B (ComputePartition); restart the local and, if |K_B| > 1,
+//      the bulk with all of Z_B (the former limbo and the excluded measurements that no longer
+//      cross the partition included).
+//   4. The bulk never ran: the same rebuild; restart the local, start the bulk for the first
+//      time if |K_B| > 1 (otherwise Z_B stays in limbo).
+// OnBulkFinished releases the bulk snapshot: its measurements, keyframes and landmarks, like
+// everything else on the bulk side of the current partition, join limbo, i.e. the next bulk
+// request, which case 3 builds when the running local adjustment finishes. It starts nothing
+// itself: rebuilding K_L while the local adjustment runs would change that problem under it.
+//
+// All id lists are sorted ascending. Each event costs O(keyframes + landmarks + measurements).
+#ifndef SPLIT_MAP_SCISM_SCHEDULE_H_
+#define SPLIT_MAP_SCISM_SCHEDULE_H_
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "rba/bundle_adjuster.h"
+#include "rba/map.h"
+#include "split_map/partition.h"
+
+namespace rba {
+
+struct ScismOptions {
+  PartitionOptions partition;  // |K_L|min (min_local_keyframes) for every rebuild.
+  // |K_L|max: while the bulk runs, the local map grows in place up to this many keyframes (case
+  // 1); beyond it the partition moves (case 2). The paper uses 40. Must be >=
+  // partition.min_local_keyframes.
+  int max_local_keyframes = 40;
+
+  // False, with the field and value at fault in *error (if not null), if an option is invalid.
+  bool Check(std::string* error) const;
+};
+
+// What an adjustment is asked to do: a selection of the map for rba::Adjust plus bookkeeping.
+struct AdjustmentRequest {
+  enum Kind { kLocal, kBulk };
+  Kind kind = kLocal;
+  // For rba::Adjust: the measurements (all_measurements false); a local request holds p
+  // constant.
+  ProblemSelection selection;
+  std::vector<KeyframeId> keyframes;  // Local: K_L (p included, constant). Bulk: K_B.
+  std::vector<LandmarkId> landmarks;  // The landmarks of selection.measurements' problem.
+  KeyframeId partition_keyframe = kInvalidKeyframe;  // p when the request was built.
+  int id = 0;                                        // 1, 2, ... in the order of creation.
+};
+
+class ScismSchedule {
+ public:
+  // CHECK-fails on invalid options.
+  explicit ScismSchedule(const ScismOptions& options);
+
+  // The frontend added `keyframe` (the newest from now on), with its landmarks and measurements,
+  // to `map`; every measurement added since the previous event becomes pending. Returns the
+  // first local request (and a bulk one if |K_B| > 1) when no local adjustment is running yet
+  // and the map holds at least two keyframes (as case 4); otherwise nothing.
+  std::vector<AdjustmentRequest> OnKeyframeAdded(const Map& map, KeyframeId keyframe);
+
+  // The running local adjustment finished and its results are in `map`. Applies the case of
+  // 6.4 (see above) and returns the next local request, preceded by a bulk request when one
+  // starts. CHECK-fails if no local adjustment is running.
+  std::vector<AdjustmentRequest> OnLocalFinished(const Map& map);
+
+  // The running bulk adjustment finished and its results are in `map`. Its snapshot joins limbo
+  // (the next bulk request, built by case 3 at the next OnLocalFinished). Returns what to start
+  // now, which is nothing while a local adjustment runs (always, in the flow above).
+  // CHECK-fails if no bulk adjustment is running.
+  std::vector<AdjustmentRequest> OnBulkFinished(const Map& map);
+
+  bool local_running() const { return local_running_; }
+  bool bulk_running() const { return bulk_running_; }
+  bool bulk_ever_ran() const { return bulk_ever_ran_; }
+  // The case (1..4) taken by the last OnLocalFinished; 0 before the first.
+  int case_taken() const { return case_taken_; }
+  KeyframeId newest_keyframe() const { return newest_; }
+
+  // The partition by the definitions of partition.h for the current p (before the ownership of
+  // the running bulk is taken into account; the requests have it).
+  const Partition& partition() const { return partition_; }
+  const AdjustmentRequest& local_request() const { return local_; }  // Valid if local_running().
+  const AdjustmentRequest& bulk_request() const { return bulk_; }    // Valid if bulk_running().
+
+  const std::vector<KeyframeId>& limbo_keyframes() const { return limbo_keyframes_; }
+  const std::vector<LandmarkId>& limbo_landmarks() const { return limbo_landmarks_; }
+  const std::vector<size_t>& limbo_measurements() const { return limbo_measurements_; }
+  const std::vector<size_t>& excluded() const { return excluded_; }
+  size_t excluded_measurements() const { return excluded_.size(); }
+  const std::vector<size_t>& pending_measurements() const { return pending_; }
+
+ private:
+  // Sets partition_ to the partition headed by p (K_L = p's subtree) and rebuilds local_, limbo
+  // and excluded from it, honouring the running bulk's snapshot. Clears pending.
+  void BuildLocal(const Map& map, KeyframeId p);
+  // Re-derives limbo and excluded for the current partition and local request (after the bulk
+  // snapshot was released), leaving the local request and pending as they are.
+  void ReassignOutsideLocal(const Map& map);
+  // Cases 3 and 4 (and the first start): rebuild from the newest keyframe with no bulk running;
+  // starts the bulk when |K_B| > 1. Returns the requests, bulk first.
+  std::vector<AdjustmentRequest> RebuildAndStart(const Map& map);
+  // Case 2: the new partition keyframe for the newest keyframe, kept below K_B^run.
+  KeyframeId MovedPartitionKeyframe(const Map& map) const;
+
+  ScismOptions options_;
+  KeyframeId newest_ = kInvalidKeyframe;
+  size_t measurements_seen_ = 0;
+  int next_id_ = 1;
+  int case_taken_ = 0;
+  bool local_running_ = false;
+  bool bulk_running_ = false;
+  bool bulk_ever_ran_ = false;
+
+  Partition partition_;
+  AdjustmentRequest local_;
+  AdjustmentRequest bulk_;  // The running bulk's snapshot.
+  std::vector<KeyframeId> limbo_keyframes_;
+  std::vector<LandmarkId> limbo_landmarks_;
+  std::vector<size_t> limbo_measurements_;
+  std::vector<size_t> excluded_;
+  std::vector<size_t> pending_;
+};
+
+}  // namespace rba
+
+#endif  // SPLIT_MAP_SCISM_SCHEDULE_H_
