@@ -1,0 +1,203 @@
+#include "split_map/scism_schedule.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <iterator>
+#include <string>
+#include <utility>
+
+namespace rba {
+namespace {
+
+// 0/1 flags of size n, set at the listed indices.
+template <typename Index>
+std::vector<char> Flags(size_t n, const std::vector<Index>& indices) {
+  std::vector<char> flags(n, 0);
+  for (Index i : indices) {
+    if (static_cast<size_t>(i) < n) flags[i] = 1;
+  }
+  return flags;
+}
+
+// The elements of sorted `a` not in sorted `b`.
+template <typename T>
+std::vector<T> Minus(const std::vector<T>& a, const std::vector<T>& b) {
+  std::vector<T> out;
+  std::set_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(out));
+  return out;
+}
+
+// The partition headed by p: K_L = p's subtree (ComputePartition stops at once with |K_L|min 1).
+Partition PartitionAt(const Map& map, KeyframeId p) {
+  PartitionOptions options;
+  options.min_local_keyframes = 1;
+  return ComputePartition(map, p, options);
+}
+
+}  // namespace
+
+bool ScismOptions::Check(std::string* error) const {
+  if (!partition.Check(error)) return false;
+  if (max_local_keyframes < partition.min_local_keyframes) {
+    if (error != nullptr) {
+      *error = "max_local_keyframes must be >= partition.min_local_keyframes (" +
+               std::to_string(partition.min_local_keyframes) + "), got " +
+               std::to_string(max_local_keyframes);
+    }
+    return false;
+  }
+  return true;
+}
+
+ScismSchedule::ScismSchedule(const ScismOptions& options) : options_(options) {
+  std::string error;
+  CHECK(options_.Check(&error)) << error;
+}
+
+std::vector<AdjustmentRequest> ScismSchedule::OnKeyframeAdded(const Map& map, KeyframeId keyframe) {
+  CHECK_LT(keyframe, map.num_keyframes());
+  newest_ = keyframe;
+  AbsorbNewMeasurements(map);
+  // 6.4, first paragraph: with both maps defined the local RBA starts, and the bulk too if
+  // |K_B| > 1. A single keyframe makes no problem at all.
+  if (!local_running_ && map.num_keyframes() >= 2) return RebuildAndStart(map);
+  return {};
+}
+
+std::vector<AdjustmentRequest> ScismSchedule::OnLocalFinished(const Map& map) {
+  CHECK(local_running_) << "OnLocalFinished without a running local adjustment";
+  AbsorbNewMeasurements(map);
+  if (bulk_running_) {
+    // Case 1: the bulk is still running and the local map, grown by the keyframes that arrived
+    // below p, is within its maximum size: keep p, update K_L, adjust the local map again.
+    Partition kept = PartitionAt(map, partition_.partition_keyframe);
+    const bool holds_newest =
+        std::binary_search(kept.local_keyframes.begin(), kept.local_keyframes.end(), newest_);
+    if (holds_newest &&
+        kept.local_keyframes.size() <= static_cast<size_t>(options_.max_local_keyframes)) {
+      case_taken_ = 1;
+      BuildLocal(map, std::move(kept));
+      return {local_};
+    }
+    // Case 2: the bulk is still running but the local map reached its maximum size (or the
+    // newest keyframe is not below p): move the partition. What lies between the old and the
+    // new partition waits in limbo for the next bulk adjustment.
+    case_taken_ = 2;
+    BuildLocal(map, PartitionAt(map, MovedPartitionKeyframe(map)));
+    return {local_};
+  }
+  // Case 3: the bulk has completed (its results are in the map already): rebuild K_L from the
+  // newest keyframe, then K_B, and restart both. Case 4: the bulk never ran: the same rebuild,
+  // and the bulk starts for the first time if |K_B| > 1.
+  case_taken_ = bulk_ever_ran_ ? 3 : 4;
+  return RebuildAndStart(map);
+}
+
+void ScismSchedule::OnBulkFinished(const Map& map) {
+  CHECK(bulk_running_) << "OnBulkFinished without a running bulk adjustment";
+  AbsorbNewMeasurements(map);
+  // The bulk results update the limbo map and, through p, the local map (both are expressed
+  // relative to keyframes the bulk adjusted, so nothing needs copying here). Its snapshot is
+  // released: its part of the bulk side joins limbo, which the next bulk request absorbs.
+  bulk_running_ = false;
+  bulk_ = AdjustmentRequest();
+  ReassignOutsideLocal(map);
+}
+
+void ScismSchedule::AbsorbNewMeasurements(const Map& map) {
+  for (size_t m = measurements_seen_; m < map.num_measurements(); ++m) pending_.push_back(m);
+  measurements_seen_ = map.num_measurements();
+}
+
+std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
+  CHECK(!bulk_running_);
+  CHECK_LT(newest_, map.num_keyframes());
+  const KeyframeId p = ComputePartition(map, newest_, options_.partition).partition_keyframe;
+  BuildLocal(map, PartitionAt(map, p));
+  std::vector<AdjustmentRequest> requests;
+  if (partition_.bulk_keyframes.size() > 1) {
+    // With no bulk running, limbo is exactly Z_B, X_B and K_B of the fresh partition.
+    bulk_ = AdjustmentRequest();
+    bulk_.kind = AdjustmentRequest::kBulk;
+    bulk_.selection = BulkSelection(map, partition_);
+    bulk_.keyframes = partition_.bulk_keyframes;
+    bulk_.landmarks = partition_.bulk_landmarks;
+    bulk_.partition_keyframe = p;
+    bulk_.id = next_id_++;
+    bulk_running_ = true;
+    bulk_ever_ran_ = true;
+    limbo_keyframes_.clear();
+    limbo_landmarks_.clear();
+    limbo_measurements_.clear();
+    requests.push_back(bulk_);
+  }
+  requests.push_back(local_);
+  return requests;
+}
+
+KeyframeId ScismSchedule::MovedPartitionKeyframe(const Map& map) const {
+  const KeyframeId wanted = ComputePartition(map, newest_, options_.partition).partition_keyframe;
+  // The new K_L must meet the running bulk's keyframes in p' at most, so p' may not have a child
+  // in K_B^run. Climb from the newest keyframe (which has none: it is newer than the bulk)
+  // towards `wanted`, and stop below the first keyframe that has one.
+  std::vector<char> in_bulk = Flags(map.num_keyframes(), bulk_.keyframes);
+  auto has_bulk_child = [&](KeyframeId k) {
+    for (KeyframeId child : map.keyframe(k).children) {
+      if (in_bulk[child]) return true;
+    }
+    return false;
+  };
+  KeyframeId head = newest_;
+  while (head != wanted) {
+    const KeyframeId parent = map.keyframe(head).parent;
+    if (parent == kInvalidKeyframe || has_bulk_child(parent)) break;
+    head = parent;
+  }
+  return head;
+}
+
+void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
+  partition_ = std::move(partition);
+  const KeyframeId p = partition_.partition_keyframe;
+  // The running bulk owns its landmarks: one that the definitions now put in X_L (a landmark
+  // referred to p, newly observed below p) stays out of the local problem until it is done.
+  // (bulk_ is empty when no bulk runs.)
+  const std::vector<char> bulk_landmark = Flags(map.num_landmarks(), bulk_.landmarks);
+  local_ = AdjustmentRequest();
+  local_.kind = AdjustmentRequest::kLocal;
+  local_.keyframes = partition_.local_keyframes;
+  local_.partition_keyframe = p;
+  for (LandmarkId i : partition_.local_landmarks) {
+    if (!bulk_landmark[i]) local_.landmarks.push_back(i);
+  }
+  local_.selection.all_measurements = false;
+  local_.selection.constant_keyframes = {p};
+  for (size_t m : partition_.local_measurements) {
+    if (!bulk_landmark[map.measurements()[m].landmark]) local_.selection.measurements.push_back(m);
+  }
+  local_.id = next_id_++;
+  local_running_ = true;
+  // Everything in the map is assigned now.
+  pending_.clear();
+  measurements_seen_ = map.num_measurements();
+  ReassignOutsideLocal(map);
+}
+
+void ScismSchedule::ReassignOutsideLocal(const Map& map) {
+  const size_t n = map.num_measurements();
+  const std::vector<char> in_local = Flags(n, local_.selection.measurements);
+  const std::vector<char> in_bulk = Flags(n, bulk_.selection.measurements);  // Empty if none.
+  const std::vector<char> in_pending = Flags(n, pending_);
+  const std::vector<char> bulk_side = Flags(n, partition_.bulk_measurements);
+  limbo_measurements_.clear();
+  excluded_.clear();
+  for (size_t m = 0; m < n; ++m) {
+    if (map.measurements()[m].outlier || in_local[m] || in_bulk[m] || in_pending[m]) continue;
+    (bulk_side[m] ? limbo_measurements_ : excluded_).push_back(m);
+  }
+  limbo_keyframes_ = Minus(partition_.bulk_keyframes, bulk_.keyframes);
+  limbo_landmarks_ = Minus(partition_.bulk_landmarks, bulk_.landmarks);
+}
+
+}  // namespace rba

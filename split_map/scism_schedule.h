@@ -38,7 +38,9 @@
 //   2. Bulk running, otherwise (K_L would exceed |K_L|max, or n is not below p): move the
 //      partition: p' = head of K_L rebuilt from n (ComputePartition), raised no higher than a
 //      keyframe with no child in K_B^run (so the new K_L meets K_B^run only in p' at most). What
-//      lies between the old and the new partition joins limbo. Restart the local.
+//      lies between the old and the new partition joins limbo. Restart the local. (p' equals p
+//      when no subtree below p that holds n has |K_L|min keyframes: K_L then stays large until
+//      the bulk finishes.)
 //   3. Bulk not running and it has run before (it finished; its results are in the map):
 //      rebuild K_L from n and then K_B (ComputePartition); restart the local and, if |K_B| > 1,
 //      the bulk with all of Z_B (the former limbo and the excluded measurements that no longer
@@ -105,10 +107,11 @@ class ScismSchedule {
   std::vector<AdjustmentRequest> OnLocalFinished(const Map& map);
 
   // The running bulk adjustment finished and its results are in `map`. Its snapshot joins limbo
-  // (the next bulk request, built by case 3 at the next OnLocalFinished). Returns what to start
-  // now, which is nothing while a local adjustment runs (always, in the flow above).
-  // CHECK-fails if no bulk adjustment is running.
-  std::vector<AdjustmentRequest> OnBulkFinished(const Map& map);
+  // (the next bulk request, built by case 3 at the next OnLocalFinished). It starts nothing: a
+  // local adjustment is always running then (the bulk only ever starts beside one), and 6.4
+  // restarts the bulk when that local adjustment completes. CHECK-fails if no bulk adjustment
+  // is running.
+  void OnBulkFinished(const Map& map);
 
   bool local_running() const { return local_running_; }
   bool bulk_running() const { return bulk_running_; }
@@ -131,9 +134,11 @@ class ScismSchedule {
   const std::vector<size_t>& pending_measurements() const { return pending_; }
 
  private:
-  // Sets partition_ to the partition headed by p (K_L = p's subtree) and rebuilds local_, limbo
+  // Makes `partition` (headed by p, K_L = p's subtree) the current one and builds local_, limbo
   // and excluded from it, honouring the running bulk's snapshot. Clears pending.
-  void BuildLocal(const Map& map, KeyframeId p);
+  void BuildLocal(const Map& map, Partition partition);
+  // Every measurement added to the map since the last look becomes pending.
+  void AbsorbNewMeasurements(const Map& map);
   // Re-derives limbo and excluded for the current partition and local request (after the bulk
   // snapshot was released), leaving the local request and pending as they are.
   void ReassignOutsideLocal(const Map& map);
@@ -154,7 +159,7 @@ class ScismSchedule {
 
   Partition partition_;
   AdjustmentRequest local_;
-  AdjustmentRequest bulk_;  // The running bulk's snapshot.
+  AdjustmentRequest bulk_;  // The running bulk's snapshot; empty (default) when none runs.
   std::vector<KeyframeId> limbo_keyframes_;
   std::vector<LandmarkId> limbo_landmarks_;
   std::vector<size_t> limbo_measurements_;
