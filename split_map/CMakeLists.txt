@@ -5,7 +5,14 @@ add_library(rba_split_map
   scism_schedule.cc
 )
 add_library(rba::split_map ALIAS rba_split_map)
+set_target_properties(rba_split_map PROPERTIES EXPORT_NAME split_map)
 target_include_directories(rba_split_map PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(rba_split_map PUBLIC rba::rba)
+
+install(TARGETS rba_split_map EXPORT rbaTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/split_map
+  FILES_MATCHING PATTERN "*.h")
