@@ -16,6 +16,7 @@
 #include "rba/camera.h"
 #include "rba/se3.h"
 #include "test/support/data_dir.h"
+#include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
@@ -171,32 +172,11 @@ TEST(DatasetOnSharedData, FrameRange) {
 }
 
 // Small datasets written into a temporary directory.
-class DatasetFilesTest : public ::testing::Test {
+class DatasetFilesTest : public test::TempDirTest {
  protected:
-  void SetUp() override {
-    std::string pattern = ::testing::TempDir() + "/dataset_test.XXXXXX";
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    dir_ = pattern;
-  }
-  void TearDown() override {
-    std::error_code ignored;
-    if (!dir_.empty()) fs::remove_all(dir_, ignored);
-  }
-
-  std::string Path(const std::string& name) const { return dir_ + "/" + name; }
-
-  std::string WriteText(const std::string& name, const std::string& text) const {
-    const std::string path = Path(name);
-    fs::create_directories(fs::path(path).parent_path());
-    std::ofstream out(path, std::ios::binary);
-    out << text;
-    EXPECT_TRUE(out.good()) << path;
-    return path;
-  }
-
   // A colour image of constant gray `value` (the readers must convert it).
   void WriteImage(const std::string& name, int width, int height, int value) const {
-    const std::string path = Path(name);
+    const std::string path = TempPath(name);
     fs::create_directories(fs::path(path).parent_path());
     ASSERT_TRUE(cv::imwrite(path, cv::Mat(height, width, CV_8UC3, cv::Scalar::all(value))));
   }
@@ -217,10 +197,8 @@ class DatasetFilesTest : public ::testing::Test {
     }
     WriteText(name + "/rgb.txt", list);
     WriteText(name + "/calibration.yaml", Calibration("100"));
-    return Path(name);
+    return TempPath(name);
   }
-
-  std::string dir_;
 };
 
 TEST_F(DatasetFilesTest, TumReadsListCalibrationAndConvertsColour) {
@@ -346,7 +324,7 @@ TEST_F(DatasetFilesTest, EurocBrokenSensorYamlAndList) {
   ASSERT_NE(original.find("intrinsics: [458.654, 457.296, 367.215, 248.375]"), std::string::npos);
   WriteImage("seq/mav0/cam0/data/10.png", 752, 480, 7);
   WriteText("seq/mav0/cam0/data.csv", "#timestamp [ns],filename\n10,10.png\n20,20.png\n");
-  const std::string root = Path("seq");
+  const std::string root = TempPath("seq");
   const std::string yaml = WriteText("seq/mav0/cam0/sensor.yaml", original);
   std::unique_ptr<Dataset> dataset;
   std::string error;
@@ -383,12 +361,12 @@ TEST_F(DatasetFilesTest, FolderOfImagesInNameOrder) {
   WriteText("images/notes.txt", "not an image");
   std::unique_ptr<Dataset> dataset;
   std::string error;
-  DatasetOptions options = Options("folder", Path("images"));
+  DatasetOptions options = Options("folder", TempPath("images"));
   EXPECT_FALSE(OpenDataset(options, &dataset, &error));
-  EXPECT_EQ(error, Path("images") +
+  EXPECT_EQ(error, TempPath("images") +
                        ": a calibration is needed: give a calibration file or put "
                        "one at " +
-                       Path("images") + "/calibration.yaml");
+                       TempPath("images") + "/calibration.yaml");
   options.calibration_file = WriteText("camera.yaml", Calibration("100"));
   options.fps = 20;
   ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
@@ -402,7 +380,7 @@ TEST_F(DatasetFilesTest, FolderOfImagesInNameOrder) {
 }
 
 TEST_F(DatasetFilesTest, VideoFramesInAnyOrder) {
-  const std::string path = Path("clip.avi");
+  const std::string path = TempPath("clip.avi");
   {
     cv::VideoWriter writer(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25.0,
                            cv::Size(64, 48), /*isColor=*/true);
@@ -427,8 +405,8 @@ TEST_F(DatasetFilesTest, VideoFramesInAnyOrder) {
     EXPECT_EQ(image.type(), CV_8UC1);
     EXPECT_NEAR(image.at<uint8_t>(24, 32), 20 + 25 * (i + 1), 4) << i;
   }
-  EXPECT_FALSE(OpenDataset(Options("video", Path("none.avi")), &dataset, &error));
-  EXPECT_EQ(error, "video " + Path("none.avi") + " does not exist");
+  EXPECT_FALSE(OpenDataset(Options("video", TempPath("none.avi")), &dataset, &error));
+  EXPECT_EQ(error, "video " + TempPath("none.avi") + " does not exist");
 }
 
 }  // namespace

@@ -64,23 +64,6 @@ Eigen::Matrix2d Rotation(double degrees) {
   return R;
 }
 
-// A pyramid whose levels are 2x2 box averages, for which the level convention of
-// Corner::Level0 ((p + 0.5) 2^l - 0.5) is exact. (ImagePyramid::Build uses cv::pyrDown, whose
-// level-l pixel p is at level-0 2^l p: the two agree only when the template and the search are
-// at the same level.)
-ImagePyramid BoxPyramid(const cv::Mat& image) {
-  ImagePyramid pyramid;
-  pyramid.levels.push_back(image);
-  for (int level = 1; level < kLevels; ++level) {
-    const cv::Mat& previous = pyramid.levels.back();
-    cv::Mat half;
-    cv::resize(previous, half, cv::Size(previous.cols / 2, previous.rows / 2), 0, 0,
-               cv::INTER_AREA);
-    pyramid.levels.push_back(half);
-  }
-  return pyramid;
-}
-
 struct Scene {
   ImagePyramid keyframe;
   ImagePyramid current;
@@ -89,10 +72,10 @@ struct Scene {
   std::vector<CornerGrid> grids;  // Of the current image, per level.
 };
 
-Scene MakeScene(const cv::Mat& keyframe, const cv::Mat& current, bool box_pyramid = false) {
+Scene MakeScene(const cv::Mat& keyframe, const cv::Mat& current) {
   Scene scene;
-  scene.keyframe = box_pyramid ? BoxPyramid(keyframe) : ImagePyramid::Build(keyframe, kLevels);
-  scene.current = box_pyramid ? BoxPyramid(current) : ImagePyramid::Build(current, kLevels);
+  scene.keyframe = ImagePyramid::Build(keyframe, kLevels);
+  scene.current = ImagePyramid::Build(current, kLevels);
   const FeatureDetectorOptions detector;
   scene.keyframe_corners = DetectCorners(scene.keyframe, detector);
   // More candidates in the current image than a keyframe keeps, so that a landmark's corner is
@@ -297,8 +280,8 @@ TEST(PatchSearchTest, RotationAndScale) {
   EXPECT_LT(unwarped.found, 0.5 * unwarped.tried);
 }
 
-// Scale changes that take the template from another level than the search level, on box-filter
-// pyramids (see BoxPyramid).
+// Scale changes that take the template from another level than the search level (the pyramid's
+// 2x2 box filter keeps the levels consistent with Corner::Level0).
 TEST(PatchSearchTest, ScaleChangeAcrossLevels) {
   const cv::Mat texture = TexturedImageHighRes(4);
   const Eigen::Vector2d center(kWidth / 2.0, kHeight / 2.0);
@@ -312,7 +295,7 @@ TEST(PatchSearchTest, ScaleChangeAcrossLevels) {
   for (const Case& c : {Case{2.0, 0, 1}, Case{0.5, 1, 0}, Case{0.5, 2, 1}, Case{1.6, 0, 0}}) {
     const Eigen::Matrix2d A = c.scale * Rotation(5);
     const Eigen::Vector2d t = center - A * center + Eigen::Vector2d(0.3, 0.6);
-    const Scene scene = MakeScene(Downsample(texture), WarpedImage(texture, A, t), true);
+    const Scene scene = MakeScene(Downsample(texture), WarpedImage(texture, A, t));
     const double s = ImagePyramid::Scale(c.search_level);
     const Accuracy a =
         MatchAll(scene, A, t, c.corner_level, c.search_level, Eigen::Vector2d(1.0, 1.0) * s);

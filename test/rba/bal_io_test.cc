@@ -17,6 +17,7 @@
 #include "rba/map.h"
 #include "rba/se3.h"
 #include "test/support/data_dir.h"
+#include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
@@ -118,29 +119,8 @@ std::vector<std::string> ReadLines(const std::string& path) {
 }
 
 // A temporary directory per test, removed afterwards.
-class BalIoTest : public ::testing::Test {
+class BalIoTest : public test::TempDirTest {
  protected:
-  void SetUp() override {
-    std::string pattern = ::testing::TempDir() + "/bal_io_test.XXXXXX";
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr)
-        << "cannot create a directory in " << ::testing::TempDir();
-    dir_ = pattern;
-  }
-  void TearDown() override {
-    std::error_code ignored;
-    if (!dir_.empty()) std::filesystem::remove_all(dir_, ignored);
-  }
-
-  std::string TempPath(const std::string& name) const { return dir_ + "/" + name; }
-
-  std::string WriteText(const std::string& name, const std::string& text) const {
-    const std::string path = TempPath(name);
-    std::ofstream out(path, std::ios::binary);
-    out << text;
-    EXPECT_TRUE(out.good()) << path;
-    return path;
-  }
-
   // Writes lines, each ended by a newline.
   std::string WriteLines(const std::string& name, const std::vector<std::string>& lines) const {
     std::string text;
@@ -158,8 +138,6 @@ class BalIoTest : public ::testing::Test {
     EXPECT_NE(error.find(keyword), std::string::npos)
         << "expected '" << keyword << "' in: " << error;
   }
-
-  std::string dir_;
 };
 
 void ExpectCounts(const std::string& relative, size_t cameras, size_t points, size_t observations) {

@@ -15,6 +15,7 @@
 #include "rba/se3.h"
 #include "rba/stamped_pose.h"
 #include "test/support/data_dir.h"
+#include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
@@ -46,27 +47,8 @@ Similarity3 MakeSimilarity(double scale) {
   return s;
 }
 
-class TrajectoryIoTest : public ::testing::Test {
+class TrajectoryIoTest : public test::TempDirTest {
  protected:
-  void SetUp() override {
-    std::string pattern = ::testing::TempDir() + "/trajectory_io_test.XXXXXX";
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    dir_ = pattern;
-  }
-  void TearDown() override {
-    std::error_code ignored;
-    if (!dir_.empty()) std::filesystem::remove_all(dir_, ignored);
-  }
-  std::string TempPath(const std::string& name) const { return dir_ + "/" + name; }
-  std::string WriteText(const std::string& name, const std::string& text) const {
-    const std::string path = TempPath(name);
-    std::ofstream out(path, std::ios::binary);
-    out << text;
-    EXPECT_TRUE(out.good()) << path;
-    return path;
-  }
-
-  std::string dir_;
 };
 
 void ExpectSamePoses(const Trajectory& a, const Trajectory& b, double rotation_tolerance) {
