@@ -1,11 +1,11 @@
 #include "rba/bundle_adjuster.h"
 
+#include <ceres/ceres.h>
+#include <glog/logging.h>
+
 #include <chrono>
 #include <memory>
 #include <sstream>
-
-#include <ceres/ceres.h>
-#include <glog/logging.h>
 
 #include "rba/chain_reprojection_error.h"
 #include "rba/keyframe_tree.h"
@@ -73,17 +73,24 @@ bool IsSchur(ceres::LinearSolverType type) {
 }  // namespace
 
 bool ParseLossType(const std::string& name, LossType* out) {
-  if (name == "none") *out = LossType::kNone;
-  else if (name == "huber") *out = LossType::kHuber;
-  else if (name == "cauchy") *out = LossType::kCauchy;
-  else return false;
+  if (name == "none")
+    *out = LossType::kNone;
+  else if (name == "huber")
+    *out = LossType::kHuber;
+  else if (name == "cauchy")
+    *out = LossType::kCauchy;
+  else
+    return false;
   return true;
 }
 
 bool ParseJacobianType(const std::string& name, JacobianType* out) {
-  if (name == "analytic") *out = JacobianType::kAnalytic;
-  else if (name == "automatic") *out = JacobianType::kAutomatic;
-  else return false;
+  if (name == "analytic")
+    *out = JacobianType::kAnalytic;
+  else if (name == "automatic")
+    *out = JacobianType::kAutomatic;
+  else
+    return false;
   return true;
 }
 
@@ -128,9 +135,9 @@ KeyframeId ScaleAnchor(const Map& map) {
 
 std::string AdjustmentSummary::BriefReport() const {
   std::ostringstream out;
-  out << "cost " << initial_cost << " -> " << final_cost << ", " << iterations
-      << " iterations, " << solve_seconds << " s, rms " << rms_reprojection_px << " px, "
-      << num_keyframes << " keyframes, " << num_landmarks << " landmarks, " << num_residuals
+  out << "cost " << initial_cost << " -> " << final_cost << ", " << iterations << " iterations, "
+      << solve_seconds << " s, rms " << rms_reprojection_px << " px, " << num_keyframes
+      << " keyframes, " << num_landmarks << " landmarks, " << num_residuals
       << " residuals: " << termination;
   return out.str();
 }
@@ -180,13 +187,16 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   }
 
   // The problem's own copies of the parameters: per keyframe [twist, intrinsics if optimised].
-  std::vector<std::vector<double>> blocks_of(num_keyframes, std::vector<double>(block_size, 0.0));
+  // One contiguous array, in keyframe order: Ceres orders parameter blocks within an elimination
+  // group by address, so this keeps a solve's arithmetic, and its result, the same run to run.
+  std::vector<double> storage(num_keyframes * block_size, 0.0);
+  auto block_of = [&storage, block_size](KeyframeId k) { return storage.data() + k * block_size; };
   for (KeyframeId k = 0; k < num_keyframes; ++k) {
     const Keyframe& kf = map->keyframe(k);
-    std::copy_n(kf.twist_parent_keyframe.data(), 6, blocks_of[k].begin());
+    std::copy_n(kf.twist_parent_keyframe.data(), 6, block_of(k));
     if (options.optimize_intrinsics) {
       const std::vector<double>& params = map->camera(kf.camera).params;
-      std::copy(params.begin(), params.end(), blocks_of[k].begin() + 6);
+      std::copy(params.begin(), params.end(), block_of(k) + 6);
     }
   }
   std::vector<Eigen::Vector3d> points(map->num_landmarks());
@@ -194,8 +204,8 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
 
   // Per-keyframe exp, inverse and left Jacobian, shared by the analytic residuals (Ceres'
   // evaluation callbacks are incompatible with inner iterations).
-  const bool use_cache = options.jacobian == JacobianType::kAnalytic &&
-                         !options.solver.use_inner_iterations;
+  const bool use_cache =
+      options.jacobian == JacobianType::kAnalytic && !options.solver.use_inner_iterations;
   PoseCache cache(num_keyframes);
   std::vector<const PoseCache::Entry*> entry_of(num_keyframes, nullptr);
   ceres::Problem::Options problem_options;
@@ -220,7 +230,7 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     layout.inverse.clear();
     blocks.push_back(points[z.landmark].data());
     for (const ChainLink& link : chain) {
-      blocks.push_back(blocks_of[link.keyframe].data());
+      blocks.push_back(block_of(link.keyframe));
       layout.inverse.push_back(link.inverse);
       keyframe_used[link.keyframe] = 1;
     }
@@ -230,18 +240,19 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
         layout.intrinsics_block = 0;
       } else {  // The observer is the local root: its block joins for its intrinsics only.
         layout.intrinsics_block = static_cast<int>(chain.size());
-        blocks.push_back(blocks_of[z.keyframe].data());
+        blocks.push_back(block_of(z.keyframe));
         keyframe_used[z.keyframe] = 1;
       }
     }
     const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
-    ceres::CostFunction* cost = MakeCost(camera.model, options.jacobian, z, layout,
-                                         options.optimize_intrinsics ? no_intrinsics : camera.params);
+    ceres::CostFunction* cost =
+        MakeCost(camera.model, options.jacobian, z, layout,
+                 options.optimize_intrinsics ? no_intrinsics : camera.params);
     if (use_cache) {
       std::vector<const PoseCache::Entry*> links;
       for (const ChainLink& link : chain) {
         const PoseCache::Entry*& entry = entry_of[link.keyframe];
-        if (entry == nullptr) entry = cache.Add(blocks_of[link.keyframe].data());
+        if (entry == nullptr) entry = cache.Add(block_of(link.keyframe));
         links.push_back(entry);
       }
       UsePoseCache(cost, camera.model, std::move(links));
@@ -251,7 +262,7 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   }
   for (KeyframeId k : selection.constant_keyframes) {
     if (k < keyframe_used.size() && keyframe_used[k]) {
-      problem.SetParameterBlockConstant(blocks_of[k].data());
+      problem.SetParameterBlockConstant(block_of(k));
       keyframe_used[k] = 0;  // Not written back.
     }
   }
@@ -264,17 +275,18 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   const KeyframeId anchor = ScaleAnchor(*map);
   if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
       map->keyframe(anchor).twist_parent_keyframe.head<3>().norm() > 0.0) {
-    problem.SetManifold(blocks_of[anchor].data(), new ScaleAnchorManifold(block_size));
+    problem.SetManifold(block_of(anchor), new ScaleAnchorManifold(block_size));
   }
 
   ceres::Solver::Options solver_options = options.solver;
   if (IsSchur(solver_options.linear_solver_type) && !solver_options.linear_solver_ordering) {
     auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
     for (LandmarkId i = 0; i < points.size(); ++i) {
-      if (problem.HasParameterBlock(points[i].data())) ordering->AddElementToGroup(points[i].data(), 0);
+      if (problem.HasParameterBlock(points[i].data()))
+        ordering->AddElementToGroup(points[i].data(), 0);
     }
-    for (auto& block : blocks_of) {
-      if (problem.HasParameterBlock(block.data())) ordering->AddElementToGroup(block.data(), 1);
+    for (KeyframeId k = 0; k < num_keyframes; ++k) {
+      if (problem.HasParameterBlock(block_of(k))) ordering->AddElementToGroup(block_of(k), 1);
     }
     solver_options.linear_solver_ordering = ordering;
   }
@@ -302,11 +314,11 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     if (!keyframe_used[k]) continue;
     ++summary->num_keyframes;
     if (k != map->root()) {
-      map->mutable_twist(k) = Eigen::Map<const Vector6d>(blocks_of[k].data());
+      map->mutable_twist(k) = Eigen::Map<const Vector6d>(block_of(k));
     }
     if (options.optimize_intrinsics) {
       std::vector<double>& params = map->mutable_camera(map->keyframe(k).camera).params;
-      std::copy_n(blocks_of[k].begin() + 6, params.size(), params.begin());
+      std::copy_n(block_of(k) + 6, params.size(), params.begin());
     }
   }
   for (LandmarkId i = 0; i < points.size(); ++i) {

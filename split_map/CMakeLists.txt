@@ -3,13 +3,15 @@
 add_library(rba_split_map
   partition.cc
   scism_schedule.cc
+  scism_mapper.cc
 )
 add_library(rba::split_map ALIAS rba_split_map)
 set_target_properties(rba_split_map PROPERTIES EXPORT_NAME split_map)
 target_include_directories(rba_split_map PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(rba_split_map PUBLIC rba::rba)
+find_package(Threads REQUIRED)
+target_link_libraries(rba_split_map PUBLIC rba::rba Threads::Threads)
 
 install(TARGETS rba_split_map EXPORT rbaTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -43,3 +43,6 @@ target_link_libraries(partition_test PRIVATE rba_split_map)
 
 rba_test(scism_schedule_test split_map/scism_schedule_test.cc)
 target_link_libraries(scism_schedule_test PRIVATE rba_split_map)
+
+rba_test(scism_mapper_test split_map/scism_mapper_test.cc)
+target_link_libraries(scism_mapper_test PRIVATE rba_split_map)

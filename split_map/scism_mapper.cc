@@ -1,0 +1,220 @@
+#include "split_map/scism_mapper.h"
+
+#include <glog/logging.h>
+
+#include <chrono>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rba {
+
+bool ScismMapperOptions::Check(std::string* error) const {
+  std::string message;
+  if (!schedule.Check(&message) || !ba.Check(&message)) {
+    if (error != nullptr) *error = message;
+    return false;
+  }
+  if (sequential_bulk_locals < 1) {
+    if (error != nullptr) {
+      *error = "sequential_bulk_locals must be >= 1, got " + std::to_string(sequential_bulk_locals);
+    }
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+ScismOptions CheckedScheduleOptions(const ScismMapperOptions& options) {
+  std::string error;
+  CHECK(options.Check(&error)) << error;
+  return options.schedule;
+}
+
+// Copies from `from` into `to` what the request optimised.
+void WriteBack(const AdjustmentRequest& request, const Map& from, Map* to) {
+  for (KeyframeId k : request.keyframes) {
+    if (request.kind == AdjustmentRequest::kLocal && k == request.partition_keyframe) continue;
+    to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
+  }
+  for (LandmarkId i : request.landmarks) to->mutable_position(i) = from.landmark(i).position;
+}
+
+}  // namespace
+
+ScismMapper::ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptions& options)
+    : map_(map), mutex_(map_mutex), options_(options), schedule_(CheckedScheduleOptions(options)) {
+  CHECK(map_ != nullptr);
+  if (options_.threaded) {
+    CHECK(mutex_ != nullptr) << "threaded mode needs a map mutex";
+    local_thread_ = std::thread(&ScismMapper::Worker, this, AdjustmentRequest::kLocal);
+    bulk_thread_ = std::thread(&ScismMapper::Worker, this, AdjustmentRequest::kBulk);
+  }
+}
+
+ScismMapper::~ScismMapper() {
+  if (!options_.threaded) return;
+  {
+    std::lock_guard<std::mutex> lock(*mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  local_thread_.join();
+  bulk_thread_.join();
+}
+
+double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map) {
+  const auto start = std::chrono::steady_clock::now();
+  AdjustmentSummary summary;
+  std::string error;
+  if (!Adjust(options_.ba, selection, map, &summary, &error)) {
+    LOG(WARNING) << "SCISM adjustment failed: " << error;
+  }
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+std::vector<AdjustmentRequest> ScismMapper::LocalFinished() {
+  const KeyframeId old_p = schedule_.partition().partition_keyframe;
+  std::vector<AdjustmentRequest> requests = schedule_.OnLocalFinished(*map_);
+  const int c = schedule_.case_taken();
+  ++stats_.case_counts[c];
+  if (c == 2 && schedule_.partition().partition_keyframe != old_p) {
+    stats_.limbo_count += static_cast<int>(schedule_.limbo_keyframes().size());
+  }
+  stats_.excluded_measurements = schedule_.excluded_measurements();
+  return requests;
+}
+
+void ScismMapper::OnKeyframeAdded(KeyframeId keyframe) {
+  if (!options_.threaded) {
+    SequentialKeyframeAdded(keyframe);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(*mutex_);
+    std::vector<AdjustmentRequest> requests = schedule_.OnKeyframeAdded(*map_, keyframe);
+    if (!requests.empty()) {
+      keyframes_since_local_built_ = 0;
+      bulk_finished_since_local_built_ = false;
+      Dispatch(requests);
+    } else if (schedule_.local_running()) {
+      ++keyframes_since_local_built_;
+      if (local_state_ == JobState::kFinished) ReportLocalFinished();
+    }
+    stats_.excluded_measurements = schedule_.excluded_measurements();
+  }
+  cv_.notify_all();
+}
+
+void ScismMapper::Flush() {
+  if (!options_.threaded) return;
+  std::unique_lock<std::mutex> lock(*mutex_);
+  WaitIdle(&lock);
+  if (local_state_ == JobState::kFinished && bulk_finished_since_local_built_) {
+    // The last bulk's results and its limbo join the next bulk request (case 3).
+    ReportLocalFinished();
+    cv_.notify_all();
+    WaitIdle(&lock);
+  }
+}
+
+// ---- Sequential mode.
+
+void ScismMapper::RunOnMap(const AdjustmentRequest& request) {
+  const double ms = TimedAdjust(request.selection, map_);
+  if (request.kind == AdjustmentRequest::kLocal) {
+    ++stats_.local_adjustments;
+    stats_.local_ms.push_back(ms);
+  } else {
+    ++stats_.bulk_adjustments;
+    stats_.bulk_ms.push_back(ms);
+  }
+}
+
+void ScismMapper::SequentialKeyframeAdded(KeyframeId keyframe) {
+  std::vector<AdjustmentRequest> requests = schedule_.OnKeyframeAdded(*map_, keyframe);
+  if (requests.empty() && schedule_.local_running()) {
+    // The running local adjustment was run when it started: report it, then the bulk.
+    const bool bulk_was_running = schedule_.bulk_running();
+    requests = LocalFinished();
+    if (bulk_was_running && ++locals_since_bulk_start_ >= options_.sequential_bulk_locals) {
+      schedule_.OnBulkFinished(*map_);
+    }
+  }
+  stats_.excluded_measurements = schedule_.excluded_measurements();
+  // The schedule returns the bulk first; run the local first.
+  for (const AdjustmentRequest& request : requests) {
+    if (request.kind == AdjustmentRequest::kLocal) RunOnMap(request);
+  }
+  for (const AdjustmentRequest& request : requests) {
+    if (request.kind == AdjustmentRequest::kBulk) {
+      locals_since_bulk_start_ = 0;
+      RunOnMap(request);
+    }
+  }
+}
+
+// ---- Threaded mode.
+
+void ScismMapper::Dispatch(const std::vector<AdjustmentRequest>& requests) {
+  for (const AdjustmentRequest& request : requests) {
+    if (request.kind == AdjustmentRequest::kLocal) {
+      CHECK(local_state_ == JobState::kNone || local_state_ == JobState::kFinished);
+      local_job_ = request;
+      local_state_ = JobState::kQueued;
+    } else {
+      CHECK(bulk_state_ == JobState::kNone);
+      bulk_job_ = request;
+      bulk_state_ = JobState::kQueued;
+    }
+  }
+}
+
+void ScismMapper::ReportLocalFinished() {
+  keyframes_since_local_built_ = 0;
+  bulk_finished_since_local_built_ = false;
+  Dispatch(LocalFinished());
+}
+
+void ScismMapper::WaitIdle(std::unique_lock<std::mutex>* lock) {
+  cv_.wait(*lock, [this] {
+    return local_state_ != JobState::kQueued && local_state_ != JobState::kRunning &&
+           bulk_state_ == JobState::kNone;
+  });
+}
+
+void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
+  const bool local = kind == AdjustmentRequest::kLocal;
+  JobState& state = local ? local_state_ : bulk_state_;
+  const AdjustmentRequest& job = local ? local_job_ : bulk_job_;
+  std::unique_lock<std::mutex> lock(*mutex_);
+  while (true) {
+    cv_.wait(lock, [&] { return stop_ || state == JobState::kQueued; });
+    if (stop_) return;
+    state = JobState::kRunning;
+    const AdjustmentRequest request = job;
+    Map copy = *map_;
+    lock.unlock();
+    const double ms = TimedAdjust(request.selection, &copy);
+    lock.lock();
+    WriteBack(request, copy, map_);
+    if (local) {
+      ++stats_.local_adjustments;
+      stats_.local_ms.push_back(ms);
+      state = JobState::kFinished;
+      if (keyframes_since_local_built_ > 0) ReportLocalFinished();
+    } else {
+      ++stats_.bulk_adjustments;
+      stats_.bulk_ms.push_back(ms);
+      state = JobState::kNone;
+      schedule_.OnBulkFinished(*map_);
+      bulk_finished_since_local_built_ = true;
+      stats_.excluded_measurements = schedule_.excluded_measurements();
+    }
+    cv_.notify_all();
+  }
+}
+
+}  // namespace rba

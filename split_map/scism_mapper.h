@@ -1,0 +1,126 @@
+// A driver of the SCISM schedule (split_map/scism_schedule.h): it runs the local and bulk
+// requests that the schedule returns with rba::Adjust and reports their completion back.
+//
+// Sequential mode (threaded = false): everything happens inside OnKeyframeAdded, in a fixed
+// order, so that two runs on the same input give bitwise the same map. A request is adjusted
+// as soon as the schedule returns it (local first, then bulk), directly on the map; its
+// completion is reported at the next OnKeyframeAdded, first the local one (which builds the
+// next local request, including the new keyframe) and then, when the bulk has spanned
+// sequential_bulk_locals local adjustments, the bulk one. The newest keyframe has therefore
+// always been adjusted when OnKeyframeAdded returns.
+//
+// Threaded mode: a local thread and a bulk thread. Each copies the map under the mutex, adjusts
+// the copy without it, and writes back under the mutex only what its request optimised (local:
+// its keyframes but the partition keyframe, and its landmarks; bulk: its keyframes and
+// landmarks), then reports to the schedule under the mutex and starts what it returns. The two
+// never optimise the same parameter (the schedule guarantees it) and poses are relative, so the
+// bulk results never disturb the local map below the partition keyframe. A finished local
+// adjustment is reported (and restarted) only when a keyframe arrived since its request was
+// built, so that the mapper is idle when the frontend is; Flush runs one more round when a bulk
+// finished after the local request was built, so that its limbo is adjusted too.
+#ifndef SPLIT_MAP_SCISM_MAPPER_H_
+#define SPLIT_MAP_SCISM_MAPPER_H_
+
+#include <condition_variable>
+#include <cstddef>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rba/bundle_adjuster.h"
+#include "rba/map.h"
+#include "split_map/scism_schedule.h"
+
+namespace rba {
+
+struct ScismMapperOptions {
+  ScismOptions schedule;
+  BundleAdjusterOptions ba;  // For both the local and the bulk adjustments.
+  bool threaded = false;
+  // Sequential mode only: a bulk adjustment is reported finished once this many local
+  // adjustments were reported since it started (as if it took that long). 1 alternates the
+  // cases 1/2 and 3; larger values let the local map grow and the partition move. >= 1.
+  int sequential_bulk_locals = 1;
+
+  // False, with the field and value at fault in *error (if not null), if an option is invalid.
+  bool Check(std::string* error) const;
+};
+
+struct ScismStats {
+  int local_adjustments = 0;  // Completed (written back).
+  int bulk_adjustments = 0;
+  // Keyframes in limbo after each partition move (case 2), summed over the moves.
+  int limbo_count = 0;
+  int case_counts[5] = {0, 0, 0, 0, 0};  // Index: the case of OnLocalFinished (1..4).
+  std::vector<double> local_ms;          // Wall time of each Adjust, milliseconds.
+  std::vector<double> bulk_ms;
+  size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
+};
+
+class ScismMapper {
+ public:
+  // The mapper adjusts `map` in place. In threaded mode callers must hold *map_mutex while they
+  // touch the map (the mapper takes it for its hand-overs), and must not hold it when they call
+  // the mapper. map_mutex may be null in sequential mode. CHECK-fails on invalid options.
+  ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptions& options);
+  ~ScismMapper();  // Stops the threads (a running Adjust completes first).
+
+  ScismMapper(const ScismMapper&) = delete;
+  ScismMapper& operator=(const ScismMapper&) = delete;
+
+  // The caller added `keyframe` (with its landmarks and measurements) to the map. Sequential:
+  // also runs the adjustments to completion (see above). Threaded: hands the news to the
+  // threads and returns.
+  void OnKeyframeAdded(KeyframeId keyframe);
+
+  // Threaded: waits until no adjustment is running or queued (see above). Sequential: no-op.
+  void Flush();
+
+  // Threaded: read them after Flush (or with *map_mutex held).
+  const ScismStats& stats() const { return stats_; }
+  const ScismSchedule& schedule() const { return schedule_; }
+
+ private:
+  enum class JobState { kNone, kQueued, kRunning, kFinished };
+
+  // Sequential mode.
+  void SequentialKeyframeAdded(KeyframeId keyframe);
+  void RunOnMap(const AdjustmentRequest& request);
+
+  // Threaded mode; all with *mutex_ held (via `lock` where they wait).
+  void Dispatch(const std::vector<AdjustmentRequest>& requests);
+  void ReportLocalFinished();
+  void Worker(AdjustmentRequest::Kind kind);
+  void WaitIdle(std::unique_lock<std::mutex>* lock);
+
+  // Both modes: the schedule's OnLocalFinished with the bookkeeping of the stats.
+  std::vector<AdjustmentRequest> LocalFinished();
+  // Adjust with error logging; returns the wall time in milliseconds.
+  double TimedAdjust(const ProblemSelection& selection, Map* map);
+
+  Map* map_;
+  std::mutex* mutex_;
+  ScismMapperOptions options_;
+  ScismSchedule schedule_;
+  ScismStats stats_;
+
+  // Sequential mode: local adjustments reported since the running bulk started.
+  int locals_since_bulk_start_ = 0;
+
+  // Threaded mode, guarded by *mutex_.
+  std::condition_variable cv_;
+  bool stop_ = false;
+  AdjustmentRequest local_job_;
+  AdjustmentRequest bulk_job_;
+  JobState local_state_ = JobState::kNone;
+  JobState bulk_state_ = JobState::kNone;
+  int keyframes_since_local_built_ = 0;
+  bool bulk_finished_since_local_built_ = false;
+  std::thread local_thread_;
+  std::thread bulk_thread_;
+};
+
+}  // namespace rba
+
+#endif  // SPLIT_MAP_SCISM_MAPPER_H_

@@ -1,0 +1,344 @@
+#include "split_map/scism_mapper.h"
+
+#include <glog/logging.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rba/bundle_adjuster.h"
+#include "rba/synthetic_scene.h"
+#include "split_map/scism_schedule.h"
+
+namespace rba {
+namespace {
+
+constexpr int kNumKeyframes = 60;
+
+// A synthetic scene revealed keyframe by keyframe from a perturbed start, as a frontend would
+// build it: each keyframe arrives with the landmarks it is the first to observe and all its
+// measurements (outliers flagged as such).
+class GrowingScene {
+ public:
+  explicit GrowingScene(uint64_t seed, int num_keyframes = kNumKeyframes) {
+    SyntheticSceneOptions options;
+    options.trajectory = SyntheticTrajectory::kLoop;
+    options.num_keyframes = num_keyframes;
+    options.outlier_fraction = 0.02;
+    options.seed = seed;
+    options.tree.max_children = 2;  // A deep tree: the partition keyframe is not the root.
+    std::string error;
+    CHECK(GenerateSyntheticScene(options, &scene_, &error)) << error;
+    start_ = scene_.map;
+    PerturbMap(/*rotation_sigma=*/0.002, /*translation_sigma=*/0.01, /*point_sigma=*/0.05,
+               seed + 100, &start_);
+    map_.AddCamera(scene_.map.camera(0));
+    by_reference_.resize(start_.num_keyframes());
+    for (LandmarkId i = 0; i < start_.num_landmarks(); ++i) {
+      by_reference_[start_.landmark(i).reference].push_back(i);
+    }
+    by_keyframe_.resize(start_.num_keyframes());
+    for (size_t m = 0; m < start_.num_measurements(); ++m) {
+      by_keyframe_[start_.measurements()[m].keyframe].push_back(m);
+    }
+    new_id_.assign(start_.num_landmarks(), kInvalidLandmark);
+  }
+
+  bool done() const { return map_.num_keyframes() == start_.num_keyframes(); }
+
+  // Adds the next keyframe (the caller holds the map's lock, if any); returns its id.
+  KeyframeId Reveal() {
+    CHECK(!done());
+    const KeyframeId k = static_cast<KeyframeId>(map_.num_keyframes());
+    const Keyframe& start = start_.keyframe(k);
+    CHECK_EQ(map_.AddKeyframe(start.parent, start.twist_parent_keyframe), k);
+    for (LandmarkId i : by_reference_[k]) {
+      new_id_[i] = map_.AddLandmark(k, start_.landmark(i).position);
+    }
+    for (size_t m : by_keyframe_[k]) {
+      const Measurement& z = start_.measurements()[m];
+      CHECK_NE(new_id_[z.landmark], kInvalidLandmark);
+      const size_t index = map_.AddMeasurement(new_id_[z.landmark], k, z.pixel, z.sigma);
+      map_.mutable_measurement(index).outlier = scene_.outlier[m];
+    }
+    return k;
+  }
+
+  Map& map() { return map_; }
+  const SyntheticScene& truth() const { return scene_; }
+
+ private:
+  SyntheticScene scene_;
+  Map start_;
+  Map map_;
+  std::vector<std::vector<LandmarkId>> by_reference_;
+  std::vector<std::vector<size_t>> by_keyframe_;
+  std::vector<LandmarkId> new_id_;
+};
+
+ScismMapperOptions TestOptions(bool threaded) {
+  ScismMapperOptions options;
+  options.threaded = threaded;
+  options.schedule.partition.min_local_keyframes = 8;
+  options.schedule.max_local_keyframes = 12;
+  options.ba.solver.max_num_iterations = 10;
+  options.ba.solver.num_threads = 1;
+  // The bulk spans three local adjustments: the local map grows (case 1) and moves (case 2).
+  options.sequential_bulk_locals = 3;
+  return options;
+}
+
+// Every inlier measurement is in exactly one of the schedule's sets (nothing lost).
+void ExpectNoMeasurementLost(const Map& map, const ScismSchedule& schedule) {
+  std::vector<int> count(map.num_measurements(), 0);
+  auto add = [&](const std::vector<size_t>& list) {
+    for (size_t m : list) {
+      ASSERT_LT(m, count.size());
+      ++count[m];
+    }
+  };
+  ASSERT_TRUE(schedule.local_running());
+  add(schedule.local_request().selection.measurements);
+  if (schedule.bulk_running()) add(schedule.bulk_request().selection.measurements);
+  add(schedule.limbo_measurements());
+  add(schedule.excluded());
+  add(schedule.pending_measurements());
+  size_t lost = 0;
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    if (!map.measurements()[m].outlier && count[m] != 1) ++lost;
+  }
+  EXPECT_EQ(lost, 0u);
+}
+
+// Sum of squared reprojection errors (pixels^2) over the given measurements.
+double Cost(const Map& map, const std::vector<size_t>& measurements) {
+  return ComputeReprojectionStats(map, &measurements).sum_squared_px;
+}
+
+// Every inlier measurement; and those that SCISM holds in its problems (all but the excluded,
+// crossing ones, which SCISM leaves out by design until the partition moves past them).
+std::vector<size_t> Inliers(const Map& map, const std::vector<size_t>& excluded) {
+  std::vector<char> skip(map.num_measurements(), 0);
+  for (size_t m : excluded) skip[m] = 1;
+  std::vector<size_t> inliers;
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    if (!map.measurements()[m].outlier && !skip[m]) inliers.push_back(m);
+  }
+  return inliers;
+}
+
+// A complete adjustment of `measurements`, started from `map`.
+Map CompleteAdjustment(const Map& map, const std::vector<size_t>& measurements) {
+  Map copy = map;
+  BundleAdjusterOptions options;
+  options.solver.max_num_iterations = 100;
+  ProblemSelection selection;
+  selection.all_measurements = false;
+  selection.measurements = measurements;
+  AdjustmentSummary summary;
+  std::string error;
+  EXPECT_TRUE(Adjust(options, selection, &copy, &summary, &error)) << error;
+  return copy;
+}
+
+// Largest keyframe-centre error against the ground truth, metres.
+double MaxPositionError(const Map& map, const SyntheticScene& truth) {
+  double worst = 0.0;
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    worst = std::max(worst, (map.T_root_keyframe(k).t - truth.T_world_keyframe[k].t).norm());
+  }
+  return worst;
+}
+
+// Runs the sequential mapper over the whole scene; *excluded: the schedule's at the end.
+void RunSequential(GrowingScene* scene, const ScismMapperOptions& options, ScismStats* stats,
+                   std::vector<size_t>* excluded) {
+  ScismMapper mapper(&scene->map(), nullptr, options);
+  while (!scene->done()) {
+    mapper.OnKeyframeAdded(scene->Reveal());
+    if (scene->map().num_keyframes() > 1) ExpectNoMeasurementLost(scene->map(), mapper.schedule());
+  }
+  mapper.Flush();
+  *stats = mapper.stats();
+  *excluded = mapper.schedule().excluded();
+}
+
+TEST(ScismMapperTest, OptionsCheck) {
+  ScismMapperOptions options;
+  std::string error;
+  EXPECT_TRUE(options.Check(&error));
+  options.sequential_bulk_locals = 0;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "sequential_bulk_locals must be >= 1, got 0");
+  options.sequential_bulk_locals = 1;
+  options.schedule.max_local_keyframes = 13;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "max_local_keyframes must be >= partition.min_local_keyframes (14), got 13");
+}
+
+TEST(ScismMapperTest, SequentialReachesTheCompleteAdjustment) {
+  GrowingScene scene(7);
+  const double start_error = [&] {
+    GrowingScene untouched(7);
+    while (!untouched.done()) untouched.Reveal();
+    return MaxPositionError(untouched.map(), untouched.truth());
+  }();
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  RunSequential(&scene, TestOptions(false), &stats, &excluded);
+  const Map& map = scene.map();
+  const std::vector<size_t> held = Inliers(map, excluded);
+  const std::vector<size_t> all = Inliers(map, {});
+  const double cost = Cost(map, held);
+  const double complete_cost = Cost(CompleteAdjustment(map, held), held);
+  const Map full = CompleteAdjustment(map, all);
+  const double error = MaxPositionError(map, scene.truth());
+  const double full_error = MaxPositionError(full, scene.truth());
+  LOG(INFO) << "sequential: cost " << cost << " complete " << complete_cost << " ratio "
+            << cost / complete_cost << "; all inliers " << Cost(map, all) << " complete "
+            << Cost(full, all) << "; max position error " << error << " m (complete " << full_error
+            << ", start " << start_error << "); locals " << stats.local_adjustments << " bulks "
+            << stats.bulk_adjustments << " cases " << stats.case_counts[1] << "/"
+            << stats.case_counts[2] << "/" << stats.case_counts[3] << "/" << stats.case_counts[4]
+            << " limbo " << stats.limbo_count << " excluded " << stats.excluded_measurements;
+  EXPECT_EQ(stats.excluded_measurements, excluded.size());
+  // Measured (seed 7): the held cost equals its complete adjustment's (ratio 1.000, which
+  // stops at once on the function tolerance); max position error 0.052 m against 0.039 m for
+  // a complete adjustment of every inlier and 0.061 m at the start. Over every inlier the
+  // SCISM cost is ~9x the complete one: the 1290 excluded (crossing) measurements of the
+  // second lap, which SCISM leaves out while they cross the partition, hold most of it.
+  EXPECT_LE(cost, 1.02 * complete_cost);
+  EXPECT_LT(error, 0.08);
+  EXPECT_LT(error, 1.6 * full_error);
+  EXPECT_LT(error, start_error);
+  for (int c = 1; c <= 4; ++c) EXPECT_GT(stats.case_counts[c], 0) << "case " << c;
+  EXPECT_GT(stats.limbo_count, 0);
+  EXPECT_EQ(stats.local_adjustments, kNumKeyframes - 1);
+  EXPECT_GT(stats.bulk_adjustments, 1);
+  EXPECT_EQ(stats.local_ms.size(), static_cast<size_t>(stats.local_adjustments));
+  EXPECT_EQ(stats.bulk_ms.size(), static_cast<size_t>(stats.bulk_adjustments));
+}
+
+bool BitwiseEqual(const Map& a, const Map& b) {
+  if (a.num_keyframes() != b.num_keyframes() || a.num_landmarks() != b.num_landmarks()) {
+    return false;
+  }
+  for (KeyframeId k = 0; k < a.num_keyframes(); ++k) {
+    if (std::memcmp(a.keyframe(k).twist_parent_keyframe.data(),
+                    b.keyframe(k).twist_parent_keyframe.data(), 6 * sizeof(double)) != 0) {
+      return false;
+    }
+  }
+  for (LandmarkId i = 0; i < a.num_landmarks(); ++i) {
+    if (std::memcmp(a.landmark(i).position.data(), b.landmark(i).position.data(),
+                    3 * sizeof(double)) != 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+TEST(ScismMapperTest, SequentialIsDeterministic) {
+  GrowingScene first(11, 40);
+  GrowingScene second(11, 40);
+  // rba::Adjust's Schur ordering is a ceres::ParameterBlockOrdering, whose groups are sets of
+  // pointers: with SPARSE_SCHUR the elimination order within a group, and so the last bits,
+  // follow the heap addresses of Adjust's copies. A non-Schur solver keeps the problem's order.
+  ScismMapperOptions options = TestOptions(false);
+  options.ba.solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  ScismStats stats_first, stats_second;
+  std::vector<size_t> excluded_first, excluded_second;
+  RunSequential(&first, options, &stats_first, &excluded_first);
+  RunSequential(&second, options, &stats_second, &excluded_second);
+  EXPECT_EQ(excluded_first, excluded_second);
+  EXPECT_TRUE(BitwiseEqual(first.map(), second.map()));
+  for (int c = 0; c < 5; ++c) EXPECT_EQ(stats_first.case_counts[c], stats_second.case_counts[c]);
+  // And the run changed the map (the comparison is not of two untouched starts).
+  GrowingScene untouched(11, 40);
+  while (!untouched.done()) untouched.Reveal();
+  EXPECT_FALSE(BitwiseEqual(first.map(), untouched.map()));
+}
+
+int LocalAdjustments(const ScismMapper& mapper, std::mutex* mutex) {
+  std::lock_guard<std::mutex> lock(*mutex);
+  return mapper.stats().local_adjustments;
+}
+
+// Runs the threaded mapper over the whole scene, the frontend (this thread) revealing the
+// keyframes under the mutex; checks the accounting after Flush.
+void RunThreaded(GrowingScene* scene, bool paced, ScismStats* stats,
+                 std::vector<size_t>* excluded) {
+  GrowingScene& s = *scene;
+  std::mutex mutex;
+  {
+    ScismMapper mapper(&s.map(), &mutex, TestOptions(true));
+    while (true) {
+      KeyframeId k = kInvalidKeyframe;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (s.done()) break;
+        k = s.Reveal();
+      }
+      mapper.OnKeyframeAdded(k);
+      // A frontend slower than the local adjustment: the next keyframe comes once the local
+      // adjustment has restarted (or after 200 ms); the bulk runs beside it meanwhile.
+      const int locals = LocalAdjustments(mapper, &mutex);
+      for (int wait = 0; paced && wait < 200 && LocalAdjustments(mapper, &mutex) == locals;
+           ++wait) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    }
+    mapper.Flush();
+    std::lock_guard<std::mutex> lock(mutex);
+    ExpectNoMeasurementLost(s.map(), mapper.schedule());
+    EXPECT_FALSE(mapper.schedule().bulk_running());
+    EXPECT_TRUE(mapper.schedule().pending_measurements().empty());
+    *stats = mapper.stats();
+    *excluded = mapper.schedule().excluded();
+  }
+}
+
+TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
+  GrowingScene scene(7);
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  RunThreaded(&scene, /*paced=*/true, &stats, &excluded);
+  const Map& map = scene.map();
+  const std::vector<size_t> held = Inliers(map, excluded);
+  const double cost = Cost(map, held);
+  const double complete_cost = Cost(CompleteAdjustment(map, held), held);
+  const double error = MaxPositionError(map, scene.truth());
+  LOG(INFO) << "threaded: cost " << cost << " complete " << complete_cost << " ratio "
+            << cost / complete_cost << "; max position error " << error << " m; locals "
+            << stats.local_adjustments << " bulks " << stats.bulk_adjustments << " cases "
+            << stats.case_counts[1] << "/" << stats.case_counts[2] << "/" << stats.case_counts[3]
+            << "/" << stats.case_counts[4];
+  EXPECT_LE(cost, 1.10 * complete_cost);
+  EXPECT_LT(error, 0.1);
+  EXPECT_GT(stats.local_adjustments, 0);
+  EXPECT_GT(stats.bulk_adjustments, 0);
+}
+
+// The frontend reveals every keyframe without waiting: the hand-overs still lose nothing
+// (checked in RunThreaded), and Flush leaves the map adjusted.
+TEST(ScismMapperTest, ThreadedBurstLosesNothing) {
+  GrowingScene scene(13);
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  RunThreaded(&scene, /*paced=*/false, &stats, &excluded);
+  const std::vector<size_t> held = Inliers(scene.map(), excluded);
+  const double cost = Cost(scene.map(), held);
+  const double complete_cost = Cost(CompleteAdjustment(scene.map(), held), held);
+  LOG(INFO) << "burst: cost " << cost << " complete " << complete_cost << "; locals "
+            << stats.local_adjustments << " bulks " << stats.bulk_adjustments;
+  EXPECT_LE(cost, 1.5 * complete_cost);
+  EXPECT_GT(stats.local_adjustments, 0);
+}
+
+}  // namespace
+}  // namespace rba
