@@ -74,22 +74,24 @@ TEST(SlamSystemTest, StillCameraDoesNotInitialise) {
 
 // The handheld desk sequence (VAMR), first 200 frames: it initialises by itself, keeps
 // tracking, and the Sim(3)-aligned trajectory error stays at a few centimetres (the scene is
-// 0.3 m across, 0.46 m away; on all 736 frames: 92 percent tracked after initialisation,
-// 2.6 cm).
-TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) {
+// 0.3 m across, 0.46 m away; on all 736 frames: 94 percent tracked after initialisation,
+// 1.8 cm).
+void ExpectDeskTracked(const SlamOptions& options) {
   const std::string path = test::DataPath("vamr/desk_checkerboard_736");
   RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
   DatasetOptions dataset_options;
   dataset_options.type = "tum";
   dataset_options.path = path;
   dataset_options.last_frame = 199;
-  const RunStats stats = RunSequence(dataset_options, SlamOptions());
+  const RunStats stats = RunSequence(dataset_options, options);
   ASSERT_TRUE(stats.initialised) << stats.message;
   EXPECT_GE(stats.keyframes, 5u);
   EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.05);
 }
+
+TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) { ExpectDeskTracked(SlamOptions()); }
 
 // Corners of a rendered frame with their exact camera-frame points from the renderer's depth.
 void CornersWithDepth(const SyntheticRoom& room, const RenderOptions& render,
@@ -250,20 +252,9 @@ TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
 // The same desk frames with mapping in its own thread (PTAM's arrangement): tracking goes on
 // while keyframes are mapped, with the same bounds as the sequential run.
 TEST(SlamSystemTest, DeskSequenceWithAMappingThread) {
-  const std::string path = test::DataPath("vamr/desk_checkerboard_736");
-  RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
-  DatasetOptions dataset_options;
-  dataset_options.type = "tum";
-  dataset_options.path = path;
-  dataset_options.last_frame = 199;
   SlamOptions options;
   options.threaded_mapping = true;
-  const RunStats stats = RunSequence(dataset_options, options);
-  ASSERT_TRUE(stats.initialised) << stats.message;
-  EXPECT_GE(stats.keyframes, 5u);
-  EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
-  EXPECT_GT(stats.ate_rmse, 0.0);
-  EXPECT_LT(stats.ate_rmse, 0.05);
+  ExpectDeskTracked(options);
 }
 
 // End to end on the built-in rendered room (explore, 200 frames, 1 grey level of noise): it
