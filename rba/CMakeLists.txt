@@ -5,6 +5,7 @@ add_library(rba
   keyframe_tree.cc
   scale_anchor_manifold.cc
   map.cc
+  map_adjuster.cc
   pose_cache.cc
   se3.cc
   text_io.cc

@@ -1,0 +1,82 @@
+// The seam between a SLAM frontend, which grows a map (keyframes, landmarks, measurements), and
+// a mapping strategy, which adjusts it: PTAM-style local and periodic full adjustments
+// (frontend/), SCISM's split local and bulk maps and conventional submapping (split_map/), or a
+// complete adjustment after every keyframe (FullMapAdjuster below, the reference). The frontend
+// depends on this interface only, never on a strategy, so that frontend/ and split_map/ stay
+// independent; a tool picks the strategy with a MapAdjusterFactory.
+//
+// Threads. An adjuster is built on a map and an optional mutex. Without a mutex it is
+// sequential: OnKeyframeAdded adjusts before it returns, and the caller may hold whatever it
+// likes. With one, the caller holds the mutex whenever it touches the map and never while it
+// calls the adjuster; the adjuster takes the mutex for its own reads and writes (it solves on
+// copies without it) and may keep adjusting in threads of its own after OnKeyframeAdded returns.
+// Adjusters only change values (twists, landmark positions); the map's structure is the
+// caller's.
+#ifndef RBA_MAP_ADJUSTER_H_
+#define RBA_MAP_ADJUSTER_H_
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "rba/bundle_adjuster.h"
+#include "rba/map.h"
+
+namespace rba {
+
+struct MapAdjusterStats {
+  std::string mapping;  // The strategy's name ("full", "ptam", "scism", "submap").
+  // Wall time of each foreground adjustment (the one the tracker waits for: local map, current
+  // submap, or the whole map), milliseconds, in order.
+  std::vector<double> local_ms;
+  // Wall time of each background adjustment (SCISM's bulk map; submap joins), milliseconds.
+  std::vector<double> bulk_ms;
+  int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.
+  size_t excluded_measurements = 0;  // SCISM: measurements crossing the partition, now.
+  int submaps = 0;                   // Submapping: submaps spawned (the first included).
+};
+
+class MapAdjuster {
+ public:
+  virtual ~MapAdjuster() = default;
+
+  // The caller added `keyframe`, the newest, with its landmarks and measurements.
+  virtual void OnKeyframeAdded(KeyframeId keyframe) = 0;
+  // Returns once every keyframe added so far has been adjusted and nothing runs any more, with
+  // all results written to the map (call it before reading the final map).
+  virtual void Flush() = 0;
+  // Read after Flush (or, with a mutex, while holding it).
+  virtual MapAdjusterStats stats() const = 0;
+};
+
+// Builds an adjuster on `map`; `map_mutex` is null for a sequential one (see above).
+using MapAdjusterFactory =
+    std::function<std::unique_ptr<MapAdjuster>(Map* map, std::mutex* map_mutex)>;
+
+// The reference strategy: every keyframe triggers a complete adjustment of every inlier
+// measurement (the root fixed and, with options.fix_scale, the scale held), in whichever frame
+// the map is kept. With a mutex, the adjustment runs on a copy, in the caller's thread.
+class FullMapAdjuster : public MapAdjuster {
+ public:
+  FullMapAdjuster(Map* map, std::mutex* map_mutex, const BundleAdjusterOptions& options);
+  void OnKeyframeAdded(KeyframeId keyframe) override;
+  void Flush() override {}
+  MapAdjusterStats stats() const override { return stats_; }
+
+ private:
+  Map* map_;
+  std::mutex* mutex_;
+  BundleAdjusterOptions options_;
+  MapAdjusterStats stats_;
+};
+
+// Copies every keyframe twist and landmark position of `from` into `to` (same structure: `from`
+// is a copy of `to` that was adjusted, and `to` may only have grown since).
+void CopyValues(const Map& from, Map* to);
+
+}  // namespace rba
+
+#endif  // RBA_MAP_ADJUSTER_H_
