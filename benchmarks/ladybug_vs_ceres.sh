@@ -33,7 +33,7 @@ for loss in none huber; do
       for frame in global relative; do
         "$solve" --bal="$bal" --frame=$frame --num_threads="$threads" --loss=$loss \
           --max_iterations=50 --function_tolerance=1e-16 --gradient_tolerance=1e-16 \
-          --full_report > "$work/$frame.out" 2>&1
+          --reject_behind_camera=false --full_report > "$work/$frame.out" 2>&1
         awk '/^Final/ {f=$2} /^Total/ {t=$2} /Linear solver  / && NF==4 {l=$3}
              /Jacobian & residual evaluation/ {j=$5} END {print f, t, l, j}' \
           "$work/$frame.out" >> "$work/$frame"

@@ -137,8 +137,9 @@ std::string AdjustmentSummary::BriefReport() const {
   std::ostringstream out;
   out << "cost " << initial_cost << " -> " << final_cost << ", " << iterations << " iterations, "
       << solve_seconds << " s, rms " << rms_reprojection_px << " px, " << num_keyframes
-      << " keyframes, " << num_landmarks << " landmarks, " << num_residuals
-      << " residuals: " << termination;
+      << " keyframes, " << num_landmarks << " landmarks, " << num_residuals << " residuals";
+  if (behind_camera > 0) out << " (" << behind_camera << " measurements behind their camera left out)";
+  out << ": " << termination;
   return out.str();
 }
 
@@ -222,9 +223,31 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   const std::vector<double> no_intrinsics;
   ChainLayout layout;
   layout.block_size = block_size;
+  layout.reject_behind_camera = options.reject_behind_camera;
+  std::vector<Rigid3d> T_root_keyframe;  // For the cheirality check at the start.
+  if (options.reject_behind_camera) {
+    T_root_keyframe.resize(num_keyframes);
+    for (KeyframeId k = 0; k < num_keyframes; ++k) {
+      const KeyframeId parent = map->keyframe(k).parent;
+      // Parents are added before their children, so T_root_parent is ready.
+      T_root_keyframe[k] = parent == kInvalidKeyframe
+                               ? Rigid3d::Identity()
+                               : T_root_keyframe[parent] * ExpSE3(map->keyframe(k).twist_parent_keyframe);
+    }
+  }
   for (size_t index : measurements) {
     const Measurement& z = map->measurements()[index];
     const Landmark& landmark = map->landmark(z.landmark);
+    const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
+    if (options.reject_behind_camera) {
+      Eigen::Vector2d uv;
+      const Eigen::Vector3d p = T_root_keyframe[z.keyframe].Inverse() *
+                                (T_root_keyframe[landmark.reference] * landmark.position);
+      if (!camera.Project(p, &uv)) {
+        ++summary->behind_camera;
+        continue;
+      }
+    }
     const std::vector<ChainLink> chain = Chain(*map, z.keyframe, landmark.reference);
     blocks.clear();
     layout.inverse.clear();
@@ -244,7 +267,6 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
         keyframe_used[z.keyframe] = 1;
       }
     }
-    const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
     ceres::CostFunction* cost =
         MakeCost(camera.model, options.jacobian, z, layout,
                  options.optimize_intrinsics ? no_intrinsics : camera.params);

@@ -43,6 +43,10 @@ struct BundleAdjusterOptions {
   JacobianType jacobian = JacobianType::kAnalytic;
   bool optimize_intrinsics = false;
   bool fix_scale = true;
+  // Cheirality: a step that puts a measured point behind its camera is rejected (Ceres shrinks
+  // the trust region and tries again), and a measurement whose point is behind its camera at
+  // the start is left out of the solve (AdjustmentSummary::behind_camera counts them).
+  bool reject_behind_camera = true;
 
   // False, with the field and value at fault in *error, if an option is invalid.
   bool Check(std::string* error) const;
@@ -69,6 +73,7 @@ struct AdjustmentSummary {
   int num_residuals = 0;
   int num_keyframes = 0;      // Keyframes whose twists were optimised.
   int num_landmarks = 0;
+  int behind_camera = 0;      // Measurements left out: point behind the camera at the start.
   bool converged = false;     // Ceres reported CONVERGENCE.
   std::string termination;    // Why it stopped (Ceres' message).
   ceres::Solver::Summary ceres;

@@ -48,6 +48,10 @@ struct ChainLayout {
   // Keyframe block (0-based, after the landmark) whose tail holds the observer's intrinsics,
   // or -1 when the intrinsics are constant and held by the cost.
   int intrinsics_block = -1;
+  // Report a point behind the observing camera as a failed evaluation, so that Ceres rejects
+  // the step that put it there (a point far along its ray can otherwise jump through infinity
+  // to a large negative depth in one Gauss-Newton step, where it projects almost as well).
+  bool reject_behind_camera = false;
 
   int num_links() const { return static_cast<int>(inverse.size()); }
   int num_keyframe_blocks() const { return std::max(num_links(), intrinsics_block + 1); }
@@ -97,6 +101,7 @@ class ChainReprojectionFunctor {
     } else {
       for (int i = 0; i < Model::kNumParams; ++i) constant[i] = T(constant_intrinsics_[i]);
     }
+    if (layout_.reject_behind_camera && !Model::InFront(p)) return false;
     T uv[2];
     Model::Project(intrinsics, p, uv);
     residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
@@ -188,6 +193,7 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
       p = layout_.inverse[m] ? Eigen::Vector3d(link.R.transpose() * (p - link.t))
                              : Eigen::Vector3d(link.R * p + link.t);
     }
+    if (layout_.reject_behind_camera && !Model::InFront(p)) return false;
     double uv[2];
     Model::Project(intrinsics, p, uv);
     residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
@@ -228,6 +234,7 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
     }
   }
 
+  if (layout_.reject_behind_camera && !Model::InFront(q[0])) return false;
   double* d_intrinsics_out = ib >= 0 ? jacobians[1 + ib] : nullptr;
   double uv[2];
   RowMajor23 d_uv_d_p;

@@ -47,6 +47,13 @@ bool ScismOptions::Check(std::string* error) const {
     }
     return false;
   }
+  if (min_keyframe_measurements < 0) {
+    if (error != nullptr) {
+      *error = "min_keyframe_measurements must be >= 0, got " +
+               std::to_string(min_keyframe_measurements);
+    }
+    return false;
+  }
   return true;
 }
 
@@ -172,9 +179,22 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
     if (!bulk_landmark[i]) local_.landmarks.push_back(i);
   }
   local_.selection.all_measurements = false;
-  local_.selection.constant_keyframes = {p};
+  std::vector<int> per_keyframe(map.num_keyframes(), 0);
   for (size_t m : partition_.local_measurements) {
-    if (!bulk_landmark[map.measurements()[m].landmark]) local_.selection.measurements.push_back(m);
+    const Measurement& z = map.measurements()[m];
+    if (bulk_landmark[z.landmark]) continue;
+    local_.selection.measurements.push_back(m);
+    ++per_keyframe[z.keyframe];
+  }
+  // p, and every local keyframe whose pose the local measurements alone cannot determine well
+  // (their landmarks are mostly referred to the bulk side, so most of its measurements cross),
+  // are held: adjusted freely, such a pose can slide far along a direction that the few local
+  // measurements hardly see. The bulk adjusts it once the partition has moved past it.
+  local_.selection.constant_keyframes = {p};
+  for (KeyframeId k : local_.keyframes) {
+    if (k != p && per_keyframe[k] < options_.min_keyframe_measurements) {
+      local_.selection.constant_keyframes.push_back(k);
+    }
   }
   local_.id = next_id_++;
   local_running_ = true;

@@ -72,6 +72,9 @@ struct ScismOptions {
   // 1); beyond it the partition moves (case 2). The paper uses 40. Must be >=
   // partition.min_local_keyframes.
   int max_local_keyframes = 40;
+  // A keyframe of K_L (p aside) with fewer local measurements (Z_L) than this is held constant
+  // in the local problem. >= 0; 0 holds none.
+  int min_keyframe_measurements = 30;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;
@@ -113,6 +116,7 @@ class ScismSchedule {
   // is running.
   void OnBulkFinished(const Map& map);
 
+  const ScismOptions& options() const { return options_; }
   bool local_running() const { return local_running_; }
   bool bulk_running() const { return bulk_running_; }
   bool bulk_ever_ran() const { return bulk_ever_ran_; }

@@ -11,6 +11,10 @@ DEFINE_double(gradient_tolerance, 1e-10, "Ceres gradient_tolerance.");
 DEFINE_double(parameter_tolerance, 1e-8, "Ceres parameter_tolerance.");
 DEFINE_bool(optimize_intrinsics, false, "Estimate the intrinsics too (default true for BAL).");
 DEFINE_bool(fix_scale, true, "Hold the scale: |rho| of the root's first child is kept.");
+DEFINE_bool(reject_behind_camera, true,
+            "Cheirality: leave out measurements whose point starts behind its camera and reject "
+            "steps that move a point behind one (false: use every measurement, as Ceres' "
+            "bundle_adjuster example does).");
 DEFINE_int32(min_shared_landmarks, 20, "Parent rule threshold on shared landmarks.");
 DEFINE_int32(max_children, 0, "Parent rule: at most this many children (0: no limit).");
 
@@ -54,6 +58,7 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
   }
   options->optimize_intrinsics = FLAGS_optimize_intrinsics;
   options->fix_scale = FLAGS_fix_scale;
+  options->reject_behind_camera = FLAGS_reject_behind_camera;
   return options->Check(error);
 }
 

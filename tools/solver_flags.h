@@ -21,6 +21,7 @@ DECLARE_double(gradient_tolerance);
 DECLARE_double(parameter_tolerance);
 DECLARE_bool(optimize_intrinsics);
 DECLARE_bool(fix_scale);
+DECLARE_bool(reject_behind_camera);
 DECLARE_int32(min_shared_landmarks);
 DECLARE_int32(max_children);
 

@@ -106,6 +106,30 @@ TEST(BundleAdjusterTest, ConstantBlocksAreNotChanged) {
   EXPECT_EQ(summary.num_landmarks, 78);
 }
 
+TEST(BundleAdjusterTest, PointsBehindTheCameraAtTheStartAreLeftOut) {
+  Map map = TwoKeyframeScene();
+  ASSERT_EQ(map.landmark(4).reference, map.root());
+  map.mutable_position(4) = -map.landmark(4).position;  // Behind the root camera.
+  int measured_in_root = 0;
+  for (const Measurement& z : map.measurements()) {
+    if (z.landmark == 4 && z.keyframe == map.root()) ++measured_in_root;
+  }
+  ASSERT_GT(measured_in_root, 0);
+  const Map before = map;
+  std::string error;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(TightOptions(), ProblemSelection(), &map, &summary, &error)) << error;
+  EXPECT_GE(summary.behind_camera, measured_in_root);
+  EXPECT_EQ(map.landmark(4).position, before.landmark(4).position);  // Not in the problem.
+
+  BundleAdjusterOptions keep = TightOptions();
+  keep.reject_behind_camera = false;
+  map = before;
+  ASSERT_TRUE(Adjust(keep, ProblemSelection(), &map, &summary, &error)) << error;
+  EXPECT_EQ(summary.behind_camera, 0);
+  EXPECT_NE(map.landmark(4).position, before.landmark(4).position);
+}
+
 TEST(BundleAdjusterTest, BadInputIsReportedNotCrashed) {
   Map map = TwoKeyframeScene();
   std::string error;

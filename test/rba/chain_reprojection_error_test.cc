@@ -233,5 +233,37 @@ TYPED_TEST(ChainReprojectionErrorTest, NullJacobianBlocksAreSkipped) {
   EXPECT_LT((J - full[2]).norm(), 1e-15);
 }
 
+TYPED_TEST(ChainReprojectionErrorTest, PointBehindTheCameraFailsWhenAsked) {
+  using Model = TypeParam;
+  ChainCase c = MakeCase<Model>(2, 1, false, 9);
+  std::vector<double*> jacobians(1 + c.keyframe_blocks.size(), nullptr);
+  std::vector<double> landmark_jacobian(6);
+  jacobians[0] = landmark_jacobian.data();
+  Eigen::Vector2d residual;
+  for (bool reject : {false, true}) {
+    c.layout.reject_behind_camera = reject;
+    for (const auto& cost : {Analytic<Model>(c), Automatic<Model>(c)}) {
+      EXPECT_TRUE(cost->Evaluate(c.Blocks().data(), residual.data(), nullptr));
+      EXPECT_TRUE(cost->Evaluate(c.Blocks().data(), residual.data(), jacobians.data()));
+    }
+  }
+  // The same landmark mirrored through the observer's centre: behind it.
+  ChainCase behind = c;
+  Rigid3d total = Rigid3d::Identity();
+  for (size_t m = 0; m < c.keyframe_blocks.size(); ++m) {
+    const Rigid3d link = ExpSE3(c.keyframe_blocks[m].data());
+    total = total * (c.layout.inverse[m] ? link.Inverse() : link);
+  }
+  behind.landmark = total.Inverse() * (-(total * c.landmark));
+  for (bool reject : {false, true}) {
+    behind.layout.reject_behind_camera = reject;
+    for (const auto& cost : {Analytic<Model>(behind), Automatic<Model>(behind)}) {
+      EXPECT_EQ(cost->Evaluate(behind.Blocks().data(), residual.data(), nullptr), !reject);
+      EXPECT_EQ(cost->Evaluate(behind.Blocks().data(), residual.data(), jacobians.data()),
+                !reject);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rba

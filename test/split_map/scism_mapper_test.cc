@@ -25,9 +25,10 @@ constexpr int kNumKeyframes = 60;
 // measurements (outliers flagged as such).
 class GrowingScene {
  public:
-  explicit GrowingScene(uint64_t seed, int num_keyframes = kNumKeyframes) {
+  explicit GrowingScene(uint64_t seed, int num_keyframes = kNumKeyframes,
+                        SyntheticTrajectory trajectory = SyntheticTrajectory::kLoop) {
     SyntheticSceneOptions options;
-    options.trajectory = SyntheticTrajectory::kLoop;
+    options.trajectory = trajectory;
     options.num_keyframes = num_keyframes;
     options.outlier_fraction = 0.02;
     options.seed = seed;
@@ -222,6 +223,41 @@ TEST(ScismMapperTest, SequentialReachesTheCompleteAdjustment) {
   EXPECT_GT(stats.bulk_adjustments, 1);
   EXPECT_EQ(stats.local_ms.size(), static_cast<size_t>(stats.local_adjustments));
   EXPECT_EQ(stats.bulk_ms.size(), static_cast<size_t>(stats.bulk_adjustments));
+}
+
+// Exploration (a street, new structure at every keyframe) is SCISM's hard case: most
+// landmarks seen from the local map were first seen, and are referred to, keyframes of the
+// bulk, so most of the local map's measurements cross the partition. Its oldest keyframes keep
+// only a handful of local measurements; adjusted freely they slid by a metre (1.25 m at the
+// end of this scene before ScismOptions::min_keyframe_measurements held them), and far points
+// seen along the street jumped through infinity in the bulk (before
+// BundleAdjusterOptions::reject_behind_camera).
+TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
+  GrowingScene scene(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  RunSequential(&scene, TestOptions(false), &stats, &excluded);
+  const Map& map = scene.map();
+  const std::vector<size_t> held = Inliers(map, excluded);
+  const std::vector<size_t> all = Inliers(map, {});
+  const double cost = Cost(map, held);
+  const double complete_cost = Cost(CompleteAdjustment(map, held), held);
+  const Map full = CompleteAdjustment(map, all);
+  GrowingScene untouched(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+  while (!untouched.done()) untouched.Reveal();
+  const double optimum = Cost(CompleteAdjustment(untouched.map(), all), all);
+  const double error = MaxPositionError(map, scene.truth());
+  const double full_error = MaxPositionError(full, scene.truth());
+  LOG(INFO) << "explore: held cost " << cost << " complete " << complete_cost
+            << "; all inliers " << Cost(map, all) << " complete from SCISM " << Cost(full, all)
+            << " from the start " << optimum << "; max position error " << error
+            << " m (complete " << full_error << "); excluded " << excluded.size();
+  // Measured (seed 7): held cost 6013 against 5982 for its complete adjustment; a complete
+  // adjustment from the SCISM map reaches the optimum (6828.5 against 6828.2 from the start);
+  // max position error 0.12 m against 0.038 m for the complete adjustment.
+  EXPECT_LE(cost, 1.02 * complete_cost);
+  EXPECT_LE(Cost(full, all), 1.001 * optimum);
+  EXPECT_LT(error, 0.2);
 }
 
 bool BitwiseEqual(const Map& a, const Map& b) {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -111,7 +112,16 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
   // The local problem stays below p: no chain passes through p's link.
   const KeyframeId p = local.partition_keyframe;
   EXPECT_EQ(p, schedule.partition().partition_keyframe);
-  EXPECT_EQ(local.selection.constant_keyframes, Ids{p});
+  // Held: p, and exactly the local keyframes with too few local measurements to be adjusted.
+  std::map<KeyframeId, int> per_keyframe;
+  for (size_t m : local.selection.measurements) ++per_keyframe[map.measurements()[m].keyframe];
+  Ids held = {p};
+  for (KeyframeId k : local.keyframes) {
+    if (k != p && per_keyframe[k] < schedule.options().min_keyframe_measurements) {
+      held.push_back(k);
+    }
+  }
+  EXPECT_EQ(local.selection.constant_keyframes, held);
   EXPECT_FALSE(local.selection.all_measurements);
   const std::set<LandmarkId> local_landmarks(local.landmarks.begin(), local.landmarks.end());
   for (size_t m : local.selection.measurements) {
@@ -322,6 +332,10 @@ TEST(ScismScheduleTest, OptionsCheck) {
   options.partition.min_local_keyframes = 0;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "min_local_keyframes must be >= 1, got 0");
+  options = ScismOptions();
+  options.min_keyframe_measurements = -1;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "min_keyframe_measurements must be >= 0, got -1");
 }
 
 // The bulk never finishes and the local map may grow large: after the bulk starts (case 4
