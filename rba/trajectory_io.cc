@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <numeric>
 #include <sstream>
 #include <tuple>
@@ -536,6 +537,46 @@ bool ComputeRpe(const Trajectory& estimate, const Trajectory& groundtruth,
   out.translation_max = *std::max_element(translation_errors.begin(), translation_errors.end());
   out.rotation_rmse_deg = Rms(rotation_errors);
   *result = out;
+  return true;
+}
+
+bool ComputeScaleProfile(const Trajectory& estimate, const Trajectory& groundtruth,
+                         const std::vector<TimestampMatch>& matches, size_t window,
+                         std::vector<ScaleWindow>* profile, std::string* error) {
+  profile->clear();
+  if (window < 2) {
+    SetError(error, "scale profile: window must be >= 2 poses, got " + std::to_string(window));
+    return false;
+  }
+  if (matches.size() < 2) {
+    SetError(error, "scale profile: fewer than 2 matched poses");
+    return false;
+  }
+  for (size_t first = 0; first + 1 < matches.size(); first += window) {
+    ScaleWindow w;
+    w.first = first;
+    w.count = std::min(window, matches.size() - first);
+    if (w.count < 2) break;
+    w.groundtruth_time = groundtruth[matches[first].groundtruth_index].timestamp;
+    std::vector<Eigen::Vector3d> source, target;
+    double estimate_length = 0.0, groundtruth_length = 0.0;
+    for (size_t i = first; i < first + w.count; ++i) {
+      source.push_back(estimate[matches[i].estimate_index].T_world_camera.t);
+      target.push_back(groundtruth[matches[i].groundtruth_index].T_world_camera.t);
+      if (i > first) {
+        estimate_length += (source.back() - source[source.size() - 2]).norm();
+        groundtruth_length += (target.back() - target[target.size() - 2]).norm();
+      }
+    }
+    Similarity3 similarity;
+    std::string ignored;
+    w.scale = UmeyamaAlignment(source, target, /*with_scale=*/true, &similarity, &ignored)
+                  ? similarity.scale
+                  : std::numeric_limits<double>::quiet_NaN();
+    w.spacing_ratio = groundtruth_length > 0.0 ? estimate_length / groundtruth_length
+                                               : std::numeric_limits<double>::quiet_NaN();
+    profile->push_back(w);
+  }
   return true;
 }
 

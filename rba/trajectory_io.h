@@ -154,6 +154,25 @@ bool ComputeRpe(const Trajectory& estimate, const Trajectory& groundtruth,
                 const std::vector<TimestampMatch>& matches, const RpeOptions& options,
                 RpeResult* result, std::string* error);
 
+// Scale drift along a trajectory: the matched poses (in the order of `matches`) cut into
+// consecutive windows of `window` poses (the last one may be shorter, but has at least 2).
+struct ScaleWindow {
+  size_t first = 0;  // Index into `matches` of the window's first pose.
+  size_t count = 0;
+  double groundtruth_time = 0.0;  // Of the first pose.
+  // Umeyama Sim(3) scale that maps the window's estimated positions onto the ground truth's.
+  double scale = 1.0;
+  // Path length of the estimate over the window / that of the ground truth: the spacing of
+  // the poses, relative to the truth (with keyframes, the keyframe spacing).
+  double spacing_ratio = 1.0;
+};
+
+// False (and *error) if window < 2 or fewer than 2 poses match; a window whose positions
+// coincide gets scale NaN.
+bool ComputeScaleProfile(const Trajectory& estimate, const Trajectory& groundtruth,
+                         const std::vector<TimestampMatch>& matches, size_t window,
+                         std::vector<ScaleWindow>* profile, std::string* error);
+
 }  // namespace rba
 
 #endif  // RBA_TRAJECTORY_IO_H_

@@ -60,6 +60,21 @@ void JsonReport::Set(const std::string& key, double value) {
   SetRaw(key, buffer);
 }
 
+void JsonReport::Set(const std::string& key, const std::vector<double>& values) {
+  std::string array = "[";
+  char buffer[32];
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (i > 0) array += ", ";
+    if (std::isfinite(values[i])) {
+      std::snprintf(buffer, sizeof(buffer), "%.17g", values[i]);
+      array += buffer;
+    } else {
+      array += "null";
+    }
+  }
+  SetRaw(key, array + "]");
+}
+
 void JsonReport::Set(const std::string& key, long long value) { SetRaw(key, std::to_string(value)); }
 
 void JsonReport::Set(const std::string& key, bool value) { SetRaw(key, value ? "true" : "false"); }

@@ -19,6 +19,8 @@ class JsonReport {
   void Set(const std::string& key, bool value);
   void Set(const std::string& key, const std::string& value);
   void Set(const std::string& key, const char* value) { Set(key, std::string(value)); }
+  // An array of numbers (null for a non-finite one).
+  void Set(const std::string& key, const std::vector<double>& values);
 
   std::string ToString() const;
   // False with a message naming the path if it cannot be written.

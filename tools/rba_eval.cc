@@ -40,6 +40,9 @@ DEFINE_string(alignment, "sim3", "Alignment of the estimate: sim3 (with scale) o
 DEFINE_int32(rpe_delta, 1, "RPE over pairs this many matched frames apart (0: no RPE).");
 DEFINE_double(rpe_delta_m, 0.0,
               "If > 0, RPE over pairs this many metres of ground truth travel apart instead.");
+DEFINE_int32(scale_window, 0,
+             "Scale drift: Sim(3) scale and pose spacing (against the ground truth) over "
+             "consecutive windows of this many matched poses (0: off).");
 DEFINE_string(json, "", "Write the results to this JSON file.");
 
 namespace rba {
@@ -93,6 +96,10 @@ int Run() {
   if (!(FLAGS_max_dt >= 0.0)) return Fail("--max_dt must be >= 0");
   if (FLAGS_rpe_delta < 0) return Fail("--rpe_delta must be >= 0");
   if (!(FLAGS_rpe_delta_m >= 0.0)) return Fail("--rpe_delta_m must be >= 0");
+  if (FLAGS_scale_window < 0 || FLAGS_scale_window == 1) {
+    return Fail("--scale_window must be 0 (off) or >= 2, got " +
+                std::to_string(FLAGS_scale_window));
+  }
 
   std::string error;
   Trajectory estimate;
@@ -120,6 +127,13 @@ int Run() {
     }
   }
 
+  std::vector<ScaleWindow> profile;
+  if (FLAGS_scale_window > 0 &&
+      !ComputeScaleProfile(estimate, groundtruth, ate.matches, FLAGS_scale_window, &profile,
+                           &error)) {
+    return Fail(error);
+  }
+
   std::printf("estimate: %s (%zu poses), ground truth: %s (%zu poses)\n", FLAGS_estimate.c_str(),
               estimate.size(), FLAGS_groundtruth.c_str(), groundtruth.size());
   std::printf("alignment: %s, max_dt: %g s\n", FLAGS_alignment.c_str(), FLAGS_max_dt);
@@ -139,6 +153,17 @@ int Run() {
     std::printf("rpe_rotation_rmse_deg: %.9g\n", rpe.rotation_rmse_deg);
   } else {
     std::printf("rpe: not computed (--rpe_delta=0)\n");
+  }
+
+  if (!profile.empty()) {
+    std::printf("scale windows of %d poses (scale: ground truth / estimate, Sim(3) per window; "
+                "spacing: estimate / ground truth path length, x the global scale):\n",
+                FLAGS_scale_window);
+    std::printf("  first_time  poses  scale  scale/first  spacing\n");
+    for (const ScaleWindow& w : profile) {
+      std::printf("  %10.3f  %5zu  %.4f  %.4f  %.4f\n", w.groundtruth_time, w.count, w.scale,
+                  w.scale / profile[0].scale, w.spacing_ratio * ate.scale);
+    }
   }
 
   if (!FLAGS_json.empty()) {
@@ -161,6 +186,18 @@ int Run() {
     report.Set("rpe_pairs", with_rpe ? rpe.pairs : size_t{0});
     report.Set("rpe_rmse_m", with_rpe ? rpe.translation_rmse : nan);
     report.Set("rpe_rotation_rmse_deg", with_rpe ? rpe.rotation_rmse_deg : nan);
+    if (!profile.empty()) {
+      std::vector<double> times, scales, spacing;
+      for (const ScaleWindow& w : profile) {
+        times.push_back(w.groundtruth_time);
+        scales.push_back(w.scale);
+        spacing.push_back(w.spacing_ratio * ate.scale);
+      }
+      report.Set("scale_window", FLAGS_scale_window);
+      report.Set("scale_window_times", times);
+      report.Set("scale_window_scales", scales);
+      report.Set("scale_window_spacing", spacing);
+    }
     if (!report.Write(FLAGS_json, &error)) return Fail(error);
   }
   return 0;

@@ -425,6 +425,46 @@ TEST(Rpe, ConstantScaleDriftByFramesAndByDistance) {
   EXPECT_EQ(error, "RPE: delta_frames must be >= 1 (or delta_metres > 0)");
 }
 
+TEST(ScaleProfile, ScaleThatChangesAtATurn) {
+  // Twenty poses 1 m apart along x, then twenty along y; the estimate keeps the first leg's
+  // scale and doubles its steps along the second (scale drift at the turn), in a frame rotated
+  // and shifted from the ground truth's.
+  Trajectory groundtruth, estimate;
+  Eigen::Vector3d g(0, 0, 0), e(0, 0, 0);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0, 0, 1)).toRotationMatrix();
+  for (int i = 0; i < 40; ++i) {
+    const Eigen::Vector3d step = i < 20 ? Eigen::Vector3d(1, 0, 0) : Eigen::Vector3d(0, 1, 0);
+    if (i > 0) {
+      g += step;
+      e += (i <= 20 ? 0.5 : 1.0) * step;
+    }
+    StampedPose gp, ep;
+    gp.timestamp = ep.timestamp = i;
+    gp.T_world_camera.t = g;
+    ep.T_world_camera.t = R * e + Eigen::Vector3d(3, -1, 2);
+    groundtruth.push_back(gp);
+    estimate.push_back(ep);
+  }
+  const std::vector<TimestampMatch> matches = Associate(estimate, groundtruth, 0.01);
+  std::vector<ScaleWindow> profile;
+  std::string error;
+  ASSERT_TRUE(ComputeScaleProfile(estimate, groundtruth, matches, 20, &profile, &error)) << error;
+  ASSERT_EQ(profile.size(), 2u);
+  EXPECT_EQ(profile[0].first, 0u);
+  EXPECT_EQ(profile[1].count, 20u);
+  EXPECT_NEAR(profile[0].scale, 2.0, 1e-9);
+  EXPECT_NEAR(profile[1].scale, 1.0, 1e-9);
+  EXPECT_NEAR(profile[0].spacing_ratio, 0.5, 1e-12);
+  EXPECT_NEAR(profile[1].spacing_ratio, 1.0, 1e-12);
+  EXPECT_EQ(profile[1].groundtruth_time, 20.0);
+
+  ASSERT_TRUE(ComputeScaleProfile(estimate, groundtruth, matches, 30, &profile, &error));
+  ASSERT_EQ(profile.size(), 2u);
+  EXPECT_EQ(profile[1].count, 10u);
+  EXPECT_FALSE(ComputeScaleProfile(estimate, groundtruth, matches, 1, &profile, &error));
+  EXPECT_EQ(error, "scale profile: window must be >= 2 poses, got 1");
+}
+
 TEST(RealData, KittiSequence06Poses) {
   const std::string poses = test::DataPath("kitti/odometry_06_first51/poses/06.txt");
   const std::string times = test::DataPath("kitti/odometry_06_first51/sequences/06/times.txt");
