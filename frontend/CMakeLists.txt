@@ -6,6 +6,7 @@ add_library(rba_frontend
   feature_detector.cc
   patch_search.cc
   pose_optimizer.cc
+  ptam_adjuster.cc
   slam_system.cc
   synthetic_renderer.cc
   two_view_initializer.cc

@@ -11,12 +11,25 @@
 #include <opencv2/video/tracking.hpp>
 #include <thread>
 
+#include "frontend/ptam_adjuster.h"
+
 namespace rba {
 namespace {
 
 double MillisecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
+}
+
+// PTAM's adjustments from the fields of SlamOptions that describe them.
+PtamAdjusterOptions PtamOptionsFrom(const SlamOptions& options) {
+  PtamAdjusterOptions ptam;
+  ptam.ba = options.ba;
+  ptam.local_ba_neighbours = options.local_ba_neighbours;
+  ptam.full_ba_interval = options.full_ba_interval;
+  ptam.local_ba_iterations = options.local_ba_iterations;
+  ptam.full_ba_iterations = options.full_ba_iterations;
+  return ptam;
 }
 
 double Median(std::vector<double> values) {
@@ -51,7 +64,7 @@ const char* TrackingStateName(TrackingState state) {
 
 bool SlamOptions::Check(std::string* error) const {
   if (!detector.Check(error) || !pose.Check(error) || !two_view.Check(error) ||
-      !tree.Check(error) || !ba.Check(error)) {
+      !tree.Check(error) || !ba.Check(error) || !PtamOptionsFrom(*this).Check(error)) {
     return false;
   }
   if (coarse_features < 6 || fine_features < coarse_features) {
@@ -71,10 +84,22 @@ bool SlamOptions::Check(std::string* error) const {
   return false;
 }
 
-SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options)
+SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options,
+                       MapAdjusterFactory adjuster_factory)
     : camera_(camera), options_(options) {
   CHECK(camera.model == CameraModel::kPinholeRadTan);
+  std::string error;
+  CHECK(options_.Check(&error)) << error;
   map_.AddCamera(camera);
+  // The map object lives as long as the system (initialisation assigns to it, never replaces
+  // it), so the adjuster may keep its address.
+  std::mutex* map_mutex = options_.threaded_mapping ? &mutex_ : nullptr;
+  if (adjuster_factory) {
+    adjuster_ = adjuster_factory(&map_, map_mutex);
+    CHECK(adjuster_ != nullptr) << "the adjuster factory returned null";
+  } else {
+    adjuster_ = std::make_unique<PtamMapAdjuster>(&map_, map_mutex, PtamOptionsFrom(options_));
+  }
   if (options_.threaded_mapping) mapper_ = std::thread([this] { MappingLoop(); });
 }
 
@@ -586,7 +611,28 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
     }
   }
   TriangulateNewLandmarks(id, job.median_depth);
-  BundleAdjust(id, lock, result);
+
+  // The adjustment, timed as the adjuster call. Sequential: adjust, then flag and cull with
+  // the adjusted values. Threaded: flag and cull with the values of the adjustments so far,
+  // then hand the keyframe over without the lock (the adjuster takes it itself; a threaded one
+  // returns at once and adjusts in threads of its own).
+  if (lock == nullptr) {
+    const auto start = std::chrono::steady_clock::now();
+    adjuster_->OnKeyframeAdded(id);
+    const double ms = MillisecondsSince(start);
+    FlagOutliersAndCull();
+    ba_ms_.push_back(ms);
+    if (result != nullptr) result->ba_ms += ms;
+  } else {
+    FlagOutliersAndCull();
+    lock->unlock();
+    const auto start = std::chrono::steady_clock::now();
+    adjuster_->OnKeyframeAdded(id);
+    const double ms = MillisecondsSince(start);
+    lock->lock();
+    ba_ms_.push_back(ms);
+    if (result != nullptr) result->ba_ms += ms;
+  }
 }
 
 KeyframeId SlamSystem::NearestKeyframe(KeyframeId keyframe) const {
@@ -698,79 +744,6 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
   return added;
 }
 
-void SlamSystem::BundleAdjust(KeyframeId new_keyframe, std::unique_lock<std::mutex>* lock,
-                              FrameResult* result) {
-  const auto start = std::chrono::steady_clock::now();
-  BundleAdjusterOptions options = options_.ba;
-  ProblemSelection selection;
-  ++keyframes_since_full_ba_;
-  const bool full =
-      options_.full_ba_interval > 0 && keyframes_since_full_ba_ >= options_.full_ba_interval;
-  if (full) {
-    options.solver.max_num_iterations = options_.full_ba_iterations;
-    keyframes_since_full_ba_ = 0;
-  } else {
-    // Local: the new keyframe and its nearest neighbours (by camera centre); every other
-    // keyframe that sees their landmarks is held constant.
-    options.solver.max_num_iterations = options_.local_ba_iterations;
-    const Eigen::Vector3d center = map_.T_root_keyframe(new_keyframe).t;
-    std::vector<std::pair<double, KeyframeId>> by_distance;
-    for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
-      if (k != new_keyframe) {
-        by_distance.emplace_back((map_.T_root_keyframe(k).t - center).norm(), k);
-      }
-    }
-    std::sort(by_distance.begin(), by_distance.end());
-    std::vector<char> local(map_.num_keyframes(), 0);
-    local[new_keyframe] = 1;
-    for (int i = 0; i < std::min<int>(options_.local_ba_neighbours, by_distance.size()); ++i) {
-      local[by_distance[i].second] = 1;
-    }
-    std::vector<char> landmark_local(map_.num_landmarks(), 0);
-    for (const Measurement& m : map_.measurements()) {
-      if (!m.outlier && local[m.keyframe]) landmark_local[m.landmark] = 1;
-    }
-    selection.all_measurements = false;
-    for (size_t i = 0; i < map_.num_measurements(); ++i) {
-      const Measurement& m = map_.measurements()[i];
-      if (!m.outlier && landmark_local[m.landmark]) selection.measurements.push_back(i);
-    }
-    for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
-      if (!local[k]) selection.constant_keyframes.push_back(k);
-    }
-  }
-  AdjustmentSummary summary;
-  std::string error;
-  if (lock == nullptr) {
-    if (!Adjust(options, selection, &map_, &summary, &error)) {
-      LOG(WARNING) << "bundle adjustment failed: " << error;
-    }
-  } else {
-    // Hand-over with the tracker: the problem is solved on a copy without the lock, and its
-    // values are written back under it. The tracker only appends keyframes, landmarks and
-    // measurements meanwhile, so every id of the copy is still valid, and nothing else changes
-    // the values the copy holds (this thread is the only one that adjusts).
-    Map copy = map_;
-    lock->unlock();
-    const bool ok = Adjust(options, selection, &copy, &summary, &error);
-    lock->lock();
-    if (!ok) {
-      LOG(WARNING) << "bundle adjustment failed: " << error;
-    } else {
-      for (KeyframeId k = 1; k < copy.num_keyframes(); ++k) {
-        map_.mutable_twist(k) = copy.keyframe(k).twist_parent_keyframe;
-      }
-      for (LandmarkId i = 0; i < copy.num_landmarks(); ++i) {
-        map_.mutable_position(i) = copy.landmark(i).position;
-      }
-    }
-  }
-  FlagOutliersAndCull();
-  const double ms = MillisecondsSince(start);
-  ba_ms_.push_back(ms);
-  if (result != nullptr) result->ba_ms += ms;
-}
-
 void SlamSystem::FlagOutliersAndCull() {
   // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
   // measurements, or with more outliers than inliers, are culled.
@@ -831,9 +804,23 @@ void SlamSystem::MappingLoop() {
 }
 
 void SlamSystem::WaitForMapping() {
-  if (!options_.threaded_mapping) return;
-  std::unique_lock<std::mutex> lock(mutex_);
-  queue_changed_.wait(lock, [this] { return queue_.empty() && !mapping_busy_; });
+  if (options_.threaded_mapping) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    queue_changed_.wait(lock, [this] { return queue_.empty() && !mapping_busy_; });
+  }
+  // Without the mutex: a threaded adjuster takes it to write its last results back.
+  adjuster_->Flush();
+  if (options_.threaded_mapping) {
+    // The threaded mode flags and culls before each hand-over, so the adjuster's last results
+    // have not been checked yet: check them, as the sequential mode does after every adjustment.
+    std::lock_guard<std::mutex> lock(mutex_);
+    FlagOutliersAndCull();
+  }
+}
+
+MapAdjusterStats SlamSystem::mapping_stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return adjuster_->stats();
 }
 
 SlamSystem::~SlamSystem() {
@@ -845,9 +832,20 @@ SlamSystem::~SlamSystem() {
     queue_changed_.notify_all();
     mapper_.join();
   }
+  // The adjuster's threads, if any, go before the map and the mutex they use.
+  adjuster_.reset();
 }
 
 bool SlamSystem::FinalAdjustment(AdjustmentSummary* summary, std::string* error) {
+  return CompleteAdjustment(/*write_back=*/true, summary, error);
+}
+
+bool SlamSystem::CheckpointAdjustment(AdjustmentSummary* summary, std::string* error) {
+  return CompleteAdjustment(/*write_back=*/false, summary, error);
+}
+
+bool SlamSystem::CompleteAdjustment(bool write_back, AdjustmentSummary* summary,
+                                    std::string* error) {
   WaitForMapping();
   std::lock_guard<std::mutex> lock(mutex_);
   if (!initialised_) {
@@ -857,6 +855,10 @@ bool SlamSystem::FinalAdjustment(AdjustmentSummary* summary, std::string* error)
   BundleAdjusterOptions options = options_.ba;
   options.solver.max_num_iterations = std::max(options_.full_ba_iterations, 30);
   const auto start = std::chrono::steady_clock::now();
+  if (!write_back) {
+    Map copy = map_;
+    return Adjust(options, ProblemSelection(), &copy, summary, error);
+  }
   const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);
   ba_ms_.push_back(MillisecondsSince(start));
   return ok;

@@ -1,14 +1,25 @@
 // A PTAM-style monocular SLAM frontend on the relative-frame map (paper, section 3): automatic
-// two-view initialisation, frame-by-frame tracking against the map, keyframe selection, new
-// landmarks by epipolar search against the spatially nearest keyframe, and bundle adjustment
-// as PTAM does it (a local adjustment of the new keyframe and its four nearest neighbours, and
-// periodic full adjustments), in the relative or the global frame.
+// two-view initialisation, frame-by-frame tracking against the map, keyframe selection, and new
+// landmarks by epipolar search against the spatially nearest keyframe, in the relative or the
+// global frame.
+//
+// The map is adjusted through the MapAdjuster seam (rba/map_adjuster.h): the system grows the
+// map and tells an adjuster about each new keyframe; the strategy is the adjuster's. A caller
+// picks it with a MapAdjusterFactory; without one it is PTAM's (frontend/ptam_adjuster.h: a
+// local adjustment of the new keyframe and its nearest neighbours, and periodic full ones, from
+// the fields of SlamOptions below). split_map/ provides SCISM and submapping, the tools choose.
+// The keyframes of the initial map (two-view or seeded) are not announced; every later keyframe
+// is announced once, in order, after its keyframe search and triangulation.
 //
 // Frames are processed in order by ProcessFrame. With threaded_mapping, new keyframes are
-// mapped (searched for existing landmarks, new landmarks triangulated, bundle adjusted) in a
-// mapping thread while tracking goes on, as PTAM does; the hand-over is described beside the
-// mutex below. Without it, each keyframe is mapped right after the frame that made it, so a
-// run is deterministic (the tests' mode). The split mapper of issue 4 replaces this mapping.
+// mapped (searched for existing landmarks, new landmarks triangulated, handed to the adjuster)
+// in a mapping thread while tracking goes on, as PTAM does; the adjuster is then built with the
+// map's mutex (it may run threads of its own) and the hand-over is described beside the mutex
+// below; the map may then already hold the keyframes queued behind the one announced (the
+// tracker adds a keyframe to the map when it makes it; the mapping thread announces it once it
+// is searched and triangulated). Without it, each keyframe is mapped right after the frame that
+// made it and the adjuster is sequential, so a run is deterministic when the adjuster is (the
+// tests' mode).
 #ifndef FRONTEND_SLAM_SYSTEM_H_
 #define FRONTEND_SLAM_SYSTEM_H_
 
@@ -29,6 +40,7 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
 #include "rba/map.h"
+#include "rba/map_adjuster.h"
 #include "rba/stamped_pose.h"
 
 namespace rba {
@@ -71,10 +83,11 @@ struct SlamOptions {
   // that an offline run (frames faster than real time) never loses keyframes to a busy
   // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
   bool wait_for_mapper = true;
+  // PTAM's adjustments (frontend/ptam_adjuster.h), when no adjuster factory is given.
   int local_ba_neighbours = 4;
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;
-  int full_ba_iterations = 15;
+  int full_ba_iterations = 15;  // FinalAdjustment makes max(this, 30) iterations.
 
   bool Check(std::string* error) const;
 };
@@ -92,13 +105,18 @@ struct FrameResult {
   int found = 0;
   double tracking_ms = 0.0;  // Tracking only (no image decoding, no mapping).
   double mapping_ms = 0.0;   // Keyframe insertion and adjustments after this frame.
-  double ba_ms = 0.0;        // Of which bundle adjustment.
+  double ba_ms = 0.0;        // Of which in the adjuster (sequential mapping only).
   std::string message;       // Why not initialised, lost, etc.
 };
 
 class SlamSystem {
  public:
-  SlamSystem(const Camera& camera, const SlamOptions& options);
+  // `adjuster_factory` builds the mapping strategy on the system's map (with its mutex when
+  // options.threaded_mapping, null otherwise); null: PTAM's, from `options`. CHECK-fails on
+  // invalid options.
+  SlamSystem(const Camera& camera, const SlamOptions& options,
+             MapAdjusterFactory adjuster_factory = nullptr);
+  // Stops the mapping thread, then the adjuster (and its threads), before the map goes.
   ~SlamSystem();
   SlamSystem(const SlamSystem&) = delete;
   SlamSystem& operator=(const SlamSystem&) = delete;
@@ -113,17 +131,28 @@ class SlamSystem {
   bool SeedMap(const cv::Mat& gray, double timestamp, const std::vector<Eigen::Vector2d>& pixels,
                const std::vector<Eigen::Vector3d>& points_camera);
 
-  // Waits for the mapping thread to map every queued keyframe, then makes a last full
-  // adjustment (call at the end of a sequence); false with a message on failure. The accessors
-  // below are for when no frame is being processed and the mapper is idle (after this call).
+  // Waits for the mapping (WaitForMapping), then makes a last full adjustment (call at the
+  // end of a sequence); false with a message on failure.
   bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
+  // The same complete adjustment on a copy, the map left as it is (after the wait): the gap
+  // between summary->initial_cost and final_cost is what the mapping has left undone so far.
+  // For measurements during a run (the paper's Fig. 12b); with threaded mapping the wait
+  // lets every running adjustment finish first.
+  bool CheckpointAdjustment(AdjustmentSummary* summary, std::string* error);
+  // Waits for the mapping thread to map every queued keyframe and then for the adjuster to
+  // finish (MapAdjuster::Flush), so that every result is in the map. The accessors below are
+  // for when no frame is being processed and the mapping is idle (after this call).
   void WaitForMapping();
 
   bool initialised() const { return initialised_; }
   const Map& map() const { return map_; }
   // Keyframe poses in the world (root) frame, with their frames' timestamps.
   Trajectory KeyframeTrajectory() const;
+  // Wall time of each adjuster call (OnKeyframeAdded; with threaded_mapping, in the mapping
+  // thread) and of each FinalAdjustment, milliseconds.
   const std::vector<double>& ba_milliseconds() const { return ba_ms_; }
+  // The adjuster's own account (strategy, foreground and background adjustment times, ...).
+  MapAdjusterStats mapping_stats() const;
   std::string init_message() const { return init_message_; }
   int init_frame() const { return init_frame_; }
 
@@ -170,12 +199,11 @@ class SlamSystem {
     KeyframeId keyframe;
     double median_depth;  // Of the landmarks tracked in it: sets the triangulation's depth range.
   };
-  // Keyframe search, triangulation and adjustment of a new keyframe. With `lock` (the mapping
-  // thread), the adjustment's solve runs with the lock released.
+  // Keyframe search, triangulation, adjustment (through the adjuster) and culling of a new
+  // keyframe. With `lock` (the mapping thread), the adjuster is called with it released.
   void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock, FrameResult* result);
-  void BundleAdjust(KeyframeId new_keyframe, std::unique_lock<std::mutex>* lock,
-                    FrameResult* result);
   void MappingLoop();
+  bool CompleteAdjustment(bool write_back, AdjustmentSummary* summary, std::string* error);
   void FlagOutliersAndCull();
   KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
                                 std::vector<CornerGrid> grids) const;
@@ -214,19 +242,22 @@ class SlamSystem {
   Rigid3d T_camera_latest_;  // Current camera pose relative to the latest keyframe.
   Rigid3d velocity_;         // T_previous_current of the last two frames.
   int frames_since_keyframe_ = 0;
-  int keyframes_since_full_ba_ = 0;
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
   std::vector<double> ba_ms_;
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
   // above; the tracker holds it while it tracks a frame (not while it detects corners), the
-  // mapper while it searches and triangulates and while it copies a problem and writes the
-  // results back, never while a solve runs.
-  std::mutex mutex_;
+  // mapping thread while it searches, triangulates and culls, never while it calls the
+  // adjuster. A threaded adjuster takes it itself to copy a problem and to write the results
+  // back (rba/map_adjuster.h), never while a solve runs.
+  mutable std::mutex mutex_;
   std::condition_variable queue_changed_;
   std::deque<MappingJob> queue_;
   bool mapping_busy_ = false;
   bool stop_ = false;
+  // Declared after the map and the mutex, so destroyed before them (the destructor stops the
+  // mapping thread first).
+  std::unique_ptr<MapAdjuster> adjuster_;
   std::thread mapper_;
 };
 

@@ -28,10 +28,12 @@ FullMapAdjuster::FullMapAdjuster(Map* map, std::mutex* map_mutex,
 
 void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
   const auto start = std::chrono::steady_clock::now();
+  int keyframes = 0;
   AdjustmentSummary summary;
   std::string error;
   bool ok = false;
   if (mutex_ == nullptr) {
+    keyframes = static_cast<int>(map_->num_keyframes());
     ok = Adjust(options_, ProblemSelection(), map_, &summary, &error);
   } else {
     // The caller only appends to the map while the copy is adjusted, so every id stays valid.
@@ -40,6 +42,7 @@ void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
       std::lock_guard<std::mutex> lock(*mutex_);
       copy = *map_;
     }
+    keyframes = static_cast<int>(copy.num_keyframes());
     ok = Adjust(options_, ProblemSelection(), &copy, &summary, &error);
     if (ok) {
       std::lock_guard<std::mutex> lock(*mutex_);
@@ -47,6 +50,7 @@ void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
     }
   }
   if (!ok) LOG(WARNING) << "full adjustment failed: " << error;
+  stats_.local_map_keyframes.push_back(keyframes);
   stats_.local_ms.push_back(
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
           .count());

@@ -32,6 +32,9 @@ struct MapAdjusterStats {
   // Wall time of each foreground adjustment (the one the tracker waits for: local map, current
   // submap, or the whole map), milliseconds, in order.
   std::vector<double> local_ms;
+  // Keyframes in the map when each of them started (same order): the x axis of the paper's
+  // Fig. 12a.
+  std::vector<int> local_map_keyframes;
   // Wall time of each background adjustment (SCISM's bulk map; submap joins), milliseconds.
   std::vector<double> bulk_ms;
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.

@@ -4,6 +4,8 @@ add_library(rba_split_map
   partition.cc
   scism_schedule.cc
   scism_mapper.cc
+  scism_adjuster.cc
+  submap_adjuster.cc
 )
 add_library(rba::split_map ALIAS rba_split_map)
 set_target_properties(rba_split_map PROPERTIES EXPORT_NAME split_map)

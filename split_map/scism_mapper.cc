@@ -127,6 +127,7 @@ void ScismMapper::RunOnMap(const AdjustmentRequest& request) {
   if (request.kind == AdjustmentRequest::kLocal) {
     ++stats_.local_adjustments;
     stats_.local_ms.push_back(ms);
+    stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
   } else {
     ++stats_.bulk_adjustments;
     stats_.bulk_ms.push_back(ms);
@@ -203,6 +204,7 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     if (local) {
       ++stats_.local_adjustments;
       stats_.local_ms.push_back(ms);
+      stats_.local_map_keyframes.push_back(static_cast<int>(copy.num_keyframes()));
       state = JobState::kFinished;
       if (keyframes_since_local_built_ > 0) ReportLocalFinished();
     } else {

@@ -54,6 +54,7 @@ struct ScismStats {
   int limbo_count = 0;
   int case_counts[5] = {0, 0, 0, 0, 0};  // Index: the case of OnLocalFinished (1..4).
   std::vector<double> local_ms;          // Wall time of each Adjust, milliseconds.
+  std::vector<int> local_map_keyframes;  // Keyframes in the map when each local one started.
   std::vector<double> bulk_ms;
   size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
 };

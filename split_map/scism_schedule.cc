@@ -128,6 +128,15 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
     bulk_ = AdjustmentRequest();
     bulk_.kind = AdjustmentRequest::kBulk;
     bulk_.selection = BulkSelection(map, partition_);
+    // As in the local problem: a bulk keyframe that the bulk's measurements barely see (p and
+    // its neighbours, whose measurements are mostly local or crossing) is held, not slid.
+    std::vector<int> per_keyframe(map.num_keyframes(), 0);
+    for (size_t m : bulk_.selection.measurements) ++per_keyframe[map.measurements()[m].keyframe];
+    for (KeyframeId k : partition_.bulk_keyframes) {
+      if (k != map.root() && per_keyframe[k] < options_.min_keyframe_measurements) {
+        bulk_.selection.constant_keyframes.push_back(k);
+      }
+    }
     bulk_.keyframes = partition_.bulk_keyframes;
     bulk_.landmarks = partition_.bulk_landmarks;
     bulk_.partition_keyframe = p;

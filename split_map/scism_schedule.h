@@ -73,7 +73,9 @@ struct ScismOptions {
   // partition.min_local_keyframes.
   int max_local_keyframes = 40;
   // A keyframe of K_L (p aside) with fewer local measurements (Z_L) than this is held constant
-  // in the local problem. >= 0; 0 holds none.
+  // in the local problem, and one of K_B (the root aside) with fewer bulk measurements (Z_B)
+  // in the bulk problem: adjusted freely, a pose that few measurements see can slide far
+  // along a direction they hardly constrain. >= 0; 0 holds none.
   int min_keyframe_measurements = 30;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.

@@ -20,9 +20,18 @@ rba_test(bal_io_test rba/bal_io_test.cc)
 rba_test(bundle_adjuster_test rba/bundle_adjuster_test.cc)
 rba_test(synthetic_scene_test rba/synthetic_scene_test.cc)
 rba_test(scale_anchor_manifold_test rba/scale_anchor_manifold_test.cc)
+rba_test(map_adjuster_test rba/map_adjuster_test.cc)
 if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   rba_test(svg_plot_test tools/svg_plot_test.cc)
   target_link_libraries(svg_plot_test PRIVATE rba_tools_common)
+  rba_test(csv_table_test tools/csv_table_test.cc)
+  target_link_libraries(csv_table_test PRIVATE rba_tools_common)
+endif()
+if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
+  rba_test(rba_reconstruct_test tools/rba_reconstruct_test.cc)
+  add_dependencies(rba_reconstruct_test rba_reconstruct)
+  target_compile_definitions(rba_reconstruct_test PRIVATE
+                             RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>")
 endif()
 rba_test(camera_test rba/camera_test.cc)
 frontend_test(two_view_initializer_test frontend/two_view_initializer_test.cc)
@@ -46,3 +55,9 @@ target_link_libraries(scism_schedule_test PRIVATE rba_split_map)
 
 rba_test(scism_mapper_test split_map/scism_mapper_test.cc)
 target_link_libraries(scism_mapper_test PRIVATE rba_split_map)
+
+rba_test(scism_adjuster_test split_map/scism_adjuster_test.cc)
+target_link_libraries(scism_adjuster_test PRIVATE rba_split_map)
+
+rba_test(submap_adjuster_test split_map/submap_adjuster_test.cc)
+target_link_libraries(submap_adjuster_test PRIVATE rba_split_map)

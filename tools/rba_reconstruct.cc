@@ -4,6 +4,7 @@
 //
 // Writes to --out: trajectory.txt (every tracked frame, TUM format, camera in world),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres) and report.json.
+// --mapping chooses the strategy that adjusts the map behind the frontend (rba/map_adjuster.h).
 #include <gflags/gflags.h>
 #include <glog/logging.h>
 #include <sys/stat.h>
@@ -12,11 +13,17 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <memory>
+#include <mutex>
 #include <string>
+#include <vector>
 
 #include "frontend/dataset.h"
 #include "frontend/slam_system.h"
+#include "rba/map_adjuster.h"
 #include "rba/trajectory_io.h"
+#include "split_map/scism_adjuster.h"
+#include "split_map/submap_adjuster.h"
 #include "tools/json_report.h"
 #include "tools/run_outputs.h"
 #include "tools/solver_flags.h"
@@ -33,7 +40,31 @@ DEFINE_int32(keyframe_min_frames, 10, "At least this many frames between keyfram
 DEFINE_double(keyframe_translation, 0.08,
               "Keyframe when the camera has moved this share of "
               "the median scene depth from every keyframe.");
-DEFINE_int32(full_ba_interval, 5, "A full adjustment every this many keyframes.");
+DEFINE_string(mapping, "ptam",
+              "How the map is adjusted after each keyframe: ptam (a local adjustment of the new "
+              "keyframe and its 4 nearest, a full one every --full_ba_interval keyframes), full "
+              "(a complete adjustment every keyframe), scism (SCISM's split local and bulk maps; "
+              "threaded, in a local and a bulk thread, only with --threaded_mapping, otherwise "
+              "sequential and deterministic) or submap (conventional submapping: the active submap "
+              "adjusted after each keyframe, submaps spawned by adjustment time and joined by "
+              "similarity; joins in a thread of their own with --threaded_mapping). full, scism "
+              "and submap make at most --max_iterations iterations per adjustment.");
+DEFINE_int32(full_ba_interval, 5,
+             "--mapping=ptam: a full adjustment every this many keyframes (0: never).");
+DEFINE_int32(local_min_keyframes, 14,
+             "--mapping=scism: the local map grows to at least this many keyframes (|K_L|min).");
+DEFINE_int32(local_max_keyframes, 40,
+             "--mapping=scism: while the bulk map is adjusted, the local map grows in place up "
+             "to this many keyframes, then its partition moves (|K_L|max).");
+DEFINE_int32(local_min_measurements, 30,
+             "--mapping=scism: a local keyframe with fewer local measurements than this is held "
+             "constant in the local adjustment (0: none).");
+DEFINE_int32(bulk_every, 1,
+             "--mapping=scism without --threaded_mapping: a bulk adjustment counts as finished "
+             "after this many local ones (the sequential stand-in for a bulk that takes longer).");
+DEFINE_int32(checkpoint_every, 0,
+             "Every this many keyframes, wait for the mapping, then measure the total cost of "
+             "the map and of one complete adjustment of a copy of it (checkpoints.csv; 0: off).");
 DEFINE_bool(stop_on_missing_image, false, "Stop at an unreadable image instead of skipping it.");
 DEFINE_bool(progress, true, "Print progress while running.");
 DEFINE_bool(verbose, false, "Print a line for every frame.");
@@ -69,23 +100,64 @@ double Percentile(std::vector<double> v, double q) {
   return v[i];
 }
 
+// The --mapping strategy for SlamSystem (null: its default, PTAM's from SlamOptions); false
+// with the flag at fault in *error.
+bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std::string* error) {
+  *factory = nullptr;
+  if (FLAGS_mapping == "ptam") return true;
+  if (FLAGS_mapping == "full") {
+    const BundleAdjusterOptions ba = slam.ba;
+    *factory = [ba](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
+      return std::make_unique<FullMapAdjuster>(map, map_mutex, ba);
+    };
+    return true;
+  }
+  if (FLAGS_mapping == "scism") {
+    if (FLAGS_local_min_keyframes < 1) {
+      *error =
+          "--local_min_keyframes must be >= 1, got " + std::to_string(FLAGS_local_min_keyframes);
+      return false;
+    }
+    if (FLAGS_local_max_keyframes < FLAGS_local_min_keyframes) {
+      *error = "--local_max_keyframes must be >= --local_min_keyframes (" +
+               std::to_string(FLAGS_local_min_keyframes) + "), got " +
+               std::to_string(FLAGS_local_max_keyframes);
+      return false;
+    }
+    ScismMapperOptions scism;
+    scism.schedule.partition.min_local_keyframes = FLAGS_local_min_keyframes;
+    scism.schedule.max_local_keyframes = FLAGS_local_max_keyframes;
+    scism.ba = slam.ba;
+    scism.sequential_bulk_locals = FLAGS_bulk_every;
+    scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
+    if (!scism.Check(error)) return false;
+    *factory = [scism](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
+      return std::make_unique<ScismMapAdjuster>(map, map_mutex, scism);
+    };
+    return true;
+  }
+  if (FLAGS_mapping == "submap") {
+    SubmapOptions submap;
+    submap.ba = slam.ba;
+    if (!submap.Check(error)) return false;
+    *factory = [submap](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
+      return std::make_unique<SubmapAdjuster>(map, map_mutex, submap);
+    };
+    return true;
+  }
+  *error = "--mapping must be ptam, full, scism or submap, got '" + FLAGS_mapping + "'";
+  return false;
+}
+
 int Run() {
+  // Every flag is checked before the dataset is opened, and the dataset before anything is
+  // written.
   std::string error;
   if (FLAGS_path.empty()) return Fail("--path is required");
   if (FLAGS_out.empty()) return Fail("--out is required");
   if (FLAGS_frame != "relative" && FLAGS_frame != "global") {
     return Fail("--frame must be relative or global, got '" + FLAGS_frame + "'");
   }
-  DatasetOptions dataset_options;
-  dataset_options.type = FLAGS_dataset;
-  dataset_options.path = FLAGS_path;
-  dataset_options.calibration_file = FLAGS_calibration;
-  dataset_options.first_frame = FLAGS_first_frame;
-  dataset_options.last_frame = FLAGS_last_frame;
-  dataset_options.step = FLAGS_step;
-  std::unique_ptr<Dataset> dataset;
-  if (!OpenDataset(dataset_options, &dataset, &error)) return Fail(error);
-
   SlamOptions options;
   if (!SolverOptionsFromFlags(&options.ba, &error)) return Fail(error);
   if (!TreeOptionsFromFlags(&options.tree, &error)) return Fail(error);
@@ -101,16 +173,36 @@ int Run() {
   options.threaded_mapping = FLAGS_threaded_mapping;
   options.wait_for_mapper = FLAGS_wait_for_mapper;
   if (!options.Check(&error)) return Fail(error);
+  if (FLAGS_checkpoint_every < 0) {
+    return Fail("--checkpoint_every must be >= 0, got " + std::to_string(FLAGS_checkpoint_every));
+  }
+  MapAdjusterFactory adjuster_factory;
+  if (!MappingFromFlags(options, &adjuster_factory, &error)) return Fail(error);
+
+  DatasetOptions dataset_options;
+  dataset_options.type = FLAGS_dataset;
+  dataset_options.path = FLAGS_path;
+  dataset_options.calibration_file = FLAGS_calibration;
+  dataset_options.first_frame = FLAGS_first_frame;
+  dataset_options.last_frame = FLAGS_last_frame;
+  dataset_options.step = FLAGS_step;
+  std::unique_ptr<Dataset> dataset;
+  if (!OpenDataset(dataset_options, &dataset, &error)) return Fail(error);
   if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
 
   if (FLAGS_progress) std::printf("%s\n", dataset->description().c_str());
   const auto wall_start = std::chrono::steady_clock::now();
-  SlamSystem slam(dataset->camera(), options);
+  SlamSystem slam(dataset->camera(), options, adjuster_factory);
   Trajectory trajectory;
   std::vector<double> tracking_ms, decode_ms;
   int tracked = 0, skipped = 0, lost = 0;
   std::string last_message;
   cv::Mat image;
+  // --checkpoint_every: keyframes, measurements, the cost as the mapping left it, the cost
+  // after a complete adjustment of a copy, its time (the paper's Fig. 12b).
+  std::string checkpoints =
+      "keyframes,inlier_measurements,excluded_measurements,total_cost,complete_cost,gap_percent,"
+      "complete_ms\n";
   for (size_t i = 0; i < dataset->size(); ++i) {
     const auto decode_start = std::chrono::steady_clock::now();
     if (!dataset->LoadImage(i, &image, &error)) {
@@ -131,6 +223,20 @@ int Run() {
       ++lost;
     }
     if (!r.message.empty()) last_message = r.message;
+    if (FLAGS_checkpoint_every > 0 && r.new_keyframe &&
+        slam.map().num_keyframes() % FLAGS_checkpoint_every == 0) {
+      AdjustmentSummary summary;
+      if (!slam.CheckpointAdjustment(&summary, &error)) return Fail("checkpoint: " + error);
+      char row[256];
+      std::snprintf(row, sizeof(row), "%zu,%d,%zu,%.9g,%.9g,%.6g,%.3f\n",
+                    slam.map().num_keyframes(), summary.num_residuals,
+                    slam.mapping_stats().excluded_measurements, summary.initial_cost,
+                    summary.final_cost,
+                    100.0 * (summary.initial_cost - summary.final_cost) /
+                        std::max(summary.final_cost, 1e-300),
+                    1e3 * (summary.setup_seconds + summary.solve_seconds));
+      checkpoints += row;
+    }
     if (FLAGS_verbose ||
         (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
       std::printf(
@@ -141,6 +247,9 @@ int Run() {
           r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
+  // The mapping's own account, once it has finished and before the final adjustment.
+  slam.WaitForMapping();
+  const MapAdjusterStats mapping = slam.mapping_stats();
   AdjustmentSummary final_summary;
   if (slam.initialised() && !slam.FinalAdjustment(&final_summary, &error)) {
     std::cerr << "rba_reconstruct: final adjustment failed: " << error << "\n";
@@ -153,6 +262,7 @@ int Run() {
   report.Set("path", FLAGS_path);
   report.Set("frame", FLAGS_frame);
   report.Set("threaded_mapping", FLAGS_threaded_mapping);
+  report.Set("mapping", mapping.mapping);
   report.Set("frames", dataset->size());
   report.Set("frames_skipped", skipped);
   report.Set("frames_tracked", tracked);
@@ -169,6 +279,16 @@ int Run() {
   report.Set("decode_ms_median", Percentile(decode_ms, 0.5));
   report.Set("ba_ms_median", Percentile(slam.ba_milliseconds(), 0.5));
   report.Set("ba_ms_max", Percentile(slam.ba_milliseconds(), 1.0));
+  // The strategy's foreground adjustments (ptam: every one; full: the complete ones; scism: the
+  // local map's; submap: the active submap's) and its background ones (scism: the bulk map's;
+  // submap: the joins), and SCISM's hand-over counts.
+  report.Set("local_ba_ms_median", Percentile(mapping.local_ms, 0.5));
+  report.Set("local_ba_ms_p95", Percentile(mapping.local_ms, 0.95));
+  report.Set("local_ba_ms_max", Percentile(mapping.local_ms, 1.0));
+  report.Set("bulk_ba_count", mapping.bulk_ms.size());
+  report.Set("limbo_count", mapping.limbo_count);
+  report.Set("excluded_measurements", mapping.excluded_measurements);
+  report.Set("submaps", mapping.submaps);
   report.Set("wall_seconds", wall_seconds);
   if (dataset->size() > 1) {
     const double duration = dataset->timestamp(dataset->size() - 1) - dataset->timestamp(0);
@@ -206,6 +326,22 @@ int Run() {
   }
   outputs.report = &report;
   if (!WriteRunOutputs(FLAGS_out, outputs, &error)) return Fail(error);
+  // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
+  std::string adjustments = "index,map_keyframes,local_ms\n";
+  for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
+    char row[96];
+    std::snprintf(row, sizeof(row), "%zu,%d,%.3f\n", a,
+                  a < mapping.local_map_keyframes.size() ? mapping.local_map_keyframes[a] : -1,
+                  mapping.local_ms[a]);
+    adjustments += row;
+  }
+  if (!WriteFileAtomically(FLAGS_out + "/adjustments.csv", adjustments, &error)) {
+    return Fail(error);
+  }
+  if (FLAGS_checkpoint_every > 0 &&
+      !WriteFileAtomically(FLAGS_out + "/checkpoints.csv", checkpoints, &error)) {
+    return Fail(error);
+  }
   std::printf("%s", report.ToString().c_str());
   if (!slam.initialised()) {
     std::printf("not initialised: %s\n", slam.init_message().c_str());

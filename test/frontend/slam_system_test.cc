@@ -4,10 +4,14 @@
 
 #include <cstdio>
 #include <memory>
+#include <mutex>
 #include <opencv2/video/tracking.hpp>
+#include <vector>
 
 #include "frontend/dataset.h"
+#include "frontend/ptam_adjuster.h"
 #include "frontend/synthetic_renderer.h"
+#include "rba/map_adjuster.h"
 #include "rba/trajectory_io.h"
 #include "test/support/data_dir.h"
 
@@ -284,6 +288,161 @@ TEST(SlamSystemTest, RenderedSequenceIsTrackedThroughout) {
   std::string error;
   ASSERT_TRUE(ComputeAte(estimate, truth, AteOptions(), &ate, &error)) << error;
   EXPECT_LT(ate.rmse, 0.02);
+}
+
+// The first 100 frames of the rendered exploration at 320 x 240 (1 grey level of noise),
+// rendered once for the tests below.
+struct RenderedSequence {
+  RenderOptions render;
+  Trajectory truth;
+  std::vector<cv::Mat> images;
+};
+
+const RenderedSequence& RenderedExplore() {
+  static const RenderedSequence* sequence = [] {
+    auto* s = new RenderedSequence;
+    s->render = DefaultRenderOptions(320, 240);
+    s->render.noise_sigma = 1.0;
+    const SyntheticRoom room(s->render);
+    s->truth = MakeTrajectory(RenderScenario::kExplore, 100);
+    for (size_t i = 0; i < s->truth.size(); ++i) {
+      s->images.push_back(room.Render(s->truth[i].T_world_camera, i));
+    }
+    return s;
+  }();
+  return *sequence;
+}
+
+struct RenderedRun {
+  bool initialised = false;
+  int init_frame = -1;
+  int after_init = 0;
+  int tracked_after_init = 0;
+  double ate_rmse = -1.0;
+  size_t keyframes = 0;
+  size_t adjuster_calls = 0;  // ba_milliseconds(), less the final adjustment.
+  MapAdjusterStats stats;
+};
+
+// Runs the rendered sequence (null factory: the default, PTAM's), waits for the mapping and
+// makes no final adjustment, so that the trajectory and the stats are the mapping's own.
+RenderedRun RunRendered(const SlamOptions& options, MapAdjusterFactory factory) {
+  const RenderedSequence& sequence = RenderedExplore();
+  SlamSystem slam(sequence.render.camera, options, std::move(factory));
+  RenderedRun run;
+  Trajectory estimate;
+  for (size_t i = 0; i < sequence.images.size(); ++i) {
+    const FrameResult r = slam.ProcessFrame(sequence.images[i], sequence.truth[i].timestamp);
+    if (slam.initialised() && !r.initialised_here) {
+      ++run.after_init;
+      run.tracked_after_init += r.tracked ? 1 : 0;
+    }
+    if (r.tracked) estimate.push_back({sequence.truth[i].timestamp, r.T_world_camera});
+  }
+  slam.WaitForMapping();
+  run.initialised = slam.initialised();
+  run.init_frame = slam.init_frame();
+  run.keyframes = slam.map().num_keyframes();
+  run.adjuster_calls = slam.ba_milliseconds().size();
+  run.stats = slam.mapping_stats();
+  AteResult ate;
+  std::string error;
+  if (run.initialised && ComputeAte(estimate, sequence.truth, AteOptions(), &ate, &error)) {
+    run.ate_rmse = ate.rmse;
+  }
+  return run;
+}
+
+// The frontend with a complete adjustment after every keyframe (FullMapAdjuster) instead of
+// PTAM's: it tracks every frame after initialisation, and the trajectory error is below 2 cm
+// (measured: 0.6 cm, with 6 keyframes).
+TEST(SlamSystemTest, RenderedSequenceWithAFullMapAdjusterIsTracked) {
+  SlamOptions options;
+  const BundleAdjusterOptions ba = options.ba;
+  const RenderedRun run =
+      RunRendered(options, [ba](Map* map, std::mutex* mutex) -> std::unique_ptr<MapAdjuster> {
+        return std::make_unique<FullMapAdjuster>(map, mutex, ba);
+      });
+  ASSERT_TRUE(run.initialised);
+  EXPECT_LT(run.init_frame, 30);
+  EXPECT_EQ(run.tracked_after_init, run.after_init);
+  EXPECT_GT(run.ate_rmse, 0.0);
+  EXPECT_LT(run.ate_rmse, 0.02);
+  std::printf("full: %zu keyframes, ATE %.2f cm\n", run.keyframes, 100.0 * run.ate_rmse);
+  // One complete adjustment for each keyframe after the two of the initial map.
+  EXPECT_EQ(run.stats.mapping, "full");
+  ASSERT_GE(run.keyframes, 4u);
+  EXPECT_EQ(run.stats.local_ms.size(), run.keyframes - 2);
+  EXPECT_EQ(run.adjuster_calls, run.keyframes - 2);
+}
+
+// What a frontend tells its adjuster, recorded by a test adjuster that adjusts as PTAM does
+// meanwhile (so that tracking goes on as usual).
+struct AdjusterLog {
+  int built = 0;
+  bool had_mutex = false;
+  std::vector<KeyframeId> keyframes;  // As announced, in order.
+  int flushes = 0;
+};
+
+class CountingAdjuster : public MapAdjuster {
+ public:
+  CountingAdjuster(Map* map, std::mutex* mutex, const SlamOptions& options, AdjusterLog* log)
+      : log_(log), ptam_(map, mutex, PtamOptions(options)) {
+    ++log_->built;
+    log_->had_mutex = mutex != nullptr;
+  }
+  void OnKeyframeAdded(KeyframeId keyframe) override {
+    log_->keyframes.push_back(keyframe);  // Only the mapping thread calls.
+    ptam_.OnKeyframeAdded(keyframe);
+  }
+  void Flush() override {
+    ++log_->flushes;
+    ptam_.Flush();
+  }
+  MapAdjusterStats stats() const override { return ptam_.stats(); }
+
+ private:
+  static PtamAdjusterOptions PtamOptions(const SlamOptions& options) {
+    PtamAdjusterOptions ptam;
+    ptam.ba = options.ba;
+    return ptam;
+  }
+  AdjusterLog* log_;
+  PtamMapAdjuster ptam_;
+};
+
+// Every keyframe after the initial two reaches the adjuster exactly once, in order, whether
+// mapped right after its frame (no mutex) or in the mapping thread (with the map's mutex), and
+// WaitForMapping flushes it.
+void ExpectEveryKeyframeAnnouncedOnce(bool threaded) {
+  SlamOptions options;
+  options.threaded_mapping = threaded;
+  AdjusterLog log;
+  const RenderedRun run = RunRendered(
+      options, [&options, &log](Map* map, std::mutex* mutex) -> std::unique_ptr<MapAdjuster> {
+        return std::make_unique<CountingAdjuster>(map, mutex, options, &log);
+      });
+  ASSERT_TRUE(run.initialised);
+  EXPECT_EQ(log.built, 1);
+  EXPECT_EQ(log.had_mutex, threaded);
+  ASSERT_GE(run.keyframes, 4u);
+  std::vector<KeyframeId> expected;
+  for (KeyframeId k = 2; k < run.keyframes; ++k) expected.push_back(k);
+  EXPECT_EQ(log.keyframes, expected);
+  EXPECT_EQ(log.flushes, 1);
+  EXPECT_EQ(run.adjuster_calls, expected.size());
+  EXPECT_EQ(run.stats.mapping, "ptam");
+  EXPECT_EQ(run.stats.local_ms.size(), expected.size());
+  EXPECT_EQ(run.tracked_after_init, run.after_init);
+}
+
+TEST(SlamSystemTest, EveryKeyframeReachesTheAdjusterOnce) {
+  ExpectEveryKeyframeAnnouncedOnce(/*threaded=*/false);
+}
+
+TEST(SlamSystemTest, EveryKeyframeReachesTheAdjusterOnceFromTheMappingThread) {
+  ExpectEveryKeyframeAnnouncedOnce(/*threaded=*/true);
 }
 
 }  // namespace

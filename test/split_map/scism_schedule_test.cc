@@ -149,6 +149,19 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
           << m;
     }
     for (KeyframeId k : schedule.limbo_keyframes()) EXPECT_FALSE(Contains(bulk.keyframes, k));
+    // Held: exactly the bulk keyframes (the root aside) with too few bulk measurements.
+    std::map<KeyframeId, int> bulk_per_keyframe;
+    for (size_t m : bulk.selection.measurements) {
+      ++bulk_per_keyframe[map.measurements()[m].keyframe];
+    }
+    Ids bulk_held;
+    for (KeyframeId k : bulk.keyframes) {
+      if (k != map.root() &&
+          bulk_per_keyframe[k] < schedule.options().min_keyframe_measurements) {
+        bulk_held.push_back(k);
+      }
+    }
+    EXPECT_EQ(bulk.selection.constant_keyframes, bulk_held);
   }
 }
 

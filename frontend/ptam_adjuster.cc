@@ -1,0 +1,117 @@
+#include "frontend/ptam_adjuster.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <chrono>
+#include <utility>
+#include <vector>
+
+namespace rba {
+
+bool PtamAdjusterOptions::Check(std::string* error) const {
+  if (!ba.Check(error)) return false;
+  if (local_ba_neighbours < 0) {
+    *error = "local_ba_neighbours must be >= 0, got " + std::to_string(local_ba_neighbours);
+  } else if (full_ba_interval < 0) {
+    *error = "full_ba_interval must be >= 0 (0: never), got " + std::to_string(full_ba_interval);
+  } else if (local_ba_iterations < 1) {
+    *error = "local_ba_iterations must be >= 1, got " + std::to_string(local_ba_iterations);
+  } else if (full_ba_iterations < 1) {
+    *error = "full_ba_iterations must be >= 1, got " + std::to_string(full_ba_iterations);
+  } else {
+    return true;
+  }
+  return false;
+}
+
+PtamMapAdjuster::PtamMapAdjuster(Map* map, std::mutex* map_mutex,
+                                 const PtamAdjusterOptions& options)
+    : map_(map), mutex_(map_mutex), options_(options) {
+  CHECK(map_ != nullptr);
+  std::string error;
+  CHECK(options_.Check(&error)) << error;
+  stats_.mapping = "ptam";
+}
+
+void PtamMapAdjuster::Plan(KeyframeId keyframe, BundleAdjusterOptions* options,
+                           ProblemSelection* selection) {
+  CHECK_LT(keyframe, map_->num_keyframes());
+  *options = options_.ba;
+  *selection = ProblemSelection();
+  ++keyframes_since_full_;
+  if (options_.full_ba_interval > 0 && keyframes_since_full_ >= options_.full_ba_interval) {
+    options->solver.max_num_iterations = options_.full_ba_iterations;
+    keyframes_since_full_ = 0;
+    return;
+  }
+  // Local: the new keyframe and its nearest neighbours (by camera centre); every other
+  // keyframe that sees their landmarks is held constant.
+  options->solver.max_num_iterations = options_.local_ba_iterations;
+  const Map& map = *map_;
+  const Eigen::Vector3d center = map.T_root_keyframe(keyframe).t;
+  std::vector<std::pair<double, KeyframeId>> by_distance;
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    if (k != keyframe) by_distance.emplace_back((map.T_root_keyframe(k).t - center).norm(), k);
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  std::vector<char> local(map.num_keyframes(), 0);
+  local[keyframe] = 1;
+  const int neighbours = std::min<int>(options_.local_ba_neighbours, by_distance.size());
+  for (int i = 0; i < neighbours; ++i) local[by_distance[i].second] = 1;
+  std::vector<char> landmark_local(map.num_landmarks(), 0);
+  for (const Measurement& m : map.measurements()) {
+    if (!m.outlier && local[m.keyframe]) landmark_local[m.landmark] = 1;
+  }
+  selection->all_measurements = false;
+  for (size_t i = 0; i < map.num_measurements(); ++i) {
+    const Measurement& m = map.measurements()[i];
+    if (!m.outlier && landmark_local[m.landmark]) selection->measurements.push_back(i);
+  }
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    if (!local[k]) selection->constant_keyframes.push_back(k);
+  }
+}
+
+void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed_ms = [&start] {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+        .count();
+  };
+  BundleAdjusterOptions options;
+  ProblemSelection selection;
+  AdjustmentSummary summary;
+  std::string error;
+  if (mutex_ == nullptr) {
+    Plan(keyframe, &options, &selection);
+    if (!Adjust(options, selection, map_, &summary, &error)) {
+      LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
+    }
+    stats_.local_ms.push_back(elapsed_ms());
+    stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
+    return;
+  }
+  // Hand-over with the caller: the problem is chosen and the map copied under the mutex, the
+  // copy is solved without it, and its values are written back under it. The caller only
+  // appends keyframes, landmarks and measurements meanwhile (and flags outliers), so every id
+  // of the copy is still valid, and nothing else changes the values the copy holds.
+  Map copy;
+  {
+    std::lock_guard<std::mutex> lock(*mutex_);
+    Plan(keyframe, &options, &selection);
+    copy = *map_;
+  }
+  const int keyframes = static_cast<int>(copy.num_keyframes());
+  const bool ok = Adjust(options, selection, &copy, &summary, &error);
+  std::lock_guard<std::mutex> lock(*mutex_);
+  if (ok) {
+    CopyValues(copy, map_);
+  } else {
+    LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
+  }
+  stats_.local_ms.push_back(elapsed_ms());
+  stats_.local_map_keyframes.push_back(keyframes);
+}
+
+}  // namespace rba
