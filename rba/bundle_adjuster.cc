@@ -294,7 +294,8 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
       landmark_used[i] = 0;
     }
   }
-  const KeyframeId anchor = ScaleAnchor(*map);
+  const KeyframeId anchor =
+      selection.scale_anchor != kInvalidKeyframe ? selection.scale_anchor : ScaleAnchor(*map);
   if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
       map->keyframe(anchor).twist_parent_keyframe.head<3>().norm() > 0.0) {
     problem.SetManifold(block_of(anchor), new ScaleAnchorManifold(block_size));

@@ -61,6 +61,11 @@ struct ProblemSelection {
   // Held constant (their values enter the residuals but are not changed).
   std::vector<KeyframeId> constant_keyframes;
   std::vector<LandmarkId> constant_landmarks;
+  // With fix_scale, the keyframe whose |rho| (distance to its parent) is held; by default
+  // ScaleAnchor(map), the root's first child. A problem that holds some keyframe p but not the
+  // root (a submap) names a child of p here, or its scale is free. Ignored when that keyframe
+  // is not in the problem or is held constant.
+  KeyframeId scale_anchor = kInvalidKeyframe;
 };
 
 struct AdjustmentSummary {

@@ -203,6 +203,13 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
   for (KeyframeId k : local_.keyframes) {
     if (k != p && per_keyframe[k] < options_.min_keyframe_measurements) {
       local_.selection.constant_keyframes.push_back(k);
+    } else if (k != p && local_.selection.scale_anchor == kInvalidKeyframe &&
+               map.keyframe(k).parent == p &&
+               map.keyframe(k).twist_parent_keyframe.head<3>().norm() > 0.0) {
+      // The local problem holds p but not the root: its scale would be free (and drift from
+      // one adjustment to the next), so the distance from p to its oldest adjusted child in
+      // K_L is held instead.
+      local_.selection.scale_anchor = k;
     }
   }
   local_.id = next_id_++;

@@ -89,6 +89,36 @@ TEST(BundleAdjusterTest, ScaleAnchorKeepsItsNorm) {
   EXPECT_NEAR(map.keyframe(1).twist_parent_keyframe.head<3>().norm(), before, 1e-12);
 }
 
+TEST(BundleAdjusterTest, ANamedScaleAnchorKeepsItsNormInstead) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 12;
+  scene_options.seed = 8;
+  scene_options.tree.max_children = 2;  // Keyframes below the root's children.
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  Map map = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 4, &map);
+  KeyframeId named = kInvalidKeyframe;
+  for (KeyframeId k = 1; k < map.num_keyframes(); ++k) {
+    if (map.keyframe(k).parent != map.root()) {
+      named = k;
+      break;
+    }
+  }
+  ASSERT_NE(named, kInvalidKeyframe);
+  const KeyframeId usual = ScaleAnchor(map);
+  const double named_before = map.keyframe(named).twist_parent_keyframe.head<3>().norm();
+  const double usual_before = map.keyframe(usual).twist_parent_keyframe.head<3>().norm();
+  ProblemSelection selection;
+  selection.scale_anchor = named;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(TightOptions(), selection, &map, &summary, &error)) << error;
+  EXPECT_NEAR(map.keyframe(named).twist_parent_keyframe.head<3>().norm(), named_before, 1e-12);
+  EXPECT_GT(std::abs(map.keyframe(usual).twist_parent_keyframe.head<3>().norm() - usual_before),
+            1e-6);
+}
+
 TEST(BundleAdjusterTest, ConstantBlocksAreNotChanged) {
   Map map = TwoKeyframeScene();
   const Map before = map;

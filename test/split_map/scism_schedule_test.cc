@@ -122,6 +122,16 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
     }
   }
   EXPECT_EQ(local.selection.constant_keyframes, held);
+  // The local scale is held through p's oldest adjusted child, when it has one.
+  KeyframeId anchor = kInvalidKeyframe;
+  for (KeyframeId k : local.keyframes) {
+    if (k != p && map.keyframe(k).parent == p && !Contains(held, k) &&
+        map.keyframe(k).twist_parent_keyframe.head<3>().norm() > 0.0) {
+      anchor = k;
+      break;
+    }
+  }
+  EXPECT_EQ(local.selection.scale_anchor, anchor);
   EXPECT_FALSE(local.selection.all_measurements);
   const std::set<LandmarkId> local_landmarks(local.landmarks.begin(), local.landmarks.end());
   for (size_t m : local.selection.measurements) {
