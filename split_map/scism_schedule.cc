@@ -189,11 +189,42 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
   }
   local_.selection.all_measurements = false;
   std::vector<int> per_keyframe(map.num_keyframes(), 0);
+  std::vector<size_t> bulk_owned;  // Z_L measurements of landmarks the running bulk owns.
   for (size_t m : partition_.local_measurements) {
     const Measurement& z = map.measurements()[m];
-    if (bulk_landmark[z.landmark]) continue;
+    if (bulk_landmark[z.landmark]) {
+      bulk_owned.push_back(m);
+      continue;
+    }
     local_.selection.measurements.push_back(m);
     ++per_keyframe[z.keyframe];
+  }
+  bool retained = false;
+  if (options_.retain_bulk_measurements) {
+    // The paper's remedy for scale drift (section 7.3), at the price of conditional
+    // independence: the local map's measurements of bulk-side landmarks join the local problem,
+    // with those landmarks and every bulk keyframe held at their current values.
+    const std::vector<char> in_local = Flags(map.num_keyframes(), partition_.local_keyframes);
+    std::vector<LandmarkId> constant;
+    auto retain = [&](size_t m) {
+      const Measurement& z = map.measurements()[m];
+      if (z.keyframe == p || !in_local[z.keyframe]) return;  // Seen from K_B: stays out.
+      const Landmark& landmark = map.landmark(z.landmark);
+      // X_N (referred below p, seen once there) stays out: its depth is free.
+      if (in_local[landmark.reference] && landmark.reference != p && !bulk_landmark[z.landmark]) {
+        return;
+      }
+      local_.selection.measurements.push_back(m);
+      ++per_keyframe[z.keyframe];
+      constant.push_back(z.landmark);
+      retained = true;
+    };
+    for (size_t m : partition_.crossing_measurements) retain(m);
+    for (size_t m : bulk_owned) retain(m);
+    std::sort(local_.selection.measurements.begin(), local_.selection.measurements.end());
+    std::sort(constant.begin(), constant.end());
+    constant.erase(std::unique(constant.begin(), constant.end()), constant.end());
+    local_.selection.constant_landmarks = std::move(constant);
   }
   // p, and every local keyframe whose pose the local measurements alone cannot determine well
   // (their landmarks are mostly referred to the bulk side, so most of its measurements cross),
@@ -203,7 +234,7 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
   for (KeyframeId k : local_.keyframes) {
     if (k != p && per_keyframe[k] < options_.min_keyframe_measurements) {
       local_.selection.constant_keyframes.push_back(k);
-    } else if (k != p && local_.selection.scale_anchor == kInvalidKeyframe &&
+    } else if (k != p && !retained && local_.selection.scale_anchor == kInvalidKeyframe &&
                map.keyframe(k).parent == p &&
                map.keyframe(k).twist_parent_keyframe.head<3>().norm() > 0.0) {
       // The local problem holds p but not the root: its scale would be free (and drift from
@@ -211,6 +242,14 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
       // K_L is held instead.
       local_.selection.scale_anchor = k;
     }
+  }
+  if (retained) {
+    // The chains of the retained measurements climb through p into the bulk: hold all of it.
+    for (KeyframeId k : partition_.bulk_keyframes) {
+      if (k != p) local_.selection.constant_keyframes.push_back(k);
+    }
+    std::sort(local_.selection.constant_keyframes.begin(),
+              local_.selection.constant_keyframes.end());
   }
   local_.id = next_id_++;
   local_running_ = true;

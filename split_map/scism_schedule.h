@@ -77,6 +77,12 @@ struct ScismOptions {
   // in the bulk problem: adjusted freely, a pose that few measurements see can slide far
   // along a direction they hardly constrain. >= 0; 0 holds none.
   int min_keyframe_measurements = 30;
+  // Off (the paper's SCISM): the local map's measurements of bulk-side landmarks cross the
+  // partition and are excluded. On: they join the local problem with those landmarks and the
+  // bulk keyframes held constant (AdjustmentRequest::selection.constant_*), which the paper
+  // (section 7.3) found to preserve the scale better, at the price of conditional independence:
+  // the local result then depends on the bulk's values when the request was built.
+  bool retain_bulk_measurements = false;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;

@@ -59,6 +59,10 @@ DEFINE_int32(local_max_keyframes, 40,
 DEFINE_int32(local_min_measurements, 30,
              "--mapping=scism: a local keyframe with fewer local measurements than this is held "
              "constant in the local adjustment (0: none).");
+DEFINE_bool(retain_bulk_measurements, false,
+            "--mapping=scism: keep the local map's measurements of bulk landmarks in the local "
+            "problem, the bulk held constant (the paper's remedy for scale drift; the two "
+            "problems are then no longer conditionally independent).");
 DEFINE_int32(bulk_every, 1,
              "--mapping=scism without --threaded_mapping: a bulk adjustment counts as finished "
              "after this many local ones (the sequential stand-in for a bulk that takes longer).");
@@ -130,6 +134,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.ba = slam.ba;
     scism.sequential_bulk_locals = FLAGS_bulk_every;
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
+    scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
     if (!scism.Check(error)) return false;
     *factory = [scism](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
       return std::make_unique<ScismMapAdjuster>(map, map_mutex, scism);

@@ -260,6 +260,33 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
   EXPECT_LT(error, 0.2);
 }
 
+// The paper's remedy (section 7.3): the local map keeps its measurements of bulk landmarks,
+// the bulk held constant. The map as SCISM leaves it is then much closer to its complete
+// adjustment over every inlier, crossing measurements included.
+TEST(ScismMapperTest, RetainingBulkMeasurementsNarrowsTheGap) {
+  double gap[2], error[2];
+  for (int retain = 0; retain < 2; ++retain) {
+    GrowingScene scene(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+    ScismMapperOptions options = TestOptions(false);
+    options.schedule.retain_bulk_measurements = retain == 1;
+    ScismStats stats;
+    std::vector<size_t> excluded;
+    RunSequential(&scene, options, &stats, &excluded);
+    const std::vector<size_t> all = Inliers(scene.map(), {});
+    const double complete = Cost(CompleteAdjustment(scene.map(), all), all);
+    gap[retain] = Cost(scene.map(), all) / complete - 1.0;
+    error[retain] = MaxPositionError(scene.map(), scene.truth());
+    LOG(INFO) << (retain ? "retained" : "excluded") << ": cost over every inlier "
+              << Cost(scene.map(), all) << ", complete " << complete << " (gap "
+              << 100 * gap[retain] << " %), max position error " << error[retain]
+              << " m, excluded at the end " << excluded.size();
+  }
+  // Measured (seed 7): gap 85 % excluded, 19 % retained; max position error 0.12 m and 0.039 m
+  // (a complete adjustment: 0.039 m).
+  EXPECT_LT(gap[1], 0.4 * gap[0]);
+  EXPECT_LT(error[1], error[0]);
+}
+
 bool BitwiseEqual(const Map& a, const Map& b) {
   if (a.num_keyframes() != b.num_keyframes() || a.num_landmarks() != b.num_landmarks()) {
     return false;

@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# The measurements of the split mappers (issue 4; the paper's Figs. 12a-c, 15 and Table 1) on
+# rendered sequences, with CSV and SVG outputs in benchmarks/results/scism/ and the work
+# (rendered images, runs) in a scratch directory outside the repository.
+#
+#   benchmarks/scism_figures.sh [scratch dir, default /tmp/rba_scism] [parts...]
+#
+# Parts (default: all): fig12a fig12b table1 fig12c real. Each prints the numbers that
+# BENCHMARKS.md quotes. Build first (scripts/build.sh). Long: fig12a alone takes ~15 minutes
+# on 2 cores.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+work="${1:-/tmp/rba_scism}"
+shift || true
+parts=("$@")
+[ ${#parts[@]} -eq 0 ] && parts=(fig12a fig12b table1 fig12c real)
+bin="$root/build/tools"
+results="$root/benchmarks/results/scism"
+data="${RBA_DATA_DIR:-$root/../shared/data}"
+mkdir -p "$work" "$results"
+
+render() {  # scenario frames -> directory
+  local dir="$work/render_$1_$2"
+  [ -f "$dir/groundtruth.txt" ] || "$bin/rba_render" --scenario="$1" --frames="$2" --out="$dir" > /dev/null
+  echo "$dir"
+}
+reconstruct() {  # name path args... (TUM layout)
+  local name="$1" path="$2"
+  shift 2
+  "$bin/rba_reconstruct" --dataset=tum --path="$path" --out="$work/$name" --progress=false "$@" \
+    > "$work/$name.log" 2>&1 || { cat "$work/$name.log"; exit 1; }
+}
+field() { sed -n "s/^  \"$2\": \(.*\),\{0,1\}$/\1/p" "$work/$1/report.json" | tr -d ',"'; }
+summary() {  # name: one line of the report's fields
+  printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n" "$1" \
+    "$(field "$1" frames_tracked)/$(field "$1" frames)" "$(field "$1" keyframes)" \
+    "$(field "$1" landmarks)" "$(field "$1" ate_rmse_m)" "$(field "$1" local_ba_ms_median)" \
+    "$(field "$1" local_ba_ms_max)" "$(field "$1" total_reprojection_error)" \
+    "$(field "$1" full_ba_reprojection_error)" "$(field "$1" wall_seconds)"
+}
+header() {
+  echo "| run | tracked | keyframes | landmarks | ATE m | local/submap BA ms median | max | cost as mapped | after complete BA | wall s |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
+}
+# p95 of local_ms over the adjustments whose map_keyframes lie in [lo, hi).
+p95() {
+  awk -F, -v lo="$2" -v hi="$3" 'NR > 1 && $2 >= lo && $2 < hi {print $3}' "$1" | sort -g |
+    awk '{a[NR] = $1} END {if (NR == 0) print "nan"; else print a[int(0.95 * (NR - 1) + 1.5)]}'
+}
+
+for part in "${parts[@]}"; do
+  case "$part" in
+  fig12a)
+    # Local adjustment time against the map's size: SCISM (threaded, as it runs live) on the
+    # long rendered path with keyframes twice as dense as the default (>= 500 keyframes), and
+    # the complete adjustment at every keyframe on the first 1200 frames of it.
+    long="$(render long 3000)"
+    reconstruct fig12a_scism "$long" --mapping=scism --threaded_mapping --keyframe_translation=0.04
+    reconstruct fig12a_full "$long" --mapping=full --threaded_mapping --keyframe_translation=0.04 \
+      --last_frame=1200
+    cp "$work/fig12a_scism/adjustments.csv" "$results/fig12a_scism.csv"
+    cp "$work/fig12a_full/adjustments.csv" "$results/fig12a_full.csv"
+    "$bin/rba_plot" --out="$results/fig12a.svg" --title="Local adjustment time (Fig. 12a)" \
+      --x=map_keyframes --x_label="keyframes in the map" \
+      --series="scism:$results/fig12a_scism.csv,full:$results/fig12a_full.csv" \
+      --panels=local_ms --y_labels="adjustment ms"
+    last=$(awk -F, 'NR > 1 {k = $2} END {print k}' "$results/fig12a_scism.csv")
+    header; summary fig12a_scism; summary fig12a_full
+    echo "scism: keyframes $last; p95 local ms at 75-125 keyframes $(p95 "$results/fig12a_scism.csv" 75 125)," \
+      "over the last 100 keyframes $(p95 "$results/fig12a_scism.csv" $((last - 100)) $((last + 1)))"
+    echo "full: p95 ms at 75-125 keyframes $(p95 "$results/fig12a_full.csv" 75 125)," \
+      "at 150-200 $(p95 "$results/fig12a_full.csv" 150 200)"
+    ;;
+  fig12b)
+    # Total cost (every inlier, crossing measurements included) as SCISM leaves the map, and
+    # after a complete adjustment of a copy, every 10 keyframes; sequential (deterministic).
+    long="$(render long 3000)"
+    for variant in excluded retained; do
+      extra=""; [ $variant = retained ] && extra="--retain_bulk_measurements"
+      reconstruct fig12b_$variant "$long" --mapping=scism --last_frame=1500 --bulk_every=4 \
+        --checkpoint_every=10 $extra
+      cp "$work/fig12b_$variant/checkpoints.csv" "$results/fig12b_$variant.csv"
+    done
+    "$bin/rba_plot" --out="$results/fig12b.svg" --title="Total reprojection cost (Fig. 12b)" \
+      --x=keyframes --series="scism:$results/fig12b_excluded.csv,scism retained:$results/fig12b_retained.csv" \
+      --panels="total_cost+complete_cost;gap_percent" --y_labels="cost;gap %" --markers
+    header; summary fig12b_excluded; summary fig12b_retained
+    for variant in excluded retained; do
+      echo "$variant: gap % at each checkpoint:" \
+        "$(awk -F, 'NR > 1 {printf "%s:%.2f ", $1, $6}' "$results/fig12b_$variant.csv")"
+    done
+    ;;
+  table1)
+    # SCISM against conventional submapping on the same frames (Table 1 and Fig. 15: how much
+    # a complete adjustment removes from each).
+    long="$(render long 3000)"
+    reconstruct table1_scism "$long" --mapping=scism --threaded_mapping --last_frame=1500
+    reconstruct table1_submap "$long" --mapping=submap --threaded_mapping --last_frame=1500
+    reconstruct table1_full "$long" --mapping=full --threaded_mapping --last_frame=1500
+    header; summary table1_scism; summary table1_submap; summary table1_full
+    for run in table1_scism table1_submap; do
+      echo "$run: submaps $(field $run submaps), bulk/join adjustments $(field $run bulk_ba_count)"
+    done
+    ;;
+  fig12c)
+    # Scale through the sharp 90-degree turn: per-window scale and keyframe spacing against
+    # the ground truth, complete adjustment at every keyframe against SCISM.
+    turn="$(render turn90 900)"
+    for mapping in full scism; do
+      reconstruct fig12c_$mapping "$turn" --mapping=$mapping --local_min_keyframes=6 \
+        --local_max_keyframes=12
+      "$bin/rba_eval" --estimate="$work/fig12c_$mapping/keyframes.txt" \
+        --groundtruth="$turn/groundtruth.txt" --scale_window=8 > "$work/fig12c_$mapping.eval"
+      echo "$mapping:"; sed -n '/^scale windows/,$p' "$work/fig12c_$mapping.eval"
+    done
+    header; summary fig12c_full; summary fig12c_scism
+    ;;
+  real)
+    desk="$data/vamr/desk_checkerboard_736"
+    for mapping in ptam full scism; do
+      reconstruct real_desk_$mapping "$desk" --mapping=$mapping
+      "$bin/rba_reconstruct" --dataset=kitti --path="$data/kitti/odometry_06_first51" \
+        --out="$work/real_kitti_$mapping" --progress=false --mapping=$mapping \
+        --keyframe_min_frames=1 --coarse_radius=80 --fine_radius=16 --keyframe_search_budget=0 \
+        > "$work/real_kitti_$mapping.log" 2>&1
+    done
+    header
+    for mapping in ptam full scism; do summary real_desk_$mapping; done
+    for mapping in ptam full scism; do summary real_kitti_$mapping; done
+    ;;
+  *) echo "unknown part '$part' (fig12a fig12b table1 fig12c real)" >&2; exit 1 ;;
+  esac
+done
