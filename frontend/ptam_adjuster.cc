@@ -90,6 +90,7 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
     }
     stats_.local_ms.push_back(elapsed_ms());
     stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
+    stats_.local_problem_keyframes.push_back(summary.num_keyframes);
     return;
   }
   // Hand-over with the caller: the problem is chosen and the map copied under the mutex, the
@@ -112,6 +113,7 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
   }
   stats_.local_ms.push_back(elapsed_ms());
   stats_.local_map_keyframes.push_back(keyframes);
+  stats_.local_problem_keyframes.push_back(summary.num_keyframes);
 }
 
 }  // namespace rba

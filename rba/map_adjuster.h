@@ -35,6 +35,8 @@ struct MapAdjusterStats {
   // Keyframes in the map when each of them started (same order): the x axis of the paper's
   // Fig. 12a.
   std::vector<int> local_map_keyframes;
+  // Keyframes each of them optimised (AdjustmentSummary::num_keyframes); may be empty.
+  std::vector<int> local_problem_keyframes;
   // Wall time of each background adjustment (SCISM's bulk map; submap joins), milliseconds.
   std::vector<double> bulk_ms;
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.

@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <limits>
 
 #include "rba/keyframe_tree.h"
 
@@ -23,12 +24,31 @@ void AddSubtree(const Map& map, KeyframeId start, std::vector<char>* in_set,
   }
 }
 
+// Keyframes in the subtree of `start`, `start` included.
+size_t SubtreeSize(const Map& map, KeyframeId start) {
+  size_t size = 0;
+  std::vector<KeyframeId> stack = {start};
+  while (!stack.empty()) {
+    const KeyframeId k = stack.back();
+    stack.pop_back();
+    ++size;
+    for (KeyframeId child : map.keyframe(k).children) stack.push_back(child);
+  }
+  return size;
+}
+
 }  // namespace
 
 bool PartitionOptions::Check(std::string* error) const {
   if (min_local_keyframes < 1) {
     if (error != nullptr) {
       *error = "min_local_keyframes must be >= 1, got " + std::to_string(min_local_keyframes);
+    }
+    return false;
+  }
+  if (max_local_keyframes < 0) {
+    if (error != nullptr) {
+      *error = "max_local_keyframes must be >= 0, got " + std::to_string(max_local_keyframes);
     }
     return false;
   }
@@ -47,8 +67,16 @@ Partition ComputePartition(const Map& map, KeyframeId newest, const PartitionOpt
   std::vector<char> in_local(num_keyframes, 0);
   KeyframeId head = newest;
   AddSubtree(map, head, &in_local, &partition.local_keyframes);
+  const size_t max_local = options.max_local_keyframes > 0
+                               ? static_cast<size_t>(options.max_local_keyframes)
+                               : std::numeric_limits<size_t>::max();
   while (partition.local_keyframes.size() < min_local && head != map.root()) {
     const KeyframeId parent = map.keyframe(head).parent;
+    if (partition.local_keyframes.size() >= 2 &&
+        partition.local_keyframes.size() + SubtreeSize(map, parent) -
+                SubtreeSize(map, head) > max_local) {
+      break;  // The parent's subtree is too large: stay below it, under |K_L|min.
+    }
     in_local[parent] = 1;
     partition.local_keyframes.push_back(parent);
     for (KeyframeId sibling : map.keyframe(parent).children) {

@@ -9,7 +9,8 @@
 //
 //  - K_L starts as the newest keyframe n and its descendants (normally none); then, while
 //    |K_L| < min_local_keyframes and the head is not the root, the head's parent and that
-//    parent's other children and all their descendants are prepended. The head is the partition
+//    parent's other children and all their descendants are prepended (unless, with
+//    max_local_keyframes, that would take |K_L| past it once it holds two keyframes). The head is the partition
 //    keyframe p. K_L is therefore exactly the subtree rooted at p.
 //  - K_B = every keyframe not in K_L, plus p: the tree with p's descendants cut off. It contains
 //    the root and is closed under parents, K_L and K_B share only p, and together they hold every
@@ -49,6 +50,10 @@ struct PartitionOptions {
   // |K_L|min: the local map grows until it holds at least this many keyframes (or the whole
   // tree). The paper uses 14. Must be >= 1.
   int min_local_keyframes = 14;
+  // 0: no bound. Otherwise, once K_L holds two keyframes, it does not grow by a parent whose
+  // subtree would take it past this many, even below min_local_keyframes: in a broad tree one
+  // more generation can add hundreds of keyframes. (SCISM sets it to its |K_L|max.)
+  int max_local_keyframes = 0;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;

@@ -64,13 +64,15 @@ ScismMapper::~ScismMapper() {
   bulk_thread_.join();
 }
 
-double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map) {
+double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map,
+                                int* num_keyframes) {
   const auto start = std::chrono::steady_clock::now();
   AdjustmentSummary summary;
   std::string error;
   if (!Adjust(options_.ba, selection, map, &summary, &error)) {
     LOG(WARNING) << "SCISM adjustment failed: " << error;
   }
+  *num_keyframes = summary.num_keyframes;
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
 }
@@ -123,11 +125,13 @@ void ScismMapper::Flush() {
 // ---- Sequential mode.
 
 void ScismMapper::RunOnMap(const AdjustmentRequest& request) {
-  const double ms = TimedAdjust(request.selection, map_);
+  int optimised = 0;
+  const double ms = TimedAdjust(request.selection, map_, &optimised);
   if (request.kind == AdjustmentRequest::kLocal) {
     ++stats_.local_adjustments;
     stats_.local_ms.push_back(ms);
     stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
+    stats_.local_problem_keyframes.push_back(optimised);
   } else {
     ++stats_.bulk_adjustments;
     stats_.bulk_ms.push_back(ms);
@@ -198,13 +202,15 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     const AdjustmentRequest request = job;
     Map copy = *map_;
     lock.unlock();
-    const double ms = TimedAdjust(request.selection, &copy);
+    int optimised = 0;
+    const double ms = TimedAdjust(request.selection, &copy, &optimised);
     lock.lock();
     WriteBack(request, copy, map_);
     if (local) {
       ++stats_.local_adjustments;
       stats_.local_ms.push_back(ms);
       stats_.local_map_keyframes.push_back(static_cast<int>(copy.num_keyframes()));
+      stats_.local_problem_keyframes.push_back(optimised);
       state = JobState::kFinished;
       if (keyframes_since_local_built_ > 0) ReportLocalFinished();
     } else {

@@ -55,6 +55,7 @@ struct ScismStats {
   int case_counts[5] = {0, 0, 0, 0, 0};  // Index: the case of OnLocalFinished (1..4).
   std::vector<double> local_ms;          // Wall time of each Adjust, milliseconds.
   std::vector<int> local_map_keyframes;  // Keyframes in the map when each local one started.
+  std::vector<int> local_problem_keyframes;  // Keyframes each local one optimised.
   std::vector<double> bulk_ms;
   size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
 };
@@ -98,7 +99,7 @@ class ScismMapper {
   // Both modes: the schedule's OnLocalFinished with the bookkeeping of the stats.
   std::vector<AdjustmentRequest> LocalFinished();
   // Adjust with error logging; returns the wall time in milliseconds.
-  double TimedAdjust(const ProblemSelection& selection, Map* map);
+  double TimedAdjust(const ProblemSelection& selection, Map* map, int* num_keyframes);
 
   Map* map_;
   std::mutex* mutex_;

@@ -47,6 +47,13 @@ bool ScismOptions::Check(std::string* error) const {
     }
     return false;
   }
+  if (max_rebuilt_local_keyframes < 0) {
+    if (error != nullptr) {
+      *error = "max_rebuilt_local_keyframes must be >= 0, got " +
+               std::to_string(max_rebuilt_local_keyframes);
+    }
+    return false;
+  }
   if (min_keyframe_measurements < 0) {
     if (error != nullptr) {
       *error = "min_keyframe_measurements must be >= 0, got " +
@@ -60,6 +67,13 @@ bool ScismOptions::Check(std::string* error) const {
 ScismSchedule::ScismSchedule(const ScismOptions& options) : options_(options) {
   std::string error;
   CHECK(options_.Check(&error)) << error;
+  rebuild_options_ = options_.partition;
+  if (rebuild_options_.max_local_keyframes == 0) {
+    rebuild_options_.max_local_keyframes =
+        options_.max_rebuilt_local_keyframes == 0
+            ? 0
+            : std::max(options_.max_rebuilt_local_keyframes, options_.max_local_keyframes);
+  }
 }
 
 std::vector<AdjustmentRequest> ScismSchedule::OnKeyframeAdded(const Map& map, KeyframeId keyframe) {
@@ -120,7 +134,7 @@ void ScismSchedule::AbsorbNewMeasurements(const Map& map) {
 std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
   CHECK(!bulk_running_);
   CHECK_LT(newest_, map.num_keyframes());
-  const KeyframeId p = ComputePartition(map, newest_, options_.partition).partition_keyframe;
+  const KeyframeId p = ComputePartition(map, newest_, rebuild_options_).partition_keyframe;
   BuildLocal(map, PartitionAt(map, p));
   std::vector<AdjustmentRequest> requests;
   if (partition_.bulk_keyframes.size() > 1) {
@@ -153,7 +167,7 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
 }
 
 KeyframeId ScismSchedule::MovedPartitionKeyframe(const Map& map) const {
-  const KeyframeId wanted = ComputePartition(map, newest_, options_.partition).partition_keyframe;
+  const KeyframeId wanted = ComputePartition(map, newest_, rebuild_options_).partition_keyframe;
   // The new K_L must meet the running bulk's keyframes in p' at most, so p' may not have a child
   // in K_B^run. Climb from the newest keyframe (which has none: it is newer than the bulk)
   // towards `wanted`, and stop below the first keyframe that has one.

@@ -72,6 +72,11 @@ struct ScismOptions {
   // 1); beyond it the partition moves (case 2). The paper uses 40. Must be >=
   // partition.min_local_keyframes.
   int max_local_keyframes = 40;
+  // A rebuilt K_L (cases 2-4) does not grow by a generation that would take it past this many
+  // keyframes (PartitionOptions::max_local_keyframes, unless that is set), even if it stays
+  // below |K_L|min: in a broad tree one more generation can add hundreds. 0: no bound; a bound
+  // below max_local_keyframes counts as max_local_keyframes. >= 0.
+  int max_rebuilt_local_keyframes = 80;
   // A keyframe of K_L (p aside) with fewer local measurements (Z_L) than this is held constant
   // in the local problem, and one of K_B (the root aside) with fewer bulk measurements (Z_B)
   // in the bulk problem: adjusted freely, a pose that few measurements see can slide far
@@ -161,6 +166,8 @@ class ScismSchedule {
   KeyframeId MovedPartitionKeyframe(const Map& map) const;
 
   ScismOptions options_;
+  // options_.partition, bounded by max_local_keyframes unless it has a bound of its own.
+  PartitionOptions rebuild_options_;
   KeyframeId newest_ = kInvalidKeyframe;
   size_t measurements_seen_ = 0;
   int next_id_ = 1;

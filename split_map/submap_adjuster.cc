@@ -407,6 +407,7 @@ SubmapAdjuster::Problem SubmapAdjuster::BuildProblem() {
 void SubmapAdjuster::WriteBack(const Problem& problem, bool solved, double ms) {
   stats_.local_ms.push_back(ms);
   stats_.local_map_keyframes.push_back(problem.map_keyframes);
+  stats_.local_problem_keyframes.push_back(static_cast<int>(problem.keyframes.size()) - 1);
   ms_per_keyframe_ = Update(ms_per_keyframe_, ms / static_cast<double>(problem.keyframes.size()),
                             options_.rate_smoothing);
   if (!solved) return;

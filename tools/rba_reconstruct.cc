@@ -56,6 +56,9 @@ DEFINE_int32(local_min_keyframes, 14,
 DEFINE_int32(local_max_keyframes, 40,
              "--mapping=scism: while the bulk map is adjusted, the local map grows in place up "
              "to this many keyframes, then its partition moves (|K_L|max).");
+DEFINE_int32(local_rebuild_max_keyframes, 80,
+             "--mapping=scism: a rebuilt local map never grows by a generation that takes it "
+             "past this many keyframes, even below --local_min_keyframes (0: no bound).");
 DEFINE_int32(local_min_measurements, 30,
              "--mapping=scism: a local keyframe with fewer local measurements than this is held "
              "constant in the local adjustment (0: none).");
@@ -135,6 +138,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.sequential_bulk_locals = FLAGS_bulk_every;
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
     scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
+    scism.schedule.max_rebuilt_local_keyframes = FLAGS_local_rebuild_max_keyframes;
     if (!scism.Check(error)) return false;
     *factory = [scism](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
       return std::make_unique<ScismMapAdjuster>(map, map_mutex, scism);
@@ -332,12 +336,14 @@ int Run() {
   outputs.report = &report;
   if (!WriteRunOutputs(FLAGS_out, outputs, &error)) return Fail(error);
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
-  std::string adjustments = "index,map_keyframes,local_ms\n";
+  std::string adjustments = "index,map_keyframes,local_ms,problem_keyframes\n";
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
-    char row[96];
-    std::snprintf(row, sizeof(row), "%zu,%d,%.3f\n", a,
+    char row[128];
+    std::snprintf(row, sizeof(row), "%zu,%d,%.3f,%d\n", a,
                   a < mapping.local_map_keyframes.size() ? mapping.local_map_keyframes[a] : -1,
-                  mapping.local_ms[a]);
+                  mapping.local_ms[a],
+                  a < mapping.local_problem_keyframes.size() ? mapping.local_problem_keyframes[a]
+                                                             : -1);
     adjustments += row;
   }
   if (!WriteFileAtomically(FLAGS_out + "/adjustments.csv", adjustments, &error)) {

@@ -124,6 +124,32 @@ TEST(PartitionTest, BroadTree) {
   ExpectCase(map, {20, 1, 20, {20}, Range(0, 20)});
 }
 
+// A hub with twenty children below a chain: 0 - 1 - 2 (hub), 3..22 children of 2, 23 a child
+// of 22. Without a bound K_L from 23 takes the hub's subtree (22 keyframes, more than the 14
+// asked for, in one generation); bounded to 10 it stays at {22, 23}.
+TEST(PartitionTest, MaximumStopsBelowABroadGeneration) {
+  Ids parents = {kInvalidKeyframe, 0, 1};
+  for (KeyframeId k = 3; k <= 22; ++k) parents.push_back(2);
+  parents.push_back(22);
+  const Map map = TreeMap(parents);
+  PartitionOptions options;
+  options.min_local_keyframes = 14;
+  Partition partition = ComputePartition(map, 23, options);
+  EXPECT_EQ(partition.partition_keyframe, 2u);
+  EXPECT_EQ(partition.local_keyframes.size(), 22u);
+  options.max_local_keyframes = 10;
+  partition = ComputePartition(map, 23, options);
+  EXPECT_EQ(partition.partition_keyframe, 22u);
+  EXPECT_EQ(partition.local_keyframes, (Ids{22, 23}));
+  // A single keyframe always grows to its parent's subtree, whatever its size.
+  partition = ComputePartition(map, 21, options);
+  EXPECT_EQ(partition.partition_keyframe, 2u);
+  options.max_local_keyframes = -1;
+  std::string error;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "max_local_keyframes must be >= 0, got -1");
+}
+
 //   0 - 1 - 2 - 3 - 4 - 5 - 6
 //               |-- 7 - 8 - 9
 //               `-- 10 - 11

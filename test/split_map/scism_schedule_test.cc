@@ -356,6 +356,10 @@ TEST(ScismScheduleTest, OptionsCheck) {
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "min_local_keyframes must be >= 1, got 0");
   options = ScismOptions();
+  options.max_rebuilt_local_keyframes = -1;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "max_rebuilt_local_keyframes must be >= 0, got -1");
+  options = ScismOptions();
   options.min_keyframe_measurements = -1;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "min_keyframe_measurements must be >= 0, got -1");
