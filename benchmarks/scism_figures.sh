@@ -24,6 +24,10 @@ render() {  # scenario frames -> directory
   [ -f "$dir/groundtruth.txt" ] || "$bin/rba_render" --scenario="$1" --frames="$2" --out="$dir" > /dev/null
   echo "$dir"
 }
+# Every run bounds the keyframe tree's breadth (the parent rule's --max_children): with no bound
+# the rule makes hubs of a hundred children on this room-circling path, and a local map, which
+# holds the whole subtree of its partition keyframe, then holds them all.
+tree="--max_children=8"
 reconstruct() {  # name path args... (TUM layout)
   local name="$1" path="$2"
   shift 2
@@ -51,13 +55,13 @@ p95() {
 for part in "${parts[@]}"; do
   case "$part" in
   fig12a)
-    # Local adjustment time against the map's size: SCISM (threaded, as it runs live) on the
-    # long rendered path with keyframes twice as dense as the default (>= 500 keyframes), and
-    # the complete adjustment at every keyframe on the first 1200 frames of it.
-    long="$(render long 3000)"
-    reconstruct fig12a_scism "$long" --mapping=scism --threaded_mapping --keyframe_translation=0.04
+    # Local adjustment time against the map's size: SCISM (threaded, as it runs live) on 5000
+    # frames of the long rendered path with keyframes twice as dense as the default (>= 500
+    # keyframes), and the complete adjustment at every keyframe on its first 1200 frames.
+    long="$(render long 5000)"
+    reconstruct fig12a_scism "$long" --mapping=scism --threaded_mapping --keyframe_translation=0.04 $tree
     reconstruct fig12a_full "$long" --mapping=full --threaded_mapping --keyframe_translation=0.04 \
-      --last_frame=1200
+      --last_frame=1200 $tree
     cp "$work/fig12a_scism/adjustments.csv" "$results/fig12a_scism.csv"
     cp "$work/fig12a_full/adjustments.csv" "$results/fig12a_full.csv"
     "$bin/rba_plot" --out="$results/fig12a.svg" --title="Local adjustment time (Fig. 12a)" \
@@ -78,7 +82,7 @@ for part in "${parts[@]}"; do
     for variant in excluded retained; do
       extra=""; [ $variant = retained ] && extra="--retain_bulk_measurements"
       reconstruct fig12b_$variant "$long" --mapping=scism --last_frame=1500 --bulk_every=4 \
-        --checkpoint_every=10 $extra
+        --checkpoint_every=10 $tree $extra
       cp "$work/fig12b_$variant/checkpoints.csv" "$results/fig12b_$variant.csv"
     done
     "$bin/rba_plot" --out="$results/fig12b.svg" --title="Total reprojection cost (Fig. 12b)" \
@@ -94,9 +98,9 @@ for part in "${parts[@]}"; do
     # SCISM against conventional submapping on the same frames (Table 1 and Fig. 15: how much
     # a complete adjustment removes from each).
     long="$(render long 3000)"
-    reconstruct table1_scism "$long" --mapping=scism --threaded_mapping --last_frame=1500
-    reconstruct table1_submap "$long" --mapping=submap --threaded_mapping --last_frame=1500
-    reconstruct table1_full "$long" --mapping=full --threaded_mapping --last_frame=1500
+    for mapping in scism submap full; do
+      reconstruct table1_$mapping "$long" --mapping=$mapping --threaded_mapping --last_frame=1500 $tree
+    done
     header; summary table1_scism; summary table1_submap; summary table1_full
     for run in table1_scism table1_submap; do
       echo "$run: submaps $(field $run submaps), bulk/join adjustments $(field $run bulk_ba_count)"
