@@ -107,17 +107,15 @@ for part in "${parts[@]}"; do
     done
     ;;
   fig12c)
-    # Scale through the sharp 90-degree turn: per-window scale and keyframe spacing against
-    # the ground truth, complete adjustment at every keyframe against SCISM.
-    turn="$(render turn90 900)"
-    for mapping in full scism; do
-      reconstruct fig12c_$mapping "$turn" --mapping=$mapping --local_min_keyframes=6 \
-        --local_max_keyframes=12
-      "$bin/rba_eval" --estimate="$work/fig12c_$mapping/keyframes.txt" \
-        --groundtruth="$turn/groundtruth.txt" --scale_window=8 > "$work/fig12c_$mapping.eval"
-      echo "$mapping:"; sed -n '/^scale windows/,$p' "$work/fig12c_$mapping.eval"
-    done
-    header; summary fig12c_full; summary fig12c_scism
+    # Scale through a sharp 90-degree turn: keyframe spacing against the ground truth, per
+    # window of 10 keyframes, on a synthetic L-shaped corridor revealed keyframe by keyframe
+    # (the frontend loses the rendered turn90 sequence in its turn, so it cannot be used here).
+    "$root/build/benchmarks/rba_scism_turn" --keyframes=120 --window=10 \
+      --csv="$results/fig12c.csv" | tee "$work/fig12c.out"
+    "$bin/rba_plot" --out="$results/fig12c.svg" --title="Keyframe spacing through a 90-degree turn (Fig. 12c)" \
+      --x=first_keyframe --x_label="first keyframe of the window (turn at 57-63)" \
+      --series="run:$results/fig12c.csv" --panels="full_spacing+scism_spacing+scism_retained_spacing" \
+      --y_labels="spacing / truth (first window = 1)" --markers
     ;;
   real)
     desk="$data/vamr/desk_checkerboard_736"
