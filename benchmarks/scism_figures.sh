@@ -57,11 +57,11 @@ for part in "${parts[@]}"; do
   fig12a)
     # Local adjustment time against the map's size: SCISM (threaded, as it runs live) on 5000
     # frames of the long rendered path with keyframes twice as dense as the default (>= 500
-    # keyframes), and the complete adjustment at every keyframe on its first 1200 frames.
+    # keyframes), and the complete adjustment at every keyframe on its first 900 frames.
     long="$(render long 5000)"
-    reconstruct fig12a_scism "$long" --mapping=scism --threaded_mapping --keyframe_translation=0.04 $tree
-    reconstruct fig12a_full "$long" --mapping=full --threaded_mapping --keyframe_translation=0.04 \
-      --last_frame=1200 $tree
+    reconstruct fig12a_scism "$long" --mapping=scism --threaded_mapping --keyframe_translation=0.035 $tree
+    reconstruct fig12a_full "$long" --mapping=full --threaded_mapping --keyframe_translation=0.035 \
+      --last_frame=900 $tree
     cp "$work/fig12a_scism/adjustments.csv" "$results/fig12a_scism.csv"
     cp "$work/fig12a_full/adjustments.csv" "$results/fig12a_full.csv"
     "$bin/rba_plot" --out="$results/fig12a.svg" --title="Local adjustment time (Fig. 12a)" \
