@@ -98,10 +98,17 @@ for part in "${parts[@]}"; do
     # SCISM against conventional submapping on the same frames (Table 1 and Fig. 15: how much
     # a complete adjustment removes from each).
     long="$(render long 3000)"
-    for mapping in scism submap full; do
+    # SCISM and full threaded (as they run live), submapping sequential (threaded, its joins
+    # rewrite the tracker's map under it and the camera is lost).
+    for mapping in scism full; do
       reconstruct table1_$mapping "$long" --mapping=$mapping --threaded_mapping --last_frame=1500 $tree
     done
+    reconstruct table1_submap "$long" --mapping=submap --last_frame=1500 $tree
     header; summary table1_scism; summary table1_submap; summary table1_full
+    for run in table1_scism table1_submap table1_full; do
+      echo "$run: adjustment ms mean and max" \
+        "$(awk -F, 'NR > 1 {s += $3; n++; if ($3 > m) m = $3} END {print s / n, m}' "$work/$run/adjustments.csv")"
+    done
     for run in table1_scism table1_submap; do
       echo "$run: submaps $(field $run submaps), bulk/join adjustments $(field $run bulk_ba_count)"
     done
