@@ -14,73 +14,14 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/synthetic_scene.h"
 #include "split_map/scism_schedule.h"
+#include "test/support/revealed_scene.h"
 
 namespace rba {
 namespace {
 
 constexpr int kNumKeyframes = 60;
 
-// A synthetic scene revealed keyframe by keyframe from a perturbed start, as a frontend would
-// build it: each keyframe arrives with the landmarks it is the first to observe and all its
-// measurements (outliers flagged as such).
-class GrowingScene {
- public:
-  explicit GrowingScene(uint64_t seed, int num_keyframes = kNumKeyframes,
-                        SyntheticTrajectory trajectory = SyntheticTrajectory::kLoop) {
-    SyntheticSceneOptions options;
-    options.trajectory = trajectory;
-    options.num_keyframes = num_keyframes;
-    options.outlier_fraction = 0.02;
-    options.seed = seed;
-    options.tree.max_children = 2;  // A deep tree: the partition keyframe is not the root.
-    std::string error;
-    CHECK(GenerateSyntheticScene(options, &scene_, &error)) << error;
-    start_ = scene_.map;
-    PerturbMap(/*rotation_sigma=*/0.002, /*translation_sigma=*/0.01, /*point_sigma=*/0.05,
-               seed + 100, &start_);
-    map_.AddCamera(scene_.map.camera(0));
-    by_reference_.resize(start_.num_keyframes());
-    for (LandmarkId i = 0; i < start_.num_landmarks(); ++i) {
-      by_reference_[start_.landmark(i).reference].push_back(i);
-    }
-    by_keyframe_.resize(start_.num_keyframes());
-    for (size_t m = 0; m < start_.num_measurements(); ++m) {
-      by_keyframe_[start_.measurements()[m].keyframe].push_back(m);
-    }
-    new_id_.assign(start_.num_landmarks(), kInvalidLandmark);
-  }
-
-  bool done() const { return map_.num_keyframes() == start_.num_keyframes(); }
-
-  // Adds the next keyframe (the caller holds the map's lock, if any); returns its id.
-  KeyframeId Reveal() {
-    CHECK(!done());
-    const KeyframeId k = static_cast<KeyframeId>(map_.num_keyframes());
-    const Keyframe& start = start_.keyframe(k);
-    CHECK_EQ(map_.AddKeyframe(start.parent, start.twist_parent_keyframe), k);
-    for (LandmarkId i : by_reference_[k]) {
-      new_id_[i] = map_.AddLandmark(k, start_.landmark(i).position);
-    }
-    for (size_t m : by_keyframe_[k]) {
-      const Measurement& z = start_.measurements()[m];
-      CHECK_NE(new_id_[z.landmark], kInvalidLandmark);
-      const size_t index = map_.AddMeasurement(new_id_[z.landmark], k, z.pixel, z.sigma);
-      map_.mutable_measurement(index).outlier = scene_.outlier[m];
-    }
-    return k;
-  }
-
-  Map& map() { return map_; }
-  const SyntheticScene& truth() const { return scene_; }
-
- private:
-  SyntheticScene scene_;
-  Map start_;
-  Map map_;
-  std::vector<std::vector<LandmarkId>> by_reference_;
-  std::vector<std::vector<size_t>> by_keyframe_;
-  std::vector<LandmarkId> new_id_;
-};
+using test::RevealedScene;
 
 ScismMapperOptions TestOptions(bool threaded) {
   ScismMapperOptions options;
@@ -157,7 +98,7 @@ double MaxPositionError(const Map& map, const SyntheticScene& truth) {
 }
 
 // Runs the sequential mapper over the whole scene; *excluded: the schedule's at the end.
-void RunSequential(GrowingScene* scene, const ScismMapperOptions& options, ScismStats* stats,
+void RunSequential(RevealedScene* scene, const ScismMapperOptions& options, ScismStats* stats,
                    std::vector<size_t>* excluded) {
   ScismMapper mapper(&scene->map(), nullptr, options);
   while (!scene->done()) {
@@ -183,9 +124,9 @@ TEST(ScismMapperTest, OptionsCheck) {
 }
 
 TEST(ScismMapperTest, SequentialReachesTheCompleteAdjustment) {
-  GrowingScene scene(7);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
   const double start_error = [&] {
-    GrowingScene untouched(7);
+    RevealedScene untouched(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
     while (!untouched.done()) untouched.Reveal();
     return MaxPositionError(untouched.map(), untouched.truth());
   }();
@@ -233,7 +174,7 @@ TEST(ScismMapperTest, SequentialReachesTheCompleteAdjustment) {
 // seen along the street jumped through infinity in the bulk (before
 // BundleAdjusterOptions::reject_behind_camera).
 TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
-  GrowingScene scene(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+  RevealedScene scene(SyntheticTrajectory::kExplore, 7, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
   RunSequential(&scene, TestOptions(false), &stats, &excluded);
@@ -243,7 +184,7 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
   const double cost = Cost(map, held);
   const double complete_cost = Cost(CompleteAdjustment(map, held), held);
   const Map full = CompleteAdjustment(map, all);
-  GrowingScene untouched(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+  RevealedScene untouched(SyntheticTrajectory::kExplore, 7, kNumKeyframes);
   while (!untouched.done()) untouched.Reveal();
   const double optimum = Cost(CompleteAdjustment(untouched.map(), all), all);
   const double error = MaxPositionError(map, scene.truth());
@@ -266,7 +207,7 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
 TEST(ScismMapperTest, RetainingBulkMeasurementsNarrowsTheGap) {
   double gap[2], error[2];
   for (int retain = 0; retain < 2; ++retain) {
-    GrowingScene scene(7, kNumKeyframes, SyntheticTrajectory::kExplore);
+    RevealedScene scene(SyntheticTrajectory::kExplore, 7, kNumKeyframes);
     ScismMapperOptions options = TestOptions(false);
     options.schedule.retain_bulk_measurements = retain == 1;
     ScismStats stats;
@@ -307,8 +248,8 @@ bool BitwiseEqual(const Map& a, const Map& b) {
 }
 
 TEST(ScismMapperTest, SequentialIsDeterministic) {
-  GrowingScene first(11, 40);
-  GrowingScene second(11, 40);
+  RevealedScene first(SyntheticTrajectory::kLoop, 11, 40);
+  RevealedScene second(SyntheticTrajectory::kLoop, 11, 40);
   // rba::Adjust's Schur ordering is a ceres::ParameterBlockOrdering, whose groups are sets of
   // pointers: with SPARSE_SCHUR the elimination order within a group, and so the last bits,
   // follow the heap addresses of Adjust's copies. A non-Schur solver keeps the problem's order.
@@ -322,7 +263,7 @@ TEST(ScismMapperTest, SequentialIsDeterministic) {
   EXPECT_TRUE(BitwiseEqual(first.map(), second.map()));
   for (int c = 0; c < 5; ++c) EXPECT_EQ(stats_first.case_counts[c], stats_second.case_counts[c]);
   // And the run changed the map (the comparison is not of two untouched starts).
-  GrowingScene untouched(11, 40);
+  RevealedScene untouched(SyntheticTrajectory::kLoop, 11, 40);
   while (!untouched.done()) untouched.Reveal();
   EXPECT_FALSE(BitwiseEqual(first.map(), untouched.map()));
 }
@@ -334,9 +275,9 @@ int LocalAdjustments(const ScismMapper& mapper, std::mutex* mutex) {
 
 // Runs the threaded mapper over the whole scene, the frontend (this thread) revealing the
 // keyframes under the mutex; checks the accounting after Flush.
-void RunThreaded(GrowingScene* scene, bool paced, ScismStats* stats,
+void RunThreaded(RevealedScene* scene, bool paced, ScismStats* stats,
                  std::vector<size_t>* excluded) {
-  GrowingScene& s = *scene;
+  RevealedScene& s = *scene;
   std::mutex mutex;
   {
     ScismMapper mapper(&s.map(), &mutex, TestOptions(true));
@@ -367,7 +308,7 @@ void RunThreaded(GrowingScene* scene, bool paced, ScismStats* stats,
 }
 
 TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
-  GrowingScene scene(7);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
   RunThreaded(&scene, /*paced=*/true, &stats, &excluded);
@@ -390,7 +331,7 @@ TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
 // The frontend reveals every keyframe without waiting: the hand-overs still lose nothing
 // (checked in RunThreaded), and Flush leaves the map adjusted.
 TEST(ScismMapperTest, ThreadedBurstLosesNothing) {
-  GrowingScene scene(13);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 13, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
   RunThreaded(&scene, /*paced=*/false, &stats, &excluded);

@@ -16,74 +16,12 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/synthetic_scene.h"
 #include "split_map/scism_mapper.h"
+#include "test/support/revealed_scene.h"
 
 namespace rba {
 namespace {
 
-// A synthetic scene revealed keyframe by keyframe from a perturbed start, as a frontend would
-// build it (as in scism_mapper_test): each keyframe arrives with the landmarks it is the first
-// to observe and all its measurements (outliers flagged as such), stamped interval_s apart.
-class GrowingScene {
- public:
-  GrowingScene(SyntheticTrajectory trajectory, uint64_t seed, int num_keyframes,
-               double interval_s = 1.0)
-      : interval_s_(interval_s) {
-    SyntheticSceneOptions options;
-    options.trajectory = trajectory;
-    options.num_keyframes = num_keyframes;
-    options.outlier_fraction = 0.02;
-    options.seed = seed;
-    options.tree.max_children = 2;
-    std::string error;
-    CHECK(GenerateSyntheticScene(options, &scene_, &error)) << error;
-    start_ = scene_.map;
-    PerturbMap(/*rotation_sigma=*/0.002, /*translation_sigma=*/0.01, /*point_sigma=*/0.05,
-               seed + 100, &start_);
-    map_.AddCamera(scene_.map.camera(0));
-    by_reference_.resize(start_.num_keyframes());
-    for (LandmarkId i = 0; i < start_.num_landmarks(); ++i) {
-      by_reference_[start_.landmark(i).reference].push_back(i);
-    }
-    by_keyframe_.resize(start_.num_keyframes());
-    for (size_t m = 0; m < start_.num_measurements(); ++m) {
-      by_keyframe_[start_.measurements()[m].keyframe].push_back(m);
-    }
-    new_id_.assign(start_.num_landmarks(), kInvalidLandmark);
-  }
-
-  bool done() const { return map_.num_keyframes() == start_.num_keyframes(); }
-
-  // Adds the next keyframe (the caller holds the map's lock, if any); returns its id.
-  KeyframeId Reveal() {
-    CHECK(!done());
-    const KeyframeId k = static_cast<KeyframeId>(map_.num_keyframes());
-    const Keyframe& start = start_.keyframe(k);
-    CHECK_EQ(map_.AddKeyframe(start.parent, start.twist_parent_keyframe), k);
-    map_.mutable_timestamp(k) = interval_s_ * k;
-    for (LandmarkId i : by_reference_[k]) {
-      new_id_[i] = map_.AddLandmark(k, start_.landmark(i).position);
-    }
-    for (size_t m : by_keyframe_[k]) {
-      const Measurement& z = start_.measurements()[m];
-      CHECK_NE(new_id_[z.landmark], kInvalidLandmark);
-      const size_t index = map_.AddMeasurement(new_id_[z.landmark], k, z.pixel, z.sigma);
-      map_.mutable_measurement(index).outlier = scene_.outlier[m];
-    }
-    return k;
-  }
-
-  Map& map() { return map_; }
-  const SyntheticScene& truth() const { return scene_; }
-
- private:
-  double interval_s_;
-  SyntheticScene scene_;
-  Map start_;
-  Map map_;
-  std::vector<std::vector<LandmarkId>> by_reference_;
-  std::vector<std::vector<size_t>> by_keyframe_;
-  std::vector<LandmarkId> new_id_;
-};
+using test::RevealedScene;
 
 SubmapOptions TestOptions() {
   SubmapOptions options;
@@ -204,7 +142,7 @@ double MaxDifference(const Map& map, const Submap& submap, bool with_landmarks =
 // The sequential adjuster over the whole scene, then Flush. *centres_before (if not null):
 // per keyframe, the keyframe centres that the map showed when it was announced. Checks that the
 // map shows the active submap's values after every keyframe.
-RunResult RunSequential(GrowingScene* scene, const SubmapOptions& options,
+RunResult RunSequential(RevealedScene* scene, const SubmapOptions& options,
                         std::vector<std::vector<Eigen::Vector3d>>* centres_before = nullptr) {
   SubmapAdjuster adjuster(&scene->map(), nullptr, options);
   while (!scene->done()) {
@@ -293,7 +231,7 @@ TEST(SubmapAdjusterTest, JoinRecoversAKnownSimilarity) {
 // SetWorldValues sets the given world values in a relative map and leaves every other world
 // value where it was.
 TEST(SubmapAdjusterTest, SetWorldValuesKeepsTheOthers) {
-  GrowingScene scene(SyntheticTrajectory::kLoop, 5, 20);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 5, 20);
   while (!scene.done()) scene.Reveal();
   Map& map = scene.map();
   const std::vector<Eigen::Vector3d> before = Centres(map);
@@ -330,7 +268,7 @@ TEST(SubmapAdjusterTest, SetWorldValuesKeepsTheOthers) {
 // submaps partition the keyframes.
 TEST(SubmapAdjusterTest, SpawnsSeededWithTheNearestKeyframes) {
   constexpr int kKeyframes = 40;
-  GrowingScene scene(SyntheticTrajectory::kLoop, 7, kKeyframes);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kKeyframes);
   const SubmapOptions options = TestOptions();
   std::vector<std::vector<Eigen::Vector3d>> centres;
   const RunResult run = RunSequential(&scene, options, &centres);
@@ -398,7 +336,7 @@ TEST(SubmapAdjusterTest, SpawnsSeededWithTheNearestKeyframes) {
 // submap spawns as soon as the active one has min_submap_keyframes.
 TEST(SubmapAdjusterTest, SpawnsWhenKeyframesOutpaceTheAdjustment) {
   constexpr int kKeyframes = 30;
-  GrowingScene scene(SyntheticTrajectory::kLoop, 7, kKeyframes, /*interval_s=*/1e-6);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kKeyframes, /*interval_s=*/1e-6);
   SubmapOptions options = TestOptions();
   options.max_submap_keyframes = 0;
   options.spawn_time_fraction = 1.0;
@@ -408,7 +346,7 @@ TEST(SubmapAdjusterTest, SpawnsWhenKeyframesOutpaceTheAdjustment) {
   EXPECT_EQ(run.submaps[0].own_keyframes.size(), 12u);
   EXPECT_EQ(run.submaps[1].own_keyframes.size(), 4u);
   // And with 1 s between keyframes no adjustment is that slow: one submap.
-  GrowingScene slow(SyntheticTrajectory::kLoop, 7, kKeyframes);
+  RevealedScene slow(SyntheticTrajectory::kLoop, 7, kKeyframes);
   EXPECT_EQ(RunSequential(&slow, options).submaps.size(), 1u);
 }
 
@@ -428,11 +366,11 @@ struct Comparison {
 Comparison Compare(SyntheticTrajectory trajectory, uint64_t seed, int num_keyframes,
                    const SubmapOptions& options, bool with_scism) {
   Comparison c;
-  GrowingScene untouched(trajectory, seed, num_keyframes);
+  RevealedScene untouched(trajectory, seed, num_keyframes);
   while (!untouched.done()) untouched.Reveal();
   c.start_error = MaxPositionError(untouched.map(), untouched.truth());
 
-  GrowingScene scene(trajectory, seed, num_keyframes);
+  RevealedScene scene(trajectory, seed, num_keyframes);
   c.submaps = static_cast<int>(RunSequential(&scene, options).submaps.size());
   const Map merged_complete = CompleteAdjustment(scene.map());
   c.merged_error = MaxPositionError(scene.map(), scene.truth());
@@ -440,7 +378,7 @@ Comparison Compare(SyntheticTrajectory trajectory, uint64_t seed, int num_keyfra
   c.merged_total = TotalError(scene.map());
   c.merged_complete_total = TotalError(merged_complete);
 
-  GrowingScene scism_scene(trajectory, seed, with_scism ? num_keyframes : 2);
+  RevealedScene scism_scene(trajectory, seed, with_scism ? num_keyframes : 2);
   ScismMapperOptions scism;  // As in scism_mapper_test.
   scism.schedule.partition.min_local_keyframes = 8;
   scism.schedule.max_local_keyframes = 12;
@@ -492,7 +430,7 @@ TEST(SubmapAdjusterTest, MergedMapIsCloseToTheGroundTruth) {
 
   SubmapOptions older = TestOptions();
   older.keep_best_observed_landmarks = false;
-  GrowingScene scene(SyntheticTrajectory::kExplore, 7, kKeyframes);
+  RevealedScene scene(SyntheticTrajectory::kExplore, 7, kKeyframes);
   RunSequential(&scene, older);
   const double older_total = TotalError(scene.map());
   std::printf(
@@ -525,7 +463,7 @@ TEST(SubmapAdjusterTest, CompleteAdjustmentGainsMoreThanFromScism) {
 
 // Keyframes after a Flush: the merged map goes on growing through new submaps.
 TEST(SubmapAdjusterTest, KeyframesAfterFlushStartANewSubmap) {
-  GrowingScene scene(SyntheticTrajectory::kLoop, 3, 30);
+  RevealedScene scene(SyntheticTrajectory::kLoop, 3, 30);
   SubmapOptions options = TestOptions();
   options.max_submap_keyframes = 0;  // Only the Flush makes submaps.
   SubmapAdjuster adjuster(&scene.map(), nullptr, options);
@@ -550,8 +488,8 @@ TEST(SubmapAdjusterTest, SequentialIsDeterministic) {
   SubmapOptions options = TestOptions();
   // A non-Schur solver keeps the problem's order (see scism_mapper_test).
   options.ba.solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  GrowingScene first(SyntheticTrajectory::kLoop, 11, 36);
-  GrowingScene second(SyntheticTrajectory::kLoop, 11, 36);
+  RevealedScene first(SyntheticTrajectory::kLoop, 11, 36);
+  RevealedScene second(SyntheticTrajectory::kLoop, 11, 36);
   const RunResult a = RunSequential(&first, options);
   const RunResult b = RunSequential(&second, options);
   EXPECT_TRUE(BitwiseEqual(first.map(), second.map()));
@@ -567,7 +505,7 @@ TEST(SubmapAdjusterTest, SequentialIsDeterministic) {
     EXPECT_EQ(a.transitions[t].keyframes, b.transitions[t].keyframes);
     EXPECT_EQ(a.transitions[t].landmarks, b.transitions[t].landmarks);
   }
-  GrowingScene untouched(SyntheticTrajectory::kLoop, 11, 36);
+  RevealedScene untouched(SyntheticTrajectory::kLoop, 11, 36);
   while (!untouched.done()) untouched.Reveal();
   EXPECT_FALSE(BitwiseEqual(first.map(), untouched.map()));
 }
@@ -576,7 +514,7 @@ TEST(SubmapAdjusterTest, SequentialIsDeterministic) {
 // background. The result is as sane as the sequential one.
 TEST(SubmapAdjusterTest, ThreadedGivesASaneMergedMap) {
   constexpr int kKeyframes = 48;
-  GrowingScene scene(SyntheticTrajectory::kExplore, 13, kKeyframes);
+  RevealedScene scene(SyntheticTrajectory::kExplore, 13, kKeyframes);
   const SubmapOptions options = TestOptions();
   std::mutex mutex;
   RunResult run;
@@ -595,7 +533,7 @@ TEST(SubmapAdjusterTest, ThreadedGivesASaneMergedMap) {
     std::lock_guard<std::mutex> lock(mutex);
     run = CollectResult(adjuster);
   }
-  GrowingScene sequential(SyntheticTrajectory::kExplore, 13, kKeyframes);
+  RevealedScene sequential(SyntheticTrajectory::kExplore, 13, kKeyframes);
   RunSequential(&sequential, options);
   const double error = MaxPositionError(scene.map(), scene.truth());
   const double sequential_error = MaxPositionError(sequential.map(), sequential.truth());
