@@ -138,7 +138,11 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
   lock.lock();
   if (options_.threaded_mapping && options_.wait_for_mapper) {
-    queue_changed_.wait(lock, [this] { return queue_.size() < 3; });
+    // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
+    // an adjuster's own threads (which do not signal queue_changed_: poll those).
+    while (queue_.size() >= 3 || adjuster_->KeyframesBehind() >= 2) {
+      queue_changed_.wait_for(lock, std::chrono::milliseconds(2));
+    }
   }
 
   // Transforms from every keyframe into the latest one, once per frame (not per point).

@@ -79,8 +79,9 @@ struct SlamOptions {
   // Map new keyframes (search, triangulation, bundle adjustment) in a thread of their own, as
   // PTAM does; false maps them right after the frame that made them (deterministic).
   bool threaded_mapping = false;
-  // With threaded_mapping: before tracking a frame, wait while three keyframes are queued, so
-  // that an offline run (frames faster than real time) never loses keyframes to a busy
+  // With threaded_mapping: before tracking a frame, wait while three keyframes are queued (or
+  // two wait for a threaded adjuster's foreground adjustment, MapAdjuster::KeyframesBehind),
+  // so that an offline run (frames faster than real time) never loses keyframes to a busy
   // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
   bool wait_for_mapper = true;
   // PTAM's adjustments (frontend/ptam_adjuster.h), when no adjuster factory is given.

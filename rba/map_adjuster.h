@@ -55,6 +55,10 @@ class MapAdjuster {
   virtual void Flush() = 0;
   // Read after Flush (or, with a mutex, while holding it).
   virtual MapAdjusterStats stats() const = 0;
+  // Keyframes announced that no foreground adjustment has started on yet: nonzero only for an
+  // adjuster with threads of its own (with a mutex, call it holding the mutex). An offline
+  // caller may hold new frames back while it grows, as it would for its own queue.
+  virtual int KeyframesBehind() const { return 0; }
 };
 
 // Builds an adjuster on `map`; `map_mutex` is null for a sequential one (see above).

@@ -25,6 +25,7 @@ class ScismMapAdjuster : public MapAdjuster {
   // mapping "scism"; local_ms and bulk_ms: each local and bulk adjustment; limbo_count and
   // excluded_measurements: the mapper's (ScismStats).
   MapAdjusterStats stats() const override;
+  int KeyframesBehind() const override { return mapper_.keyframes_waiting(); }
 
   const ScismMapper& mapper() const { return mapper_; }
 

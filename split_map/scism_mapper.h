@@ -79,6 +79,10 @@ class ScismMapper {
   // Threaded: waits until no adjustment is running or queued (see above). Sequential: no-op.
   void Flush();
 
+  // Threaded, with *map_mutex held: keyframes announced since the running local request was
+  // built (they wait for the next local adjustment). Sequential: 0.
+  int keyframes_waiting() const { return options_.threaded ? keyframes_since_local_built_ : 0; }
+
   // Threaded: read them after Flush (or with *map_mutex held).
   const ScismStats& stats() const { return stats_; }
   const ScismSchedule& schedule() const { return schedule_; }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <memory>
 #include <mutex>
 
@@ -108,6 +109,33 @@ TEST(ScismMapAdjusterTest, WithAMutexItAdjustsInItsOwnThreads) {
   const double start_rms = ComputeReprojectionStats(scene.start(), &inliers).rms_px;
   const double final_rms = ComputeReprojectionStats(scene.map()).rms_px;
   EXPECT_LT(final_rms, 0.5 * start_rms) << "start " << start_rms << " px";
+}
+
+// A burst of keyframes announced while the local thread works: they are counted as waiting
+// (what an offline frontend holds its frames back on), and none is left after Flush.
+TEST(ScismMapAdjusterTest, KeyframesBehindCountsTheBurstUntilFlush) {
+  test::GrowingScene scene(SceneOptions(), /*perturb_seed=*/21);
+  std::mutex mutex;
+  auto adjuster = std::make_unique<ScismMapAdjuster>(&scene.map(), &mutex, MapperOptions());
+  int most_behind = 0;
+  while (!scene.done()) {
+    KeyframeId k;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      k = scene.Reveal();
+    }
+    adjuster->OnKeyframeAdded(k);
+    std::lock_guard<std::mutex> lock(mutex);
+    most_behind = std::max(most_behind, adjuster->KeyframesBehind());
+  }
+  EXPECT_GT(most_behind, 0);
+  adjuster->Flush();
+  std::lock_guard<std::mutex> lock(mutex);
+  EXPECT_EQ(adjuster->KeyframesBehind(), 0);
+  // Sequential adjusters are never behind.
+  test::GrowingScene other(SceneOptions(), /*perturb_seed=*/21);
+  ScismMapAdjuster sequential(&other.map(), nullptr, MapperOptions());
+  EXPECT_EQ(sequential.KeyframesBehind(), 0);
 }
 
 }  // namespace
