@@ -7,7 +7,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build-tsan"
 # Each entry: test binary and the gtest filter of its tests that start threads (the others run
 # single-threaded, where ThreadSanitizer has nothing to check).
-runs=("scism_mapper_test:*Threaded*" "scism_adjuster_test:*Mutex*" "submap_adjuster_test:*Threaded*"
+runs=("scism_mapper_test:*Threaded*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
       "map_adjuster_test:*Mutex*")
 tests=()
 for run in "${runs[@]}"; do tests+=("${run%%:*}"); done
