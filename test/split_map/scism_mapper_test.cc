@@ -14,6 +14,7 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/synthetic_scene.h"
 #include "split_map/scism_schedule.h"
+#include "test/support/map_compare.h"
 #include "test/support/revealed_scene.h"
 
 namespace rba {
@@ -228,24 +229,7 @@ TEST(ScismMapperTest, RetainingBulkMeasurementsNarrowsTheGap) {
   EXPECT_LT(error[1], error[0]);
 }
 
-bool BitwiseEqual(const Map& a, const Map& b) {
-  if (a.num_keyframes() != b.num_keyframes() || a.num_landmarks() != b.num_landmarks()) {
-    return false;
-  }
-  for (KeyframeId k = 0; k < a.num_keyframes(); ++k) {
-    if (std::memcmp(a.keyframe(k).twist_parent_keyframe.data(),
-                    b.keyframe(k).twist_parent_keyframe.data(), 6 * sizeof(double)) != 0) {
-      return false;
-    }
-  }
-  for (LandmarkId i = 0; i < a.num_landmarks(); ++i) {
-    if (std::memcmp(a.landmark(i).position.data(), b.landmark(i).position.data(),
-                    3 * sizeof(double)) != 0) {
-      return false;
-    }
-  }
-  return true;
-}
+using test::BitwiseEqual;
 
 TEST(ScismMapperTest, SequentialIsDeterministic) {
   RevealedScene first(SyntheticTrajectory::kLoop, 11, 40);
