@@ -54,6 +54,13 @@ bool ScismOptions::Check(std::string* error) const {
     }
     return false;
   }
+  if (min_retained_bulk_observations < 1) {
+    if (error != nullptr) {
+      *error = "min_retained_bulk_observations must be >= 1, got " +
+               std::to_string(min_retained_bulk_observations);
+    }
+    return false;
+  }
   if (min_keyframe_measurements < 0) {
     if (error != nullptr) {
       *error = "min_keyframe_measurements must be >= 0, got " +
@@ -220,6 +227,10 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
     // with those landmarks and every bulk keyframe held at their current values.
     const std::vector<char> in_local = Flags(map.num_keyframes(), partition_.local_keyframes);
     std::vector<LandmarkId> constant;
+    std::vector<int> bulk_seen(map.num_landmarks(), 0);
+    for (const Measurement& z : map.measurements()) {
+      if (!z.outlier && !in_local[z.keyframe]) ++bulk_seen[z.landmark];
+    }
     auto retain = [&](size_t m) {
       const Measurement& z = map.measurements()[m];
       if (z.keyframe == p || !in_local[z.keyframe]) return;  // Seen from K_B: stays out.
@@ -228,6 +239,9 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
       if (in_local[landmark.reference] && landmark.reference != p && !bulk_landmark[z.landmark]) {
         return;
       }
+      // A landmark that the bulk has barely seen is no anchor: held constant at a poor depth
+      // it drags the local map's scale (by 30 % through a sharp turn, rba_scism_turn).
+      if (bulk_seen[z.landmark] < options_.min_retained_bulk_observations) return;
       local_.selection.measurements.push_back(m);
       ++per_keyframe[z.keyframe];
       constant.push_back(z.landmark);

@@ -88,6 +88,9 @@ struct ScismOptions {
   // (section 7.3) found to preserve the scale better, at the price of conditional independence:
   // the local result then depends on the bulk's values when the request was built.
   bool retain_bulk_measurements = false;
+  // With retain_bulk_measurements: only landmarks measured from at least this many bulk
+  // keyframes are retained (held constant, a poorly seen one would drag the local scale). >= 1.
+  int min_retained_bulk_observations = 5;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;

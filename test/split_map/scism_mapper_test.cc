@@ -223,7 +223,7 @@ TEST(ScismMapperTest, RetainingBulkMeasurementsNarrowsTheGap) {
               << 100 * gap[retain] << " %), max position error " << error[retain]
               << " m, excluded at the end " << excluded.size();
   }
-  // Measured (seed 7): gap 85 % excluded, 19 % retained; max position error 0.12 m and 0.039 m
+  // Measured (seed 7): gap 85 % excluded, 19 % retained; max position error 0.12 m and 0.038 m
   // (a complete adjustment: 0.039 m).
   EXPECT_LT(gap[1], 0.4 * gap[0]);
   EXPECT_LT(error[1], error[0]);

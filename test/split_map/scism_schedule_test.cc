@@ -360,6 +360,10 @@ TEST(ScismScheduleTest, OptionsCheck) {
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "max_rebuilt_local_keyframes must be >= 0, got -1");
   options = ScismOptions();
+  options.min_retained_bulk_observations = 0;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "min_retained_bulk_observations must be >= 1, got 0");
+  options = ScismOptions();
   options.min_keyframe_measurements = -1;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "min_keyframe_measurements must be >= 0, got -1");
