@@ -35,6 +35,32 @@ Partition PartitionAt(const Map& map, KeyframeId p) {
   return ComputePartition(map, p, options);
 }
 
+// ScismOptions::retain_local_measurements: the crossing measurements that involve a bulk
+// parameter (seen from a keyframe of K_B other than p, or of an X_B landmark) join the bulk
+// problem, with the other parameters they involve held: the keyframes of K_L below p and the
+// landmarks outside X_B. (p itself is free: its twist enters a chain that climbs above it.)
+void RetainCrossingInBulk(const Map& map, const Partition& partition,
+                          ProblemSelection* selection) {
+  const KeyframeId p = partition.partition_keyframe;
+  const std::vector<char> in_bulk = Flags(map.num_keyframes(), partition.bulk_keyframes);
+  const std::vector<char> bulk_landmark = Flags(map.num_landmarks(), partition.bulk_landmarks);
+  std::vector<LandmarkId> constant;
+  for (size_t m : partition.crossing_measurements) {
+    const Measurement& z = map.measurements()[m];
+    const bool seen_from_bulk = in_bulk[z.keyframe] && z.keyframe != p;
+    if (!seen_from_bulk && !bulk_landmark[z.landmark]) continue;
+    selection->measurements.push_back(m);
+    if (!bulk_landmark[z.landmark]) constant.push_back(z.landmark);
+  }
+  std::sort(selection->measurements.begin(), selection->measurements.end());
+  std::sort(constant.begin(), constant.end());
+  constant.erase(std::unique(constant.begin(), constant.end()), constant.end());
+  selection->constant_landmarks = std::move(constant);
+  for (KeyframeId k : partition.local_keyframes) {
+    if (k != p) selection->constant_keyframes.push_back(k);
+  }
+}
+
 }  // namespace
 
 bool ScismOptions::Check(std::string* error) const {
@@ -149,6 +175,9 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
     bulk_ = AdjustmentRequest();
     bulk_.kind = AdjustmentRequest::kBulk;
     bulk_.selection = BulkSelection(map, partition_);
+    if (options_.retain_local_measurements) {
+      RetainCrossingInBulk(map, partition_, &bulk_.selection);
+    }
     // As in the local problem: a bulk keyframe that the bulk's measurements barely see (p and
     // its neighbours, whose measurements are mostly local or crossing) is held, not slid.
     std::vector<int> per_keyframe(map.num_keyframes(), 0);
@@ -158,15 +187,17 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
         bulk_.selection.constant_keyframes.push_back(k);
       }
     }
+    std::sort(bulk_.selection.constant_keyframes.begin(),
+              bulk_.selection.constant_keyframes.end());
     bulk_.keyframes = partition_.bulk_keyframes;
     bulk_.landmarks = partition_.bulk_landmarks;
     bulk_.partition_keyframe = p;
     bulk_.id = next_id_++;
     bulk_running_ = true;
     bulk_ever_ran_ = true;
-    limbo_keyframes_.clear();
-    limbo_landmarks_.clear();
-    limbo_measurements_.clear();
+    // Limbo empties into the bulk request (and the crossing measurements it retains leave
+    // the excluded ones).
+    ReassignOutsideLocal(map);
     requests.push_back(bulk_);
   }
   requests.push_back(local_);

@@ -29,6 +29,8 @@
 //     partition is rebuilt with no bulk running (cases 3 and 4), unless they still cross it;
 //   - pending: added to the map since the running local request was built; the next
 //     OnLocalFinished assigns them.
+// (With ScismOptions::retain_bulk_measurements or retain_local_measurements, a crossing
+// measurement that a running request retains is in that request, or in both, not excluded.)
 // Limbo keyframes and landmarks are, likewise, those of K_B and X_B outside the running bulk.
 //
 // The four cases of OnLocalFinished (n is the newest keyframe, |K_L|max = max_local_keyframes):
@@ -88,6 +90,15 @@ struct ScismOptions {
   // (section 7.3) found to preserve the scale better, at the price of conditional independence:
   // the local result then depends on the bulk's values when the request was built.
   bool retain_bulk_measurements = false;
+  // Off (the paper's SCISM): the bulk problem holds Z_B only. On: the crossing measurements
+  // that involve a bulk parameter (local landmarks seen from bulk keyframes, bulk landmarks
+  // seen from the local map) join it, with the local keyframes below p and the landmarks
+  // outside X_B held at their values when the request was built. With
+  // retain_bulk_measurements too, each problem minimises every measurement that involves its
+  // parameters with the other's held: block coordinate descent on the complete cost, which a
+  // complete adjustment then barely lowers (Fig. 12b). Conditional independence is given up as
+  // with retain_bulk_measurements; the two still never optimise the same parameter.
+  bool retain_local_measurements = false;
   // With retain_bulk_measurements: only landmarks measured from at least this many bulk
   // keyframes are retained (held constant, a poorly seen one would drag the local scale). >= 1.
   int min_retained_bulk_observations = 5;

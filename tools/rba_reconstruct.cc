@@ -66,6 +66,11 @@ DEFINE_bool(retain_bulk_measurements, false,
             "--mapping=scism: keep the local map's measurements of bulk landmarks in the local "
             "problem, the bulk held constant (the paper's remedy for scale drift; the two "
             "problems are then no longer conditionally independent).");
+DEFINE_bool(retain_local_measurements, false,
+            "--mapping=scism: keep the measurements that cross the partition and involve bulk "
+            "parameters in the bulk problem, the local map held constant (with "
+            "--retain_bulk_measurements: each problem minimises every measurement of its "
+            "parameters, the other's held; no longer conditionally independent).");
 DEFINE_int32(bulk_every, 1,
              "--mapping=scism without --threaded_mapping: a bulk adjustment counts as finished "
              "after this many local ones (the sequential stand-in for a bulk that takes longer).");
@@ -138,6 +143,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.sequential_bulk_locals = FLAGS_bulk_every;
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
     scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
+    scism.schedule.retain_local_measurements = FLAGS_retain_local_measurements;
     scism.schedule.max_rebuilt_local_keyframes = FLAGS_local_rebuild_max_keyframes;
     if (!scism.Check(error)) return false;
     *factory = [scism](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {

@@ -36,26 +36,34 @@ ScismMapperOptions TestOptions(bool threaded) {
   return options;
 }
 
-// Every inlier measurement is in exactly one of the schedule's sets (nothing lost).
+// Every inlier measurement is in exactly one of the schedule's sets (nothing lost), except
+// that with retention a crossing measurement may be in both running requests.
 void ExpectNoMeasurementLost(const Map& map, const ScismSchedule& schedule) {
   std::vector<int> count(map.num_measurements(), 0);
-  auto add = [&](const std::vector<size_t>& list) {
+  std::vector<int> in_requests(map.num_measurements(), 0);
+  auto add = [&](const std::vector<size_t>& list, std::vector<int>* counts) {
     for (size_t m : list) {
-      ASSERT_LT(m, count.size());
-      ++count[m];
+      ASSERT_LT(m, counts->size());
+      ++(*counts)[m];
     }
   };
   ASSERT_TRUE(schedule.local_running());
-  add(schedule.local_request().selection.measurements);
-  if (schedule.bulk_running()) add(schedule.bulk_request().selection.measurements);
-  add(schedule.limbo_measurements());
-  add(schedule.excluded());
-  add(schedule.pending_measurements());
+  add(schedule.local_request().selection.measurements, &in_requests);
+  if (schedule.bulk_running()) add(schedule.bulk_request().selection.measurements, &in_requests);
+  add(schedule.limbo_measurements(), &count);
+  add(schedule.excluded(), &count);
+  add(schedule.pending_measurements(), &count);
+  const bool retains = schedule.options().retain_bulk_measurements ||
+                       schedule.options().retain_local_measurements;
   size_t lost = 0;
+  size_t twice = 0;
   for (size_t m = 0; m < map.num_measurements(); ++m) {
-    if (!map.measurements()[m].outlier && count[m] != 1) ++lost;
+    if (map.measurements()[m].outlier) continue;
+    if (count[m] + std::min(in_requests[m], 1) != 1) ++lost;
+    if (in_requests[m] > 1) ++twice;
   }
   EXPECT_EQ(lost, 0u);
+  if (!retains) EXPECT_EQ(twice, 0u);
 }
 
 // Sum of squared reprojection errors (pixels^2) over the given measurements.
@@ -204,29 +212,34 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
 
 // The paper's remedy (section 7.3): the local map keeps its measurements of bulk landmarks,
 // the bulk held constant. The map as SCISM leaves it is then much closer to its complete
-// adjustment over every inlier, crossing measurements included.
-TEST(ScismMapperTest, RetainingBulkMeasurementsNarrowsTheGap) {
-  double gap[2], error[2];
-  for (int retain = 0; retain < 2; ++retain) {
+// adjustment over every inlier, crossing measurements included; closer still when the bulk
+// problem keeps the crossing measurements of its parameters too (the local map held), so that
+// each problem minimises every measurement of its parameters.
+TEST(ScismMapperTest, RetainingCrossingMeasurementsNarrowsTheGap) {
+  const char* names[3] = {"excluded", "retained locally", "retained in both"};
+  double gap[3], error[3];
+  for (int variant = 0; variant < 3; ++variant) {
     RevealedScene scene(SyntheticTrajectory::kExplore, 7, kNumKeyframes);
     ScismMapperOptions options = TestOptions(false);
-    options.schedule.retain_bulk_measurements = retain == 1;
+    options.schedule.retain_bulk_measurements = variant >= 1;
+    options.schedule.retain_local_measurements = variant == 2;
     ScismStats stats;
     std::vector<size_t> excluded;
     RunSequential(&scene, options, &stats, &excluded);
     const std::vector<size_t> all = Inliers(scene.map(), {});
     const double complete = Cost(CompleteAdjustment(scene.map(), all), all);
-    gap[retain] = Cost(scene.map(), all) / complete - 1.0;
-    error[retain] = MaxPositionError(scene.map(), scene.truth());
-    LOG(INFO) << (retain ? "retained" : "excluded") << ": cost over every inlier "
-              << Cost(scene.map(), all) << ", complete " << complete << " (gap "
-              << 100 * gap[retain] << " %), max position error " << error[retain]
-              << " m, excluded at the end " << excluded.size();
+    gap[variant] = Cost(scene.map(), all) / complete - 1.0;
+    error[variant] = MaxPositionError(scene.map(), scene.truth());
+    LOG(INFO) << names[variant] << ": cost over every inlier " << Cost(scene.map(), all)
+              << ", complete " << complete << " (gap " << 100 * gap[variant]
+              << " %), max position error " << error[variant] << " m, excluded at the end "
+              << excluded.size();
   }
-  // Measured (seed 7): gap 85 % excluded, 19 % retained; max position error 0.12 m and 0.038 m
-  // (a complete adjustment: 0.039 m).
+  // Measured (seed 7): gap 85 % excluded, 19 % retained locally; max position error 0.12 m
+  // and 0.038 m (a complete adjustment: 0.039 m).
   EXPECT_LT(gap[1], 0.4 * gap[0]);
   EXPECT_LT(error[1], error[0]);
+  EXPECT_LT(gap[2], gap[1]);
 }
 
 using test::BitwiseEqual;

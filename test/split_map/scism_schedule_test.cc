@@ -515,5 +515,108 @@ TEST(ScismScheduleTest, RequestsAreValidAdjustments) {
   EXPECT_GT(counts.bulk_starts, 0);
 }
 
+// The parameters a request optimises: its keyframes and landmarks that are not held (for a
+// local request, p aside).
+void Optimised(const AdjustmentRequest& request, std::set<KeyframeId>* keyframes,
+               std::set<LandmarkId>* landmarks) {
+  const Ids& held = request.selection.constant_keyframes;
+  for (KeyframeId k : request.keyframes) {
+    if (!Contains(held, k) &&
+        !(request.kind == AdjustmentRequest::kLocal && k == request.partition_keyframe)) {
+      keyframes->insert(k);
+    }
+  }
+  const std::vector<LandmarkId>& fixed = request.selection.constant_landmarks;
+  for (LandmarkId i : request.landmarks) {
+    if (!std::binary_search(fixed.begin(), fixed.end(), i)) landmarks->insert(i);
+  }
+}
+
+// With both retentions, each crossing measurement that involves a parameter of a problem joins
+// that problem, the other side's parameters held; the two problems still optimise disjoint
+// parameters, nothing is lost, and every request is a valid adjustment.
+TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
+  GrowingScene scene(30, 5);
+  Map& map = scene.map();
+  ScismOptions options;
+  options.partition.min_local_keyframes = 6;
+  options.max_local_keyframes = 8;
+  options.retain_bulk_measurements = true;
+  options.retain_local_measurements = true;
+  options.min_retained_bulk_observations = 1;
+  ScismSchedule schedule(options);
+  BundleAdjusterOptions adjuster;
+  adjuster.solver.max_num_iterations = 2;
+  int bulk_starts = 0;
+  size_t retained_in_bulk = 0;
+  auto check = [&](const std::vector<AdjustmentRequest>& requests) {
+    for (const AdjustmentRequest& request : requests) {
+      AdjustmentSummary summary;
+      std::string error;
+      ASSERT_TRUE(Adjust(adjuster, request.selection, &map, &summary, &error)) << error;
+      EXPECT_EQ(summary.num_residuals, static_cast<int>(request.selection.measurements.size()));
+      if (request.kind != AdjustmentRequest::kBulk) continue;
+      // A fresh bulk: Z_B plus the crossing measurements that see a bulk keyframe (p aside) or
+      // a bulk landmark; the local keyframes below p and the other landmarks held.
+      ++bulk_starts;
+      const Partition& partition = schedule.partition();
+      const KeyframeId p = partition.partition_keyframe;
+      Indices expected = partition.bulk_measurements;
+      for (size_t m : partition.crossing_measurements) {
+        const Measurement& z = map.measurements()[m];
+        const bool bulk_landmark = std::binary_search(
+            partition.bulk_landmarks.begin(), partition.bulk_landmarks.end(), z.landmark);
+        if ((Contains(partition.bulk_keyframes, z.keyframe) && z.keyframe != p) ||
+            bulk_landmark) {
+          expected.push_back(m);
+          ++retained_in_bulk;
+          if (!bulk_landmark) {
+            EXPECT_TRUE(std::binary_search(request.selection.constant_landmarks.begin(),
+                                           request.selection.constant_landmarks.end(),
+                                           z.landmark));
+          }
+        }
+      }
+      std::sort(expected.begin(), expected.end());
+      EXPECT_EQ(request.selection.measurements, expected);
+      for (KeyframeId k : partition.local_keyframes) {
+        if (k != p) EXPECT_TRUE(Contains(request.selection.constant_keyframes, k)) << k;
+      }
+    }
+    // Disjoint parameters; every inlier in a request or in exactly one of the other sets.
+    std::set<KeyframeId> local_keyframes, bulk_keyframes;
+    std::set<LandmarkId> local_landmarks, bulk_landmarks;
+    Optimised(schedule.local_request(), &local_keyframes, &local_landmarks);
+    if (schedule.bulk_running()) {
+      Optimised(schedule.bulk_request(), &bulk_keyframes, &bulk_landmarks);
+    }
+    for (KeyframeId k : local_keyframes) EXPECT_FALSE(bulk_keyframes.count(k)) << k;
+    for (LandmarkId i : local_landmarks) EXPECT_FALSE(bulk_landmarks.count(i)) << i;
+    std::vector<int> count(map.num_measurements(), 0);
+    std::vector<char> requested(map.num_measurements(), 0);
+    for (size_t m : schedule.local_request().selection.measurements) requested[m] = 1;
+    if (schedule.bulk_running()) {
+      for (size_t m : schedule.bulk_request().selection.measurements) requested[m] = 1;
+    }
+    for (const Indices* list : {&schedule.limbo_measurements(), &schedule.excluded(),
+                                &schedule.pending_measurements()}) {
+      for (size_t m : *list) ++count[m];
+    }
+    for (size_t m = 0; m < map.num_measurements(); ++m) {
+      if (!map.measurements()[m].outlier) EXPECT_EQ(count[m] + requested[m], 1) << m;
+    }
+  };
+  schedule.OnKeyframeAdded(map, scene.Reveal());
+  check(schedule.OnKeyframeAdded(map, scene.Reveal()));
+  for (int step = 0; !scene.done(); ++step) {
+    SCOPED_TRACE("step " + std::to_string(step));
+    schedule.OnKeyframeAdded(map, scene.Reveal());
+    if (schedule.bulk_running() && step % 3 == 2) schedule.OnBulkFinished(map);
+    check(schedule.OnLocalFinished(map));
+  }
+  EXPECT_GT(bulk_starts, 2);
+  EXPECT_GT(retained_in_bulk, 0u);
+}
+
 }  // namespace
 }  // namespace rba
