@@ -78,18 +78,29 @@ for part in "${parts[@]}"; do
   fig12b)
     # Total cost (every inlier, crossing measurements included) as SCISM leaves the map, and
     # after a complete adjustment of a copy, every 10 keyframes; sequential (deterministic).
+    # Variants: the paper's (crossing measurements excluded), retained in the local problem
+    # (section 7.3), retained in both problems. Two runs at a time (2 cores).
     long="$(render long 3000)"
-    for variant in excluded retained; do
-      extra=""; [ $variant = retained ] && extra="--retain_bulk_measurements"
+    variants=(excluded retained both)
+    for variant in "${variants[@]}"; do
+      case $variant in
+        excluded) extra="" ;;
+        retained) extra="--retain_bulk_measurements" ;;
+        both) extra="--retain_bulk_measurements --retain_local_measurements" ;;
+      esac
       reconstruct fig12b_$variant "$long" --mapping=scism --last_frame=1500 --bulk_every=4 \
-        --checkpoint_every=10 $tree $extra
+        --checkpoint_every=10 $tree $extra &
+      [ $variant = retained ] && wait
+    done
+    wait
+    for variant in "${variants[@]}"; do
       cp "$work/fig12b_$variant/checkpoints.csv" "$results/fig12b_$variant.csv"
     done
     "$bin/rba_plot" --out="$results/fig12b.svg" --title="Total reprojection cost (Fig. 12b)" \
-      --x=keyframes --series="scism:$results/fig12b_excluded.csv,scism retained:$results/fig12b_retained.csv" \
+      --x=keyframes --series="scism:$results/fig12b_excluded.csv,retained locally:$results/fig12b_retained.csv,retained in both:$results/fig12b_both.csv" \
       --panels="total_cost+complete_cost;gap_percent" --y_labels="cost;gap %" --markers
-    header; summary fig12b_excluded; summary fig12b_retained
-    for variant in excluded retained; do
+    header; for variant in "${variants[@]}"; do summary fig12b_$variant; done
+    for variant in "${variants[@]}"; do
       echo "$variant: gap % at each checkpoint:" \
         "$(awk -F, 'NR > 1 {printf "%s:%.2f ", $1, $6}' "$results/fig12b_$variant.csv")"
     done
@@ -103,13 +114,15 @@ for part in "${parts[@]}"; do
     for mapping in scism full; do
       reconstruct table1_$mapping "$long" --mapping=$mapping --threaded_mapping --last_frame=1500 $tree
     done
+    reconstruct table1_scism_both "$long" --mapping=scism --threaded_mapping --last_frame=1500 $tree \
+      --retain_bulk_measurements --retain_local_measurements
     reconstruct table1_submap "$long" --mapping=submap --last_frame=1500 $tree
-    header; summary table1_scism; summary table1_submap; summary table1_full
-    for run in table1_scism table1_submap table1_full; do
+    header; summary table1_scism; summary table1_scism_both; summary table1_submap; summary table1_full
+    for run in table1_scism table1_scism_both table1_submap table1_full; do
       echo "$run: adjustment ms mean and max" \
         "$(awk -F, 'NR > 1 {s += $3; n++; if ($3 > m) m = $3} END {print s / n, m}' "$work/$run/adjustments.csv")"
     done
-    for run in table1_scism table1_submap; do
+    for run in table1_scism table1_scism_both table1_submap; do
       echo "$run: submaps $(field $run submaps), bulk/join adjustments $(field $run bulk_ba_count)"
     done
     ;;
@@ -121,21 +134,24 @@ for part in "${parts[@]}"; do
       --csv="$results/fig12c.csv" | tee "$work/fig12c.out"
     "$bin/rba_plot" --out="$results/fig12c.svg" --title="Keyframe spacing through a 90-degree turn (Fig. 12c)" \
       --x=first_keyframe --x_label="first keyframe of the window (turn at 57-63)" \
-      --series="run:$results/fig12c.csv" --panels="full_spacing+scism_spacing+scism_retained_spacing" \
+      --series="run:$results/fig12c.csv" --panels="full_spacing+scism_spacing+scism_retained_spacing+scism_both_spacing" \
       --y_labels="spacing / truth (first window = 1)" --markers
     ;;
   real)
     desk="$data/vamr/desk_checkerboard_736"
-    for mapping in ptam full scism; do
-      reconstruct real_desk_$mapping "$desk" --mapping=$mapping
+    for mapping in ptam full scism scism_both; do
+      flags="--mapping=$mapping"
+      [ $mapping = scism_both ] &&
+        flags="--mapping=scism --retain_bulk_measurements --retain_local_measurements"
+      reconstruct real_desk_$mapping "$desk" $flags
       "$bin/rba_reconstruct" --dataset=kitti --path="$data/kitti/odometry_06_first51" \
-        --out="$work/real_kitti_$mapping" --progress=false --mapping=$mapping \
+        --out="$work/real_kitti_$mapping" --progress=false $flags \
         --keyframe_min_frames=1 --coarse_radius=80 --fine_radius=16 --keyframe_search_budget=0 \
         > "$work/real_kitti_$mapping.log" 2>&1
     done
     header
-    for mapping in ptam full scism; do summary real_desk_$mapping; done
-    for mapping in ptam full scism; do summary real_kitti_$mapping; done
+    for mapping in ptam full scism scism_both; do summary real_desk_$mapping; done
+    for mapping in ptam full scism scism_both; do summary real_kitti_$mapping; done
     ;;
   *) echo "unknown part '$part' (fig12a fig12b table1 fig12c real)" >&2; exit 1 ;;
   esac

@@ -1,5 +1,6 @@
 // rba_scism_turn: scale drift through a sharp 90-degree turn (the paper's Fig. 12c), SCISM
-// against a complete adjustment at every keyframe, on a synthetic L-shaped corridor
+// (crossing measurements excluded, retained in the local problem, retained in both) against a
+// complete adjustment at every keyframe, on a synthetic L-shaped corridor
 // (rba/synthetic_scene.h, kTurn90) revealed keyframe by keyframe as a frontend grows its map.
 // Prints, per window of keyframes, the keyframe spacing relative to the ground truth's
 // (normalised to the first window, so 1 means no drift since the start) and writes it as CSV.
@@ -52,7 +53,8 @@ Run RunMapping(const std::string& name) {
     scism.ba = ba;
     scism.schedule.partition.min_local_keyframes = FLAGS_min_local;
     scism.schedule.max_local_keyframes = FLAGS_max_local;
-    scism.schedule.retain_bulk_measurements = name == "scism_retained";
+    scism.schedule.retain_bulk_measurements = name != "scism";
+    scism.schedule.retain_local_measurements = name == "scism_both";
     scism.sequential_bulk_locals = FLAGS_bulk_every;
     adjuster = std::make_unique<ScismMapAdjuster>(&scene.map(), nullptr, scism);
   }
@@ -83,7 +85,7 @@ int Main() {
     return 1;
   }
   std::vector<Run> runs;
-  for (const char* name : {"full", "scism", "scism_retained"}) runs.push_back(RunMapping(name));
+  for (const char* name : {"full", "scism", "scism_retained", "scism_both"}) runs.push_back(RunMapping(name));
   std::string csv = "window,first_keyframe";
   for (const Run& run : runs) csv += "," + run.name + "_spacing";
   csv += "\n";

@@ -272,12 +272,12 @@ int LocalAdjustments(const ScismMapper& mapper, std::mutex* mutex) {
 
 // Runs the threaded mapper over the whole scene, the frontend (this thread) revealing the
 // keyframes under the mutex; checks the accounting after Flush.
-void RunThreaded(RevealedScene* scene, bool paced, ScismStats* stats,
-                 std::vector<size_t>* excluded) {
+void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& options,
+                 ScismStats* stats, std::vector<size_t>* excluded) {
   RevealedScene& s = *scene;
   std::mutex mutex;
   {
-    ScismMapper mapper(&s.map(), &mutex, TestOptions(true));
+    ScismMapper mapper(&s.map(), &mutex, options);
     while (true) {
       KeyframeId k = kInvalidKeyframe;
       {
@@ -308,7 +308,7 @@ TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
   RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
-  RunThreaded(&scene, /*paced=*/true, &stats, &excluded);
+  RunThreaded(&scene, /*paced=*/true, TestOptions(true), &stats, &excluded);
   const Map& map = scene.map();
   const std::vector<size_t> held = Inliers(map, excluded);
   const double cost = Cost(map, held);
@@ -331,7 +331,7 @@ TEST(ScismMapperTest, ThreadedBurstLosesNothing) {
   RevealedScene scene(SyntheticTrajectory::kLoop, 13, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
-  RunThreaded(&scene, /*paced=*/false, &stats, &excluded);
+  RunThreaded(&scene, /*paced=*/false, TestOptions(true), &stats, &excluded);
   const std::vector<size_t> held = Inliers(scene.map(), excluded);
   const double cost = Cost(scene.map(), held);
   const double complete_cost = Cost(CompleteAdjustment(scene.map(), held), held);
@@ -339,6 +339,29 @@ TEST(ScismMapperTest, ThreadedBurstLosesNothing) {
             << stats.local_adjustments << " bulks " << stats.bulk_adjustments;
   EXPECT_LE(cost, 1.5 * complete_cost);
   EXPECT_GT(stats.local_adjustments, 0);
+}
+
+// Both retentions in threads: the two problems still optimise disjoint parameters (the
+// ThreadSanitizer run of .ci/run checks the hand-overs) and nothing is lost (RunThreaded).
+// The cost is only logged: run concurrently, the local and the bulk problem both correct the
+// crossing measurements they share, each against the other's values from before (a Jacobi
+// step), so the result varies from run to run (on this loop, 1.05 to 30 times the complete
+// adjustment's cost over every inlier, against 3 to 10 times with them excluded).
+TEST(ScismMapperTest, ThreadedWithBothRetentionsLosesNothing) {
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
+  ScismMapperOptions options = TestOptions(true);
+  options.schedule.retain_bulk_measurements = true;
+  options.schedule.retain_local_measurements = true;
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded);
+  const std::vector<size_t> all = Inliers(scene.map(), {});
+  LOG(INFO) << "threaded, both retained: cost over every inlier " << Cost(scene.map(), all)
+            << " complete " << Cost(CompleteAdjustment(scene.map(), all), all) << "; locals "
+            << stats.local_adjustments << " bulks " << stats.bulk_adjustments
+            << "; excluded at the end " << excluded.size();
+  EXPECT_GT(stats.local_adjustments, 0);
+  EXPECT_GT(stats.bulk_adjustments, 0);
 }
 
 }  // namespace
