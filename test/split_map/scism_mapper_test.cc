@@ -63,7 +63,9 @@ void ExpectNoMeasurementLost(const Map& map, const ScismSchedule& schedule) {
     if (in_requests[m] > 1) ++twice;
   }
   EXPECT_EQ(lost, 0u);
-  if (!retains) EXPECT_EQ(twice, 0u);
+  if (!retains) {
+    EXPECT_EQ(twice, 0u);
+  }
 }
 
 // Sum of squared reprojection errors (pixels^2) over the given measurements.
