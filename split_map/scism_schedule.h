@@ -96,8 +96,11 @@ struct ScismOptions {
   // outside X_B held at their values when the request was built. With
   // retain_bulk_measurements too, each problem minimises every measurement that involves its
   // parameters with the other's held: block coordinate descent on the complete cost, which a
-  // complete adjustment then barely lowers (Fig. 12b). Conditional independence is given up as
-  // with retain_bulk_measurements; the two still never optimise the same parameter.
+  // complete adjustment then barely lowers (Fig. 12b), when the two run one after the other
+  // (ScismMapper's sequential mode). Run at the same time (threaded), both correct the
+  // measurements they share against each other's old values and overshoot: no gain there.
+  // Conditional independence is given up as with retain_bulk_measurements; the two still
+  // never optimise the same parameter.
   bool retain_local_measurements = false;
   // With retain_bulk_measurements: only landmarks measured from at least this many bulk
   // keyframes are retained (held constant, a poorly seen one would drag the local scale). >= 1.
