@@ -580,7 +580,9 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
       std::sort(expected.begin(), expected.end());
       EXPECT_EQ(request.selection.measurements, expected);
       for (KeyframeId k : partition.local_keyframes) {
-        if (k != p) EXPECT_TRUE(Contains(request.selection.constant_keyframes, k)) << k;
+        if (k != p) {
+          EXPECT_TRUE(Contains(request.selection.constant_keyframes, k)) << k;
+        }
       }
     }
     // Disjoint parameters; every inlier in a request or in exactly one of the other sets.
@@ -603,7 +605,9 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
       for (size_t m : *list) ++count[m];
     }
     for (size_t m = 0; m < map.num_measurements(); ++m) {
-      if (!map.measurements()[m].outlier) EXPECT_EQ(count[m] + requested[m], 1) << m;
+      if (!map.measurements()[m].outlier) {
+        EXPECT_EQ(count[m] + requested[m], 1) << m;
+      }
     }
   };
   schedule.OnKeyframeAdded(map, scene.Reveal());
