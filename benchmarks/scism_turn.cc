@@ -85,7 +85,9 @@ int Main() {
     return 1;
   }
   std::vector<Run> runs;
-  for (const char* name : {"full", "scism", "scism_retained", "scism_both"}) runs.push_back(RunMapping(name));
+  for (const char* name : {"full", "scism", "scism_retained", "scism_both"}) {
+    runs.push_back(RunMapping(name));
+  }
   std::string csv = "window,first_keyframe";
   for (const Run& run : runs) csv += "," + run.name + "_spacing";
   csv += "\n";

@@ -93,7 +93,7 @@ struct ScismOptions {
   // Off (the paper's SCISM): the bulk problem holds Z_B only. On: the crossing measurements
   // that involve a bulk parameter (local landmarks seen from bulk keyframes, bulk landmarks
   // seen from the local map) join it, with the local keyframes below p and the landmarks
-  // outside X_B held at their values when the request was built. With
+  // outside X_B held at their values when the adjustment starts. With
   // retain_bulk_measurements too, each problem minimises every measurement that involves its
   // parameters with the other's held: block coordinate descent on the complete cost, which a
   // complete adjustment then barely lowers (Fig. 12b), when the two run one after the other
