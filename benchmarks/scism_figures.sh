@@ -76,28 +76,33 @@ for part in "${parts[@]}"; do
       "at 150-200 $(p95 "$results/fig12a_full.csv" 150 200)"
     ;;
   fig12b)
-    # Total cost (every inlier, crossing measurements included) as SCISM leaves the map, and
-    # after a complete adjustment of a copy, every 10 keyframes; sequential (deterministic).
-    # Variants: the paper's (crossing measurements excluded), retained in the local problem
-    # (section 7.3), retained in both problems. Two runs at a time (2 cores).
+    # Total cost (every inlier, crossing measurements included) as the mapping leaves the map,
+    # and after a complete adjustment of a copy, every 10 keyframes; sequential (deterministic).
+    # Variants: the paper's SCISM (crossing measurements excluded), retained in the local
+    # problem (section 7.3), retained in both problems; each with a bulk adjustment that counts
+    # as done after 4 local ones (a lagging bulk), and both retentions also with a bulk that
+    # keeps pace (done after every local one). The reference: the complete adjustment at every
+    # keyframe (full), whose gap is what the frontend's outlier flagging after each adjustment
+    # leaves. Two runs at a time (2 cores).
     long="$(render long 3000)"
-    variants=(excluded retained both)
+    variants=(excluded retained both both_every1 full)
     for variant in "${variants[@]}"; do
       case $variant in
-        excluded) extra="" ;;
-        retained) extra="--retain_bulk_measurements" ;;
-        both) extra="--retain_bulk_measurements --retain_local_measurements" ;;
+        excluded) extra="--mapping=scism --bulk_every=4" ;;
+        retained) extra="--mapping=scism --bulk_every=4 --retain_bulk_measurements" ;;
+        both) extra="--mapping=scism --bulk_every=4 --retain_bulk_measurements --retain_local_measurements" ;;
+        both_every1) extra="--mapping=scism --bulk_every=1 --retain_bulk_measurements --retain_local_measurements" ;;
+        full) extra="--mapping=full" ;;
       esac
-      reconstruct fig12b_$variant "$long" --mapping=scism --last_frame=1500 --bulk_every=4 \
-        --checkpoint_every=10 $tree $extra &
-      [ $variant = retained ] && wait
+      reconstruct fig12b_$variant "$long" --last_frame=1500 --checkpoint_every=10 $tree $extra &
+      case $variant in retained | both_every1) wait ;; esac
     done
     wait
     for variant in "${variants[@]}"; do
       cp "$work/fig12b_$variant/checkpoints.csv" "$results/fig12b_$variant.csv"
     done
     "$bin/rba_plot" --out="$results/fig12b.svg" --title="Total reprojection cost (Fig. 12b)" \
-      --x=keyframes --series="scism:$results/fig12b_excluded.csv,retained locally:$results/fig12b_retained.csv,retained in both:$results/fig12b_both.csv" \
+      --x=keyframes --series="scism:$results/fig12b_excluded.csv,retained locally:$results/fig12b_retained.csv,retained in both:$results/fig12b_both.csv,both (bulk keeps pace):$results/fig12b_both_every1.csv,full:$results/fig12b_full.csv" \
       --panels="total_cost+complete_cost;gap_percent" --y_labels="cost;gap %" --markers
     header; for variant in "${variants[@]}"; do summary fig12b_$variant; done
     for variant in "${variants[@]}"; do
