@@ -5,15 +5,15 @@
 #
 #   benchmarks/scism_figures.sh [scratch dir, default /tmp/rba_scism] [parts...]
 #
-# Parts (default: all): fig12a fig12b table1 fig12c real. Each prints the numbers that
-# BENCHMARKS.md quotes. Build first (scripts/build.sh). Long: fig12a alone takes ~15 minutes
-# on 2 cores.
+# Parts (default: all): fig12a fig12b fig12b_threaded table1 fig12c real. Each prints the
+# numbers that BENCHMARKS.md quotes. Build first (scripts/build.sh). Long: fig12a alone takes
+# ~15 minutes on 2 cores.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 work="${1:-/tmp/rba_scism}"
 shift || true
 parts=("$@")
-[ ${#parts[@]} -eq 0 ] && parts=(fig12a fig12b table1 fig12c real)
+[ ${#parts[@]} -eq 0 ] && parts=(fig12a fig12b fig12b_threaded table1 fig12c real)
 bin="$root/build/tools"
 results="$root/benchmarks/results/scism"
 data="${RBA_DATA_DIR:-$root/../shared/data}"
@@ -108,6 +108,34 @@ for part in "${parts[@]}"; do
     for variant in "${variants[@]}"; do
       echo "$variant: gap % at each checkpoint:" \
         "$(awk -F, 'NR > 1 {printf "%s:%.2f ", $1, $6}' "$results/fig12b_$variant.csv")"
+    done
+    ;;
+  fig12b_threaded)
+    # Fig. 12b as the mapping threads run: every 10 keyframes the map is copied as they have it
+    # at that moment (--checkpoint_live; the newest keyframe is then not adjusted yet) and a
+    # complete adjustment of the copy measures what they have left undone. The paper's SCISM,
+    # both retentions, the complete bulk and full; one run at a time (threaded runs differ).
+    long="$(render long 3000)"
+    variants=(scism both complete full)
+    for variant in "${variants[@]}"; do
+      case $variant in
+        scism) extra="--mapping=scism" ;;
+        both) extra="--mapping=scism --retain_bulk_measurements --retain_local_measurements" ;;
+        complete) extra="--mapping=scism --retain_bulk_measurements --complete_bulk" ;;
+        full) extra="--mapping=full" ;;
+      esac
+      reconstruct fig12b_threaded_$variant "$long" --threaded_mapping --last_frame=1500 \
+        --checkpoint_every=10 --checkpoint_live $tree $extra
+      cp "$work/fig12b_threaded_$variant/checkpoints.csv" "$results/fig12b_threaded_$variant.csv"
+    done
+    "$bin/rba_plot" --out="$results/fig12b_threaded.svg" \
+      --title="Total reprojection cost while the mapping threads run (Fig. 12b, threaded)" \
+      --x=keyframes --series="scism:$results/fig12b_threaded_scism.csv,retained in both:$results/fig12b_threaded_both.csv,complete bulk:$results/fig12b_threaded_complete.csv,full:$results/fig12b_threaded_full.csv" \
+      --panels="total_cost+complete_cost;gap_percent" --y_labels="cost;gap %" --markers
+    header; for variant in "${variants[@]}"; do summary fig12b_threaded_$variant; done
+    for variant in "${variants[@]}"; do
+      echo "$variant: gap % at each checkpoint:" \
+        "$(awk -F, 'NR > 1 {printf "%s:%.2f ", $1, $6}' "$results/fig12b_threaded_$variant.csv")"
     done
     ;;
   table1)

@@ -841,17 +841,18 @@ SlamSystem::~SlamSystem() {
 }
 
 bool SlamSystem::FinalAdjustment(AdjustmentSummary* summary, std::string* error) {
-  return CompleteAdjustment(/*write_back=*/true, summary, error);
+  return CompleteAdjustment(/*write_back=*/true, /*wait_for_mapping=*/true, summary, error);
 }
 
-bool SlamSystem::CheckpointAdjustment(AdjustmentSummary* summary, std::string* error) {
-  return CompleteAdjustment(/*write_back=*/false, summary, error);
+bool SlamSystem::CheckpointAdjustment(AdjustmentSummary* summary, std::string* error,
+                                      bool wait_for_mapping) {
+  return CompleteAdjustment(/*write_back=*/false, wait_for_mapping, summary, error);
 }
 
-bool SlamSystem::CompleteAdjustment(bool write_back, AdjustmentSummary* summary,
-                                    std::string* error) {
-  WaitForMapping();
-  std::lock_guard<std::mutex> lock(mutex_);
+bool SlamSystem::CompleteAdjustment(bool write_back, bool wait_for_mapping,
+                                    AdjustmentSummary* summary, std::string* error) {
+  if (wait_for_mapping || write_back) WaitForMapping();
+  std::unique_lock<std::mutex> lock(mutex_);
   if (!initialised_) {
     *error = "not initialised";
     return false;
@@ -861,6 +862,7 @@ bool SlamSystem::CompleteAdjustment(bool write_back, AdjustmentSummary* summary,
   const auto start = std::chrono::steady_clock::now();
   if (!write_back) {
     Map copy = map_;
+    lock.unlock();  // The copy is ours: the mapping threads may go on meanwhile.
     return Adjust(options, ProblemSelection(), &copy, summary, error);
   }
   const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);

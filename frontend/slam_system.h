@@ -138,8 +138,11 @@ class SlamSystem {
   // The same complete adjustment on a copy, the map left as it is (after the wait): the gap
   // between summary->initial_cost and final_cost is what the mapping has left undone so far.
   // For measurements during a run (the paper's Fig. 12b); with threaded mapping the wait
-  // lets every running adjustment finish first.
-  bool CheckpointAdjustment(AdjustmentSummary* summary, std::string* error);
+  // lets every running adjustment finish first, unless wait_for_mapping is false: the map is
+  // then copied as the mapping threads have it at this moment (between two of their writes),
+  // while they go on.
+  bool CheckpointAdjustment(AdjustmentSummary* summary, std::string* error,
+                            bool wait_for_mapping = true);
   // Waits for the mapping thread to map every queued keyframe and then for the adjuster to
   // finish (MapAdjuster::Flush), so that every result is in the map. The accessors below are
   // for when no frame is being processed and the mapping is idle (after this call).
@@ -204,7 +207,8 @@ class SlamSystem {
   // keyframe. With `lock` (the mapping thread), the adjuster is called with it released.
   void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock, FrameResult* result);
   void MappingLoop();
-  bool CompleteAdjustment(bool write_back, AdjustmentSummary* summary, std::string* error);
+  bool CompleteAdjustment(bool write_back, bool wait_for_mapping, AdjustmentSummary* summary,
+                          std::string* error);
   void FlagOutliersAndCull();
   KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
                                 std::vector<CornerGrid> grids) const;

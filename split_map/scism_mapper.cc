@@ -32,8 +32,18 @@ ScismOptions CheckedScheduleOptions(const ScismMapperOptions& options) {
   return options.schedule;
 }
 
-// Copies from `from` into `to` what the request optimised.
-void WriteBack(const AdjustmentRequest& request, const Map& from, Map* to) {
+// Copies from `from` into `to` what the request optimised: with complete_bulk a bulk request
+// adjusted every keyframe (but the root) and landmark of `from`, the map when it started.
+void WriteBack(const AdjustmentRequest& request, bool complete_bulk, const Map& from, Map* to) {
+  if (request.kind == AdjustmentRequest::kBulk && complete_bulk) {
+    for (KeyframeId k = 0; k < from.num_keyframes(); ++k) {
+      if (k != from.root()) to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
+    }
+    for (LandmarkId i = 0; i < from.num_landmarks(); ++i) {
+      to->mutable_position(i) = from.landmark(i).position;
+    }
+    return;
+  }
   for (KeyframeId k : request.keyframes) {
     if (request.kind == AdjustmentRequest::kLocal && k == request.partition_keyframe) continue;
     to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
@@ -200,12 +210,24 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     if (stop_) return;
     state = JobState::kRunning;
     const AdjustmentRequest request = job;
+    const int complete_bulks_at_start = complete_bulks_written_;
     Map copy = *map_;
     lock.unlock();
     int optimised = 0;
     const double ms = TimedAdjust(request.selection, &copy, &optimised);
     lock.lock();
-    WriteBack(request, copy, map_);
+    const bool complete_bulk = schedule_.options().complete_bulk;
+    if (!local) {
+      WriteBack(request, complete_bulk, copy, map_);
+      if (complete_bulk) ++complete_bulks_written_;
+    } else if (complete_bulks_written_ == complete_bulks_at_start) {
+      WriteBack(request, complete_bulk, copy, map_);
+    } else {
+      // A complete bulk replaced the local map's values since this adjustment started from
+      // them: its result is stale and dropped (the next local adjustment starts from the
+      // bulk's).
+      ++stats_.local_discarded;
+    }
     if (local) {
       ++stats_.local_adjustments;
       stats_.local_ms.push_back(ms);

@@ -18,6 +18,12 @@
 // adjustment is reported (and restarted) only when a keyframe arrived since its request was
 // built, so that the mapper is idle when the frontend is; Flush runs one more round when a bulk
 // finished after the local request was built, so that its limbo is adjusted too.
+//
+// ScismOptions::complete_bulk: the bulk request adjusts the whole map; threaded, its result
+// is written for every keyframe (but the root) and landmark that existed when it started, and
+// a local adjustment that started before that write is not written back (its values are
+// stale; ScismStats::local_discarded counts them); sequentially it adjusts the map in place
+// after the local one, like any request.
 #ifndef SPLIT_MAP_SCISM_MAPPER_H_
 #define SPLIT_MAP_SCISM_MAPPER_H_
 
@@ -48,7 +54,10 @@ struct ScismMapperOptions {
 };
 
 struct ScismStats {
-  int local_adjustments = 0;  // Completed (written back).
+  int local_adjustments = 0;  // Completed (written back, or discarded).
+  // Threaded, ScismOptions::complete_bulk: completed local adjustments whose results were
+  // dropped because a complete bulk wrote the map after they started.
+  int local_discarded = 0;
   int bulk_adjustments = 0;
   // Keyframes in limbo after each partition move (case 2), summed over the moves.
   int limbo_count = 0;
@@ -123,6 +132,7 @@ class ScismMapper {
   JobState bulk_state_ = JobState::kNone;
   int keyframes_since_local_built_ = 0;
   bool bulk_finished_since_local_built_ = false;
+  int complete_bulks_written_ = 0;  // ScismOptions::complete_bulk: bulk results written so far.
   std::thread local_thread_;
   std::thread bulk_thread_;
 };

@@ -35,6 +35,13 @@ Partition PartitionAt(const Map& map, KeyframeId p) {
   return ComputePartition(map, p, options);
 }
 
+// 0, 1, ..., the map's last keyframe.
+std::vector<KeyframeId> AllKeyframes(const Map& map) {
+  std::vector<KeyframeId> all(map.num_keyframes());
+  for (KeyframeId k = 0; k < all.size(); ++k) all[k] = k;
+  return all;
+}
+
 // ScismOptions::retain_local_measurements: the crossing measurements that involve a bulk
 // parameter (seen from a keyframe of K_B other than p, or of an X_B landmark) join the bulk
 // problem, with the other parameters they involve held: the keyframes of K_L below p and the
@@ -175,14 +182,23 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
     bulk_ = AdjustmentRequest();
     bulk_.kind = AdjustmentRequest::kBulk;
     bulk_.selection = BulkSelection(map, partition_);
-    if (options_.retain_local_measurements) {
+    if (options_.complete_bulk) {
+      // Every inlier measurement (all are assigned now: Z_L, Z_B or crossing), nothing held.
+      bulk_.selection = ProblemSelection();
+      bulk_.selection.all_measurements = false;
+      for (size_t m = 0; m < map.num_measurements(); ++m) {
+        if (!map.measurements()[m].outlier) bulk_.selection.measurements.push_back(m);
+      }
+    } else if (options_.retain_local_measurements) {
       RetainCrossingInBulk(map, partition_, &bulk_.selection);
     }
-    // As in the local problem: a bulk keyframe that the bulk's measurements barely see (p and
-    // its neighbours, whose measurements are mostly local or crossing) is held, not slid.
+    // As in the local problem: a keyframe that the bulk's measurements barely see (p and its
+    // neighbours, whose measurements are mostly local or crossing) is held, not slid.
     std::vector<int> per_keyframe(map.num_keyframes(), 0);
     for (size_t m : bulk_.selection.measurements) ++per_keyframe[map.measurements()[m].keyframe];
-    for (KeyframeId k : partition_.bulk_keyframes) {
+    const std::vector<KeyframeId> adjusted =
+        options_.complete_bulk ? AllKeyframes(map) : partition_.bulk_keyframes;
+    for (KeyframeId k : adjusted) {
       if (k != map.root() && per_keyframe[k] < options_.min_keyframe_measurements) {
         bulk_.selection.constant_keyframes.push_back(k);
       }

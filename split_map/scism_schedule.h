@@ -30,7 +30,9 @@
 //   - pending: added to the map since the running local request was built; the next
 //     OnLocalFinished assigns them.
 // (With ScismOptions::retain_bulk_measurements or retain_local_measurements, a crossing
-// measurement that a running request retains is in that request, or in both, not excluded.)
+// measurement that a running request retains is in that request, or in both, not excluded;
+// with complete_bulk, the running bulk request holds every measurement that existed when it
+// started, the local request's among them.)
 // Limbo keyframes and landmarks are, likewise, those of K_B and X_B outside the running bulk.
 //
 // The four cases of OnLocalFinished (n is the newest keyframe, |K_L|max = max_local_keyframes):
@@ -102,6 +104,20 @@ struct ScismOptions {
   // Conditional independence is given up as with retain_bulk_measurements; the two still
   // never optimise the same parameter.
   bool retain_local_measurements = false;
+  // Off: the bulk problem optimises the bulk side (with retain_local_measurements, the local
+  // map held). On: the bulk request is a complete adjustment of the map as it is when the bulk
+  // starts (every inlier measurement, nothing held but barely seen keyframes), and its result
+  // replaces the whole map as it was then, the local map's values included (ScismMapper:
+  // keyframes and landmarks added since keep their values relative to their parents and
+  // reference keyframes, so they move with them; a local adjustment that started before the
+  // bulk result was written is dropped). The local map keeps adjusting the newest keyframes
+  // in real time; the bulk, which cannot overshoot against the local map's old values (it
+  // moves them too), brings the whole map to the complete optimum of its start. Not the
+  // paper's SCISM: the bulk results do disturb the local map, and the bulk problem grows by
+  // it. The request's `keyframes` and `landmarks` still name the bulk side (the running bulk's
+  // ownership for the local requests built meanwhile). Best with retain_bulk_measurements (the
+  // local map then fits itself to the bulk's landmarks between bulk results).
+  bool complete_bulk = false;
   // With retain_bulk_measurements: only landmarks measured from at least this many bulk
   // keyframes are retained (held constant, a poorly seen one would drag the local scale). >= 1.
   int min_retained_bulk_observations = 5;

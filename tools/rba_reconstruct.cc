@@ -71,12 +71,20 @@ DEFINE_bool(retain_local_measurements, false,
             "parameters in the bulk problem, the local map held constant (with "
             "--retain_bulk_measurements: each problem minimises every measurement of its "
             "parameters, the other's held; no longer conditionally independent).");
+DEFINE_bool(complete_bulk, false,
+            "--mapping=scism: the bulk problem adjusts the whole map (every inlier "
+            "measurement, the local map free) and only its bulk side is kept; with "
+            "--retain_bulk_measurements the local map then fits itself to it (implies "
+            "--retain_local_measurements; no longer conditionally independent).");
 DEFINE_int32(bulk_every, 1,
              "--mapping=scism without --threaded_mapping: a bulk adjustment counts as finished "
              "after this many local ones (the sequential stand-in for a bulk that takes longer).");
 DEFINE_int32(checkpoint_every, 0,
              "Every this many keyframes, wait for the mapping, then measure the total cost of "
              "the map and of one complete adjustment of a copy of it (checkpoints.csv; 0: off).");
+DEFINE_bool(checkpoint_live, false,
+            "--checkpoint_every with --threaded_mapping: measure the map as the mapping threads "
+            "have it at that moment, without waiting for them to finish.");
 DEFINE_bool(stop_on_missing_image, false, "Stop at an unreadable image instead of skipping it.");
 DEFINE_bool(progress, true, "Print progress while running.");
 DEFINE_bool(verbose, false, "Print a line for every frame.");
@@ -144,6 +152,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
     scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
     scism.schedule.retain_local_measurements = FLAGS_retain_local_measurements;
+    scism.schedule.complete_bulk = FLAGS_complete_bulk;
     scism.schedule.max_rebuilt_local_keyframes = FLAGS_local_rebuild_max_keyframes;
     if (!scism.Check(error)) return false;
     *factory = [scism](Map* map, std::mutex* map_mutex) -> std::unique_ptr<MapAdjuster> {
@@ -241,7 +250,9 @@ int Run() {
     if (FLAGS_checkpoint_every > 0 && r.new_keyframe &&
         slam.map().num_keyframes() % FLAGS_checkpoint_every == 0) {
       AdjustmentSummary summary;
-      if (!slam.CheckpointAdjustment(&summary, &error)) return Fail("checkpoint: " + error);
+      if (!slam.CheckpointAdjustment(&summary, &error, !FLAGS_checkpoint_live)) {
+        return Fail("checkpoint: " + error);
+      }
       char row[256];
       std::snprintf(row, sizeof(row), "%zu,%d,%zu,%.9g,%.9g,%.6g,%.3f\n",
                     slam.map().num_keyframes(), summary.num_residuals,

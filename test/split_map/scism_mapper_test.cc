@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -54,7 +55,8 @@ void ExpectNoMeasurementLost(const Map& map, const ScismSchedule& schedule) {
   add(schedule.excluded(), &count);
   add(schedule.pending_measurements(), &count);
   const bool retains = schedule.options().retain_bulk_measurements ||
-                       schedule.options().retain_local_measurements;
+                       schedule.options().retain_local_measurements ||
+                       schedule.options().complete_bulk;
   size_t lost = 0;
   size_t twice = 0;
   for (size_t m = 0; m < map.num_measurements(); ++m) {
@@ -216,15 +218,17 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
 // the bulk held constant. The map as SCISM leaves it is then much closer to its complete
 // adjustment over every inlier, crossing measurements included; closer still when the bulk
 // problem keeps the crossing measurements of its parameters too (the local map held), so that
-// each problem minimises every measurement of its parameters.
+// each problem minimises every measurement of its parameters, or adjusts the whole map
+// (complete_bulk).
 TEST(ScismMapperTest, RetainingCrossingMeasurementsNarrowsTheGap) {
-  const char* names[3] = {"excluded", "retained locally", "retained in both"};
-  double gap[3], error[3];
-  for (int variant = 0; variant < 3; ++variant) {
+  const char* names[4] = {"excluded", "retained locally", "retained in both", "complete bulk"};
+  double gap[4], error[4];
+  for (int variant = 0; variant < 4; ++variant) {
     RevealedScene scene(SyntheticTrajectory::kExplore, 7, kNumKeyframes);
     ScismMapperOptions options = TestOptions(false);
     options.schedule.retain_bulk_measurements = variant >= 1;
     options.schedule.retain_local_measurements = variant == 2;
+    options.schedule.complete_bulk = variant == 3;
     ScismStats stats;
     std::vector<size_t> excluded;
     RunSequential(&scene, options, &stats, &excluded);
@@ -237,11 +241,14 @@ TEST(ScismMapperTest, RetainingCrossingMeasurementsNarrowsTheGap) {
               << " %), max position error " << error[variant] << " m, excluded at the end "
               << excluded.size();
   }
-  // Measured (seed 7): gap 85 % excluded, 19 % retained locally; max position error 0.12 m
-  // and 0.038 m (a complete adjustment: 0.039 m).
+  // Measured (seed 7): gap 85 % excluded, 19 % retained locally, 0.53 % retained in both;
+  // max position error 0.12 m, 0.038 m and 0.029 m (a complete adjustment: 0.039 m).
   EXPECT_LT(gap[1], 0.4 * gap[0]);
   EXPECT_LT(error[1], error[0]);
   EXPECT_LT(gap[2], gap[1]);
+  // Sequentially a complete bulk runs after the local adjustment on the same map, so the map is
+  // its complete adjustment but for what the local adjustments did since (0.53 %).
+  EXPECT_LT(gap[3], 0.01);
 }
 
 using test::BitwiseEqual;
@@ -273,9 +280,12 @@ int LocalAdjustments(const ScismMapper& mapper, std::mutex* mutex) {
 }
 
 // Runs the threaded mapper over the whole scene, the frontend (this thread) revealing the
-// keyframes under the mutex; checks the accounting after Flush.
+// keyframes under the mutex; checks the accounting after Flush. *live (if not null): every
+// 10 keyframes, the map as the mapper has it at that moment (copied under the mutex, between
+// its writes), before the next keyframe arrives.
 void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& options,
-                 ScismStats* stats, std::vector<size_t>* excluded) {
+                 ScismStats* stats, std::vector<size_t>* excluded,
+                 std::vector<Map>* live = nullptr) {
   RevealedScene& s = *scene;
   std::mutex mutex;
   {
@@ -295,6 +305,10 @@ void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& opt
            ++wait) {
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
+      if (live != nullptr && (k + 1) % 10 == 0) {
+        std::lock_guard<std::mutex> lock(mutex);
+        live->push_back(s.map());
+      }
     }
     mapper.Flush();
     std::lock_guard<std::mutex> lock(mutex);
@@ -306,18 +320,37 @@ void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& opt
   }
 }
 
+// Each map's cost over every inlier divided by that of its complete adjustment.
+std::vector<double> CostRatios(const std::vector<Map>& maps) {
+  std::vector<double> ratios;
+  for (const Map& map : maps) {
+    const std::vector<size_t> inliers = Inliers(map, {});
+    ratios.push_back(Cost(map, inliers) / Cost(CompleteAdjustment(map, inliers), inliers));
+  }
+  return ratios;
+}
+
+std::string Text(const std::vector<double>& values) {
+  std::string text;
+  for (double value : values) text += " " + std::to_string(value);
+  return text;
+}
+
 TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
   RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
-  RunThreaded(&scene, /*paced=*/true, TestOptions(true), &stats, &excluded);
+  std::vector<Map> live;
+  RunThreaded(&scene, /*paced=*/true, TestOptions(true), &stats, &excluded, &live);
   const Map& map = scene.map();
   const std::vector<size_t> held = Inliers(map, excluded);
   const double cost = Cost(map, held);
   const double complete_cost = Cost(CompleteAdjustment(map, held), held);
   const double error = MaxPositionError(map, scene.truth());
   LOG(INFO) << "threaded: cost " << cost << " complete " << complete_cost << " ratio "
-            << cost / complete_cost << "; max position error " << error << " m; locals "
+            << cost / complete_cost << "; while running, every 10 keyframes, cost over every "
+            << "inlier / complete:" << Text(CostRatios(live))
+            << "; max position error " << error << " m; locals "
             << stats.local_adjustments << " bulks " << stats.bulk_adjustments << " cases "
             << stats.case_counts[1] << "/" << stats.case_counts[2] << "/" << stats.case_counts[3]
             << "/" << stats.case_counts[4];
@@ -356,13 +389,51 @@ TEST(ScismMapperTest, ThreadedWithBothRetentionsLosesNothing) {
   options.schedule.retain_local_measurements = true;
   ScismStats stats;
   std::vector<size_t> excluded;
-  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded);
+  std::vector<Map> live;
+  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded, &live);
   const std::vector<size_t> all = Inliers(scene.map(), {});
   LOG(INFO) << "threaded, both retained: cost over every inlier " << Cost(scene.map(), all)
-            << " complete " << Cost(CompleteAdjustment(scene.map(), all), all) << "; locals "
+            << " complete " << Cost(CompleteAdjustment(scene.map(), all), all)
+            << "; while running, every 10 keyframes, cost / complete:" << Text(CostRatios(live))
+            << "; locals "
             << stats.local_adjustments << " bulks " << stats.bulk_adjustments
             << "; excluded at the end " << excluded.size();
   EXPECT_GT(stats.local_adjustments, 0);
+  EXPECT_GT(stats.bulk_adjustments, 0);
+}
+
+// ScismOptions::complete_bulk in threads: the bulk adjusts the whole map and its result
+// replaces it, the local map keeps the newest keyframes adjusted in between (retaining its
+// measurements of bulk landmarks). The map the mapper holds while it runs stays near its
+// complete adjustment (both retentions in threads overshoot instead, above), and Flush ends
+// with a complete bulk: the map is then its complete adjustment.
+TEST(ScismMapperTest, ThreadedCompleteBulkReachesTheCompleteAdjustment) {
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
+  ScismMapperOptions options = TestOptions(true);
+  options.schedule.retain_bulk_measurements = true;
+  options.schedule.complete_bulk = true;
+  ScismStats stats;
+  std::vector<size_t> excluded;
+  std::vector<Map> live;
+  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded, &live);
+  const std::vector<size_t> all = Inliers(scene.map(), {});
+  const double cost = Cost(scene.map(), all);
+  const double complete = Cost(CompleteAdjustment(scene.map(), all), all);
+  const std::vector<double> ratios = CostRatios(live);
+  LOG(INFO) << "threaded, complete bulk: cost over every inlier " << cost << " complete "
+            << complete << "; while running, every 10 keyframes, cost / complete:" << Text(ratios)
+            << "; locals " << stats.local_adjustments << " (" << stats.local_discarded
+            << " dropped) bulks " << stats.bulk_adjustments << "; max position error "
+            << MaxPositionError(scene.map(), scene.truth()) << " m";
+  EXPECT_LE(cost, 1.01 * complete);
+  // From 30 keyframes on (the bulk has run by then). Measured over 12 runs: median 1.3-2.5,
+  // worst 7.6 (the paper's SCISM: 10-56; both retentions 1.6-30, in the tests above).
+  ASSERT_EQ(ratios.size(), static_cast<size_t>(kNumKeyframes / 10));
+  std::vector<double> later(ratios.begin() + 2, ratios.end());
+  std::sort(later.begin(), later.end());
+  EXPECT_LT(later[later.size() / 2], 3.0) << Text(later);
+  EXPECT_LT(later.back(), 10.0) << Text(later);
+  EXPECT_LT(MaxPositionError(scene.map(), scene.truth()), 0.1);
   EXPECT_GT(stats.bulk_adjustments, 0);
 }
 

@@ -532,6 +532,34 @@ void Optimised(const AdjustmentRequest& request, std::set<KeyframeId>* keyframes
   }
 }
 
+// The running requests optimise (write) disjoint parameters, and every inlier measurement is
+// in a running request (one or both) or else in exactly one of limbo, excluded and pending.
+void ExpectApartAndNothingLost(const ScismSchedule& schedule, const Map& map) {
+  std::set<KeyframeId> local_keyframes, bulk_keyframes;
+  std::set<LandmarkId> local_landmarks, bulk_landmarks;
+  Optimised(schedule.local_request(), &local_keyframes, &local_landmarks);
+  if (schedule.bulk_running()) {
+    Optimised(schedule.bulk_request(), &bulk_keyframes, &bulk_landmarks);
+  }
+  for (KeyframeId k : local_keyframes) EXPECT_FALSE(bulk_keyframes.count(k)) << k;
+  for (LandmarkId i : local_landmarks) EXPECT_FALSE(bulk_landmarks.count(i)) << i;
+  std::vector<int> count(map.num_measurements(), 0);
+  std::vector<char> requested(map.num_measurements(), 0);
+  for (size_t m : schedule.local_request().selection.measurements) requested[m] = 1;
+  if (schedule.bulk_running()) {
+    for (size_t m : schedule.bulk_request().selection.measurements) requested[m] = 1;
+  }
+  for (const Indices* list : {&schedule.limbo_measurements(), &schedule.excluded(),
+                              &schedule.pending_measurements()}) {
+    for (size_t m : *list) ++count[m];
+  }
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    if (!map.measurements()[m].outlier) {
+      EXPECT_EQ(count[m] + requested[m], 1) << m;
+    }
+  }
+}
+
 // With both retentions, each crossing measurement that involves a parameter of a problem joins
 // that problem, the other side's parameters held; the two problems still optimise disjoint
 // parameters, nothing is lost, and every request is a valid adjustment.
@@ -585,30 +613,7 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
         }
       }
     }
-    // Disjoint parameters; every inlier in a request or in exactly one of the other sets.
-    std::set<KeyframeId> local_keyframes, bulk_keyframes;
-    std::set<LandmarkId> local_landmarks, bulk_landmarks;
-    Optimised(schedule.local_request(), &local_keyframes, &local_landmarks);
-    if (schedule.bulk_running()) {
-      Optimised(schedule.bulk_request(), &bulk_keyframes, &bulk_landmarks);
-    }
-    for (KeyframeId k : local_keyframes) EXPECT_FALSE(bulk_keyframes.count(k)) << k;
-    for (LandmarkId i : local_landmarks) EXPECT_FALSE(bulk_landmarks.count(i)) << i;
-    std::vector<int> count(map.num_measurements(), 0);
-    std::vector<char> requested(map.num_measurements(), 0);
-    for (size_t m : schedule.local_request().selection.measurements) requested[m] = 1;
-    if (schedule.bulk_running()) {
-      for (size_t m : schedule.bulk_request().selection.measurements) requested[m] = 1;
-    }
-    for (const Indices* list : {&schedule.limbo_measurements(), &schedule.excluded(),
-                                &schedule.pending_measurements()}) {
-      for (size_t m : *list) ++count[m];
-    }
-    for (size_t m = 0; m < map.num_measurements(); ++m) {
-      if (!map.measurements()[m].outlier) {
-        EXPECT_EQ(count[m] + requested[m], 1) << m;
-      }
-    }
+    ExpectApartAndNothingLost(schedule, map);
   };
   schedule.OnKeyframeAdded(map, scene.Reveal());
   check(schedule.OnKeyframeAdded(map, scene.Reveal()));
@@ -620,6 +625,54 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
   }
   EXPECT_GT(bulk_starts, 2);
   EXPECT_GT(retained_in_bulk, 0u);
+}
+
+// ScismOptions::complete_bulk: a fresh bulk request is a complete adjustment (every inlier
+// measurement, no landmark held, the local keyframes free unless barely seen), which writes
+// back the bulk side only, so the two problems still write disjoint parameters; nothing is
+// lost.
+TEST(ScismScheduleTest, CompleteBulkAdjustsEverythingAndWritesTheBulkSide) {
+  GrowingScene scene(30, 5);
+  Map& map = scene.map();
+  ScismOptions options;
+  options.partition.min_local_keyframes = 6;
+  options.max_local_keyframes = 8;
+  options.retain_bulk_measurements = true;
+  options.complete_bulk = true;
+  ScismSchedule schedule(options);
+  BundleAdjusterOptions adjuster;
+  adjuster.solver.max_num_iterations = 2;
+  int bulk_starts = 0;
+  auto check = [&](const std::vector<AdjustmentRequest>& requests) {
+    for (const AdjustmentRequest& request : requests) {
+      AdjustmentSummary summary;
+      std::string error;
+      ASSERT_TRUE(Adjust(adjuster, request.selection, &map, &summary, &error)) << error;
+      if (request.kind != AdjustmentRequest::kBulk) continue;
+      ++bulk_starts;
+      const Partition& partition = schedule.partition();
+      Indices inliers;
+      for (size_t m = 0; m < map.num_measurements(); ++m) {
+        if (!map.measurements()[m].outlier) inliers.push_back(m);
+      }
+      EXPECT_EQ(request.selection.measurements, inliers);
+      EXPECT_TRUE(request.selection.constant_landmarks.empty());
+      EXPECT_EQ(request.keyframes, partition.bulk_keyframes);
+      EXPECT_EQ(request.landmarks, partition.bulk_landmarks);
+      // The local keyframes below p are optimised (these all have enough measurements).
+      EXPECT_GT(summary.num_keyframes, static_cast<int>(partition.bulk_keyframes.size()));
+    }
+    ExpectApartAndNothingLost(schedule, map);
+  };
+  schedule.OnKeyframeAdded(map, scene.Reveal());
+  check(schedule.OnKeyframeAdded(map, scene.Reveal()));
+  for (int step = 0; !scene.done(); ++step) {
+    SCOPED_TRACE("step " + std::to_string(step));
+    schedule.OnKeyframeAdded(map, scene.Reveal());
+    if (schedule.bulk_running() && step % 3 == 2) schedule.OnBulkFinished(map);
+    check(schedule.OnLocalFinished(map));
+  }
+  EXPECT_GT(bulk_starts, 2);
 }
 
 }  // namespace
