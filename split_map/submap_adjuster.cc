@@ -209,7 +209,8 @@ Rigid3d TransformPose(const Similarity3& similarity, const Rigid3d& T_world_keyf
 }
 
 void SetWorldValues(const std::map<KeyframeId, Rigid3d>& T_world_keyframe,
-                    const std::map<LandmarkId, Eigen::Vector3d>& landmarks_world, Map* map) {
+                    const std::map<LandmarkId, Eigen::Vector3d>& landmarks_world, Map* map,
+                    KeyframeId follow_keyframes_from, LandmarkId follow_landmarks_from) {
   CHECK(map != nullptr);
   const size_t n = map->num_keyframes();
   const std::vector<Rigid3d> old_world = WorldPoses(*map);
@@ -224,6 +225,12 @@ void SetWorldValues(const std::map<KeyframeId, Rigid3d>& T_world_keyframe,
   for (KeyframeId k = 0; k < n; ++k) {
     if (k == map->root()) continue;
     const KeyframeId parent = map->keyframe(k).parent;
+    if (k >= follow_keyframes_from && !moved[k]) {
+      // Follows its parent: the twist stays (parents have lower ids, so new_world[parent] is
+      // final here).
+      new_world[k] = new_world[parent] * map->T_parent_keyframe(k);
+      continue;
+    }
     if (moved[k] || moved[parent]) {
       map->mutable_twist(k) = LogSE3(new_world[parent].Inverse() * new_world[k]);
     }
@@ -235,7 +242,7 @@ void SetWorldValues(const std::map<KeyframeId, Rigid3d>& T_world_keyframe,
   }
   for (LandmarkId i = 0; i < map->num_landmarks(); ++i) {
     const KeyframeId ref = map->landmark(i).reference;
-    if (given[i] == nullptr && !moved[ref]) continue;
+    if (given[i] == nullptr && (!moved[ref] || i >= follow_landmarks_from)) continue;
     const Eigen::Vector3d p_world =
         given[i] != nullptr ? *given[i] : old_world[ref] * map->landmark(i).position;
     map->mutable_position(i) = new_world[ref].Inverse() * p_world;
@@ -357,6 +364,8 @@ SubmapAdjuster::Problem SubmapAdjuster::BuildProblem() {
   Problem problem;
   problem.submap = active_submap();
   problem.map_keyframes = static_cast<int>(map_->num_keyframes());
+  problem.registered_keyframes = next_keyframe_;
+  problem.map_landmarks = static_cast<LandmarkId>(map_->num_landmarks());
   for (const auto& entry : submap.T_world_keyframe) problem.keyframes.push_back(entry.first);
   problem.T_world_root = submap.T_world_keyframe.at(problem.keyframes[0]);
   const Rigid3d T_root_world = problem.T_world_root.Inverse();
@@ -420,8 +429,10 @@ void SubmapAdjuster::WriteBack(const Problem& problem, bool solved, double ms) {
     submap.landmarks_world[problem.landmarks[b]] =
         problem.T_world_root * problem.map.landmark(b).position;
   }
-  // The tracker sees the active submap's estimate.
-  SetWorldValues(submap.T_world_keyframe, submap.landmarks_world, map_);
+  // The tracker sees the active submap's estimate; what the frontend added during the solve
+  // (threaded) moves with the keyframes it was placed against.
+  SetWorldValues(submap.T_world_keyframe, submap.landmarks_world, map_,
+                 problem.registered_keyframes, problem.map_landmarks);
 }
 
 void SubmapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
@@ -432,9 +443,8 @@ void SubmapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
     // and copy the active submap's problem out of its private values.
     std::unique_lock<std::mutex> lock = LockIfAny(mutex_);
     CHECK_LT(keyframe, map_->num_keyframes());
-    CHECK_GE(keyframe, next_keyframe_) << "keyframe " << keyframe << " was already announced";
     IngestMeasurements();
-    while (next_keyframe_ <= keyframe) Register(next_keyframe_);
+    while (next_keyframe_ < map_->num_keyframes()) Register(next_keyframe_);
     start = std::chrono::steady_clock::now();  // The joins are timed apart.
     problem = BuildProblem();
   }

@@ -87,11 +87,15 @@
 // spawn is off (spawn_time_fraction = 0: it depends on wall time) and the solver's order is
 // deterministic (a non-Schur linear solver; see scism_mapper_test). With a mutex:
 //  - OnKeyframeAdded runs the active submap's adjustment in the caller's thread: under the
-//    mutex it reads the new keyframes, landmarks and measurements, spawns if due (queueing the
-//    old submap for its join) and copies the active submap's problem; it solves without the
-//    mutex; under the mutex again it writes the results into the private values and the
-//    frontend map. Only this thread touches the active submap, so the private values need no
-//    other protection than the mutex.
+//    mutex it reads the new keyframes (every one in the map: a threaded frontend adds
+//    keyframes before it announces them, and the newest, where the camera is, must be in the
+//    adjustment, or the map there decays until the tracker is lost), landmarks and
+//    measurements, spawns if due (queueing the old submap for its join) and copies the active
+//    submap's problem; it solves without the mutex; under the mutex again it writes the
+//    results into the private values and the frontend map, where what the frontend added
+//    during the solve moves with the keyframes it was placed against. Only this thread
+//    touches the active submap, so the private values need no other protection than the
+//    mutex.
 //  - A background thread joins the queued submaps, in spawn order: it takes the next one
 //    under the mutex, estimates the similarity without it (an inactive submap and its
 //    already-joined predecessor are frozen), and under the mutex moves the items into the
@@ -185,8 +189,9 @@ class SubmapAdjuster : public MapAdjuster {
   SubmapAdjuster(const SubmapAdjuster&) = delete;
   SubmapAdjuster& operator=(const SubmapAdjuster&) = delete;
 
-  // Takes in `keyframe` and every earlier keyframe not announced yet (a frontend may not
-  // announce its first keyframes), in id order, then adjusts the active submap.
+  // Takes in every keyframe of the map not taken in yet (`keyframe` among them, or taken in
+  // already: a frontend may announce its keyframes late, or not its first ones), in id
+  // order, then adjusts the active submap.
   void OnKeyframeAdded(KeyframeId keyframe) override;
   // Waits for the joins, then joins the active submap: the map becomes the merged map.
   void Flush() override;
@@ -210,6 +215,9 @@ class SubmapAdjuster : public MapAdjuster {
     std::vector<LandmarkId> landmarks;
     Rigid3d T_world_root;
     int map_keyframes = 0;  // In the frontend map when it was built.
+    // When it was built: the keyframes registered (announced) and the landmarks in the map.
+    KeyframeId registered_keyframes = 0;
+    LandmarkId map_landmarks = 0;
   };
 
   // With *mutex_ held, if any.
@@ -275,10 +283,16 @@ Rigid3d TransformPose(const Similarity3& similarity, const Rigid3d& T_world_keyf
 
 // Sets the world poses and points of the given keyframes and landmarks in a relative map,
 // parents before children; every other keyframe and landmark keeps its world value (its twist
-// or position is re-expressed when its parent or reference moved). The root's pose is the
-// world frame by definition and is not written.
+// or position is re-expressed when its parent or reference moved), except that the keyframes
+// from id follow_keyframes_from and the landmarks from id follow_landmarks_from that are not
+// given keep their twists and positions instead, so they move with their parents and
+// reference keyframes (for what a frontend added while an adjustment ran: it was placed
+// against its neighbours' old values). The root's pose is the world frame by definition and
+// is not written. Keyframe parents must have lower ids than their children.
 void SetWorldValues(const std::map<KeyframeId, Rigid3d>& T_world_keyframe,
-                    const std::map<LandmarkId, Eigen::Vector3d>& landmarks_world, Map* map);
+                    const std::map<LandmarkId, Eigen::Vector3d>& landmarks_world, Map* map,
+                    KeyframeId follow_keyframes_from = kInvalidKeyframe,
+                    LandmarkId follow_landmarks_from = kInvalidLandmark);
 
 }  // namespace rba
 

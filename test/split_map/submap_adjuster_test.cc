@@ -247,6 +247,58 @@ TEST(SubmapAdjusterTest, SetWorldValuesKeepsTheOthers) {
   }
 }
 
+// With follow ids, the keyframes and landmarks from them that are not given keep their
+// relative values: they move with their parents and reference keyframes.
+TEST(SubmapAdjusterTest, SetWorldValuesMovesTheNewestWithTheirParents) {
+  RevealedScene scene(SyntheticTrajectory::kLoop, 5, 20);
+  while (!scene.done()) scene.Reveal();
+  Map& map = scene.map();
+  const KeyframeId follow = 15;
+  LandmarkId first_new = 0;  // The first landmark referred to a keyframe from `follow`.
+  while (first_new < map.num_landmarks() && map.landmark(first_new).reference < follow) {
+    ++first_new;
+  }
+  ASSERT_LT(first_new, map.num_landmarks());
+  const Map before = map;
+  std::map<KeyframeId, Rigid3d> poses;
+  for (KeyframeId k = 1; k < follow; ++k) {
+    poses[k] = {ExpSO3(Eigen::Vector3d(0.0, 0.01 * k, 0.0)), before.T_root_keyframe(k).t +
+                                                                 Eigen::Vector3d(0.1, 0.0, 0.0)};
+  }
+  SetWorldValues(poses, {}, &map, follow, first_new);
+  int followers_moved = 0;
+  for (KeyframeId k = follow; k < map.num_keyframes(); ++k) {
+    EXPECT_EQ(map.keyframe(k).twist_parent_keyframe, before.keyframe(k).twist_parent_keyframe);
+    if ((map.T_root_keyframe(k).t - before.T_root_keyframe(k).t).norm() > 0.05) {
+      ++followers_moved;
+    }
+  }
+  EXPECT_EQ(followers_moved, static_cast<int>(map.num_keyframes() - follow));
+  for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
+    if (i >= first_new) {
+      EXPECT_EQ(map.landmark(i).position, before.landmark(i).position) << i;
+    } else {
+      EXPECT_LT((map.PositionInRoot(i) - before.PositionInRoot(i)).norm(), 1e-9) << i;
+    }
+  }
+}
+
+// A frontend that adds keyframes before it announces them (a threaded one): the first call
+// takes in every keyframe of the map, so the newest are adjusted at once, and announcing them
+// later is fine.
+TEST(SubmapAdjusterTest, TakesInKeyframesBeforeTheyAreAnnounced) {
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, 12);
+  for (int i = 0; i < 6; ++i) scene.Reveal();
+  SubmapOptions options = TestOptions();
+  SubmapAdjuster adjuster(&scene.map(), nullptr, options);
+  adjuster.OnKeyframeAdded(3);
+  EXPECT_EQ(adjuster.submap(0).own_keyframes.size(), 6u);
+  EXPECT_EQ(adjuster.stats().local_problem_keyframes.back(), 5);  // All but the held root.
+  adjuster.OnKeyframeAdded(4);
+  adjuster.OnKeyframeAdded(5);
+  EXPECT_EQ(adjuster.submap(0).own_keyframes.size(), 6u);
+}
+
 // (2) Size-bounded spawns: the expected number of submaps, each seeded with the 8 keyframes
 // nearest the spawning keyframe (by the centres the map showed then) and their landmarks; the
 // submaps partition the keyframes.
