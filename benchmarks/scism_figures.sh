@@ -140,22 +140,28 @@ for part in "${parts[@]}"; do
     ;;
   table1)
     # SCISM against conventional submapping on the same frames (Table 1 and Fig. 15: how much
-    # a complete adjustment removes from each).
+    # a complete adjustment removes from each), every mapping threaded (as it runs live), and
+    # submapping sequential too.
     long="$(render long 3000)"
-    # SCISM and full threaded (as they run live), submapping sequential (threaded, its joins
-    # rewrite the tracker's map under it and the camera is lost).
-    for mapping in scism full; do
-      reconstruct table1_$mapping "$long" --mapping=$mapping --threaded_mapping --last_frame=1500 $tree
+    runs=(table1_scism table1_scism_both table1_scism_complete table1_submap table1_submap_seq
+          table1_full)
+    for run in "${runs[@]}"; do
+      case $run in
+        table1_scism) extra="--mapping=scism --threaded_mapping" ;;
+        table1_scism_both) extra="--mapping=scism --threaded_mapping --retain_bulk_measurements --retain_local_measurements" ;;
+        table1_scism_complete) extra="--mapping=scism --threaded_mapping --retain_bulk_measurements --complete_bulk" ;;
+        table1_submap) extra="--mapping=submap --threaded_mapping" ;;
+        table1_submap_seq) extra="--mapping=submap" ;;
+        table1_full) extra="--mapping=full --threaded_mapping" ;;
+      esac
+      reconstruct $run "$long" --last_frame=1500 $tree $extra
     done
-    reconstruct table1_scism_both "$long" --mapping=scism --threaded_mapping --last_frame=1500 $tree \
-      --retain_bulk_measurements --retain_local_measurements
-    reconstruct table1_submap "$long" --mapping=submap --last_frame=1500 $tree
-    header; summary table1_scism; summary table1_scism_both; summary table1_submap; summary table1_full
-    for run in table1_scism table1_scism_both table1_submap table1_full; do
+    header; for run in "${runs[@]}"; do summary $run; done
+    for run in "${runs[@]}"; do
       echo "$run: adjustment ms mean and max" \
         "$(awk -F, 'NR > 1 {s += $3; n++; if ($3 > m) m = $3} END {print s / n, m}' "$work/$run/adjustments.csv")"
     done
-    for run in table1_scism table1_scism_both table1_submap; do
+    for run in "${runs[@]}"; do
       echo "$run: submaps $(field $run submaps), bulk/join adjustments $(field $run bulk_ba_count)"
     done
     ;;
