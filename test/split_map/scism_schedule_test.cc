@@ -560,6 +560,21 @@ void ExpectApartAndNothingLost(const ScismSchedule& schedule, const Map& map) {
   }
 }
 
+// Reveals the rest of `scene` keyframe by keyframe, finishing the local adjustment after each
+// and the bulk at every third step, and passes `check` every request the schedule returns.
+void RevealAll(GrowingScene* scene, ScismSchedule* schedule,
+               const std::function<void(const std::vector<AdjustmentRequest>&)>& check) {
+  Map& map = scene->map();
+  schedule->OnKeyframeAdded(map, scene->Reveal());
+  check(schedule->OnKeyframeAdded(map, scene->Reveal()));
+  for (int step = 0; !scene->done(); ++step) {
+    SCOPED_TRACE("step " + std::to_string(step));
+    schedule->OnKeyframeAdded(map, scene->Reveal());
+    if (schedule->bulk_running() && step % 3 == 2) schedule->OnBulkFinished(map);
+    check(schedule->OnLocalFinished(map));
+  }
+}
+
 // With both retentions, each crossing measurement that involves a parameter of a problem joins
 // that problem, the other side's parameters held; the two problems still optimise disjoint
 // parameters, nothing is lost, and every request is a valid adjustment.
@@ -615,14 +630,7 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
     }
     ExpectApartAndNothingLost(schedule, map);
   };
-  schedule.OnKeyframeAdded(map, scene.Reveal());
-  check(schedule.OnKeyframeAdded(map, scene.Reveal()));
-  for (int step = 0; !scene.done(); ++step) {
-    SCOPED_TRACE("step " + std::to_string(step));
-    schedule.OnKeyframeAdded(map, scene.Reveal());
-    if (schedule.bulk_running() && step % 3 == 2) schedule.OnBulkFinished(map);
-    check(schedule.OnLocalFinished(map));
-  }
+  RevealAll(&scene, &schedule, check);
   EXPECT_GT(bulk_starts, 2);
   EXPECT_GT(retained_in_bulk, 0u);
 }
@@ -664,14 +672,7 @@ TEST(ScismScheduleTest, CompleteBulkAdjustsEverythingAndWritesTheBulkSide) {
     }
     ExpectApartAndNothingLost(schedule, map);
   };
-  schedule.OnKeyframeAdded(map, scene.Reveal());
-  check(schedule.OnKeyframeAdded(map, scene.Reveal()));
-  for (int step = 0; !scene.done(); ++step) {
-    SCOPED_TRACE("step " + std::to_string(step));
-    schedule.OnKeyframeAdded(map, scene.Reveal());
-    if (schedule.bulk_running() && step % 3 == 2) schedule.OnBulkFinished(map);
-    check(schedule.OnLocalFinished(map));
-  }
+  RevealAll(&scene, &schedule, check);
   EXPECT_GT(bulk_starts, 2);
 }
 
