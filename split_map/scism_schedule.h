@@ -100,7 +100,8 @@ struct ScismOptions {
   // parameters with the other's held: block coordinate descent on the complete cost, which a
   // complete adjustment then barely lowers (Fig. 12b), when the two run one after the other
   // (ScismMapper's sequential mode). Run at the same time (threaded), both correct the
-  // measurements they share against each other's old values and overshoot: no gain there.
+  // measurements they share against each other's old values and can overshoot: the gain
+  // there varies from run to run (complete_bulk avoids the overshoot).
   // Conditional independence is given up as with retain_bulk_measurements; the two still
   // never optimise the same parameter.
   bool retain_local_measurements = false;
