@@ -636,9 +636,10 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
 }
 
 // ScismOptions::complete_bulk: a fresh bulk request is a complete adjustment (every inlier
-// measurement, no landmark held, the local keyframes free unless barely seen), which writes
-// back the bulk side only, so the two problems still write disjoint parameters; nothing is
-// lost.
+// measurement, no landmark held, the local keyframes free unless barely seen) whose keyframes
+// and landmarks, the running bulk's ownership for the local requests built meanwhile, are the
+// bulk side: disjoint from the local request's (ScismMapper, not the schedule, writes the whole
+// result back); nothing is lost.
 TEST(ScismScheduleTest, CompleteBulkAdjustsEverythingAndWritesTheBulkSide) {
   GrowingScene scene(30, 5);
   Map& map = scene.map();
