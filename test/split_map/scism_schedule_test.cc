@@ -503,12 +503,18 @@ TEST(ScismScheduleTest, Case2KeepsTheNewPartitionBelowTheRunningBulk) {
   EXPECT_TRUE(schedule.limbo_keyframes().empty());
 }
 
-// The requests are valid problems for rba::Adjust (run in event order, one at a time).
-TEST(ScismScheduleTest, RequestsAreValidAdjustments) {
-  GrowingScene scene(24, 9);
+// |K_L| between 6 and 8: on the small growing scenes the partition moves often.
+ScismOptions SmallLocalMap() {
   ScismOptions options;
   options.partition.min_local_keyframes = 6;
   options.max_local_keyframes = 8;
+  return options;
+}
+
+// The requests are valid problems for rba::Adjust (run in event order, one at a time).
+TEST(ScismScheduleTest, RequestsAreValidAdjustments) {
+  GrowingScene scene(24, 9);
+  ScismOptions options = SmallLocalMap();
   CaseCounts counts;
   RunSchedule(
       &scene, options, [](int step) { return step % 2 == 1; }, /*adjust=*/true, &counts);
@@ -581,9 +587,7 @@ void RevealAll(GrowingScene* scene, ScismSchedule* schedule,
 TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
   GrowingScene scene(30, 5);
   Map& map = scene.map();
-  ScismOptions options;
-  options.partition.min_local_keyframes = 6;
-  options.max_local_keyframes = 8;
+  ScismOptions options = SmallLocalMap();
   options.retain_bulk_measurements = true;
   options.retain_local_measurements = true;
   options.min_retained_bulk_observations = 1;
@@ -643,9 +647,7 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
 TEST(ScismScheduleTest, CompleteBulkAdjustsEverythingAndWritesTheBulkSide) {
   GrowingScene scene(30, 5);
   Map& map = scene.map();
-  ScismOptions options;
-  options.partition.min_local_keyframes = 6;
-  options.max_local_keyframes = 8;
+  ScismOptions options = SmallLocalMap();
   options.retain_bulk_measurements = true;
   options.complete_bulk = true;
   ScismSchedule schedule(options);
