@@ -4,6 +4,7 @@ add_library(rba_frontend
   corner_grid.cc
   dataset.cc
   feature_detector.cc
+  orb_descriptors.cc
   patch_search.cc
   pose_optimizer.cc
   ptam_adjuster.cc
