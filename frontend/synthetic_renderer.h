@@ -1,28 +1,42 @@
-// A deterministic ray-casting renderer of a textured room with boxes, with exact ground truth:
-// the project's built-in image input for the frontend and its end-to-end tests.
+// A deterministic ray-casting renderer of textured scenes (a room with boxes, or a street with
+// facades and objects), with exact ground truth: the project's built-in image input for the
+// frontend and its end-to-end tests.
 //
-// Scene (world frame: z up, metres): a box-shaped room [0, 8] x [0, 6] x [0, 3] whose four walls,
-// floor and ceiling are textured planes, and eight boxes standing on the floor (four in a
-// cluster around the room centre (4, 3), four near the walls; some rotated about z), each a set
-// of five textured planar faces. The layout is fixed, so that the trajectories of
-// MakeTrajectory fit every room; the seed chooses the textures.
+// Scenes (world frame: z up, metres), chosen by RenderOptions::scene:
+//  - kRoom: a box-shaped room [0, 8] x [0, 6] x [0, 3] whose four walls, floor and ceiling are
+//    textured planes, and eight boxes standing on the floor (four in a cluster around the room
+//    centre (4, 3), four near the walls; some rotated about z), each a set of five textured
+//    planar faces.
+//  - kStreet: a U-shaped street for RenderScenario::kDrive: three straight streets 16 m wide
+//    between facades 12 m tall (each building set back 0-3 m from the building line, with
+//    returns between), joined by two left turns, closed by walls at both ends, under a sky
+//    (a plane at the roofs with a faint cloud texture, so that every ray hits something). On the
+//    road: dashed centre and solid edge lines; along the kerbs and on the pavements: parked cars,
+//    posts, bins and kiosks (boxes). See MakeTrajectory for where the drive runs.
+// The layouts are fixed, so that the trajectories of MakeTrajectory fit every scene; the seed
+// chooses the textures.
 //
 // Textures are procedural and deterministic from the seed (a SplitMix64 stream per face and no
 // standard-library distributions, whose output differs between standard libraries): a smooth
 // low-frequency base, then rectangles, checker fragments, ellipses and rotated quadrilaterals
 // from 0.6 m down to 2.5 cm, each contrasting with what it is painted on, and a fine grain.
 // They are stored at kTexelsPerMetre (boxes, seen from closer: twice that) with a mip pyramid.
+// The street's surfaces are seen from 2 m to a hundred metres away: their shapes are 1.5-3 times
+// larger, stored at 40 texels per metre (objects 60), and toned: dark asphalt on the
+// carriageways, lighter paving, a gray level per building (with windows painted on its front)
+// and per object; the sky has only a smooth base.
 //
 // Rendering: each pixel's ray comes from Camera::Unproject (so the image has the camera's lens
 // distortion; the rays of an image size and camera are computed once and cached), is
-// intersected with every planar face (nearest hit: boxes occlude walls and each other; boxes
-// are culled per 16 x 16 tile by their bounding spheres) and samples the face's texture
-// trilinearly at the mip level of the pixel's footprint on the surface, which removes texture
-// aliasing on distant or oblique surfaces. Pixels on a geometric edge (a neighbour sees another
-// face) are supersampled with supersample x supersample rays. Output is 8-bit gray, with
-// optional pixel noise drawn from a stream seeded by (seed, frame index): zero mean, standard
-// deviation noise_sigma, nearly Gaussian (a sum of four uniforms). A 640 x 480 frame takes
-// ~15-25 ms on one core (scene construction ~0.2 s).
+// intersected with every planar face (nearest hit: boxes occlude walls and each other; boxes and
+// the street's faces are culled per 16 x 16 tile by their bounds in the image) and samples the
+// face's texture trilinearly at the mip level of the pixel's footprint on the surface, which
+// removes texture aliasing on distant or oblique surfaces. Pixels on a geometric edge (a
+// neighbour sees another face) are supersampled with supersample x supersample rays. Output is
+// 8-bit gray, with optional pixel noise drawn from a stream seeded by (seed, frame index): zero
+// mean, standard deviation noise_sigma, nearly Gaussian (a sum of four uniforms). A 640 x 480
+// frame of the room takes ~15-25 ms on one core (scene construction ~0.2 s), of the street ~1.4
+// times that (more of it is oblique; construction ~1.5 s).
 //
 // Pixel convention: integer pixel coordinates are pixel centres (the default cx = 319.5 is the
 // centre of a 640-wide image). Depth is the z coordinate in the camera frame, so the point of
@@ -34,6 +48,10 @@
 //   cv::Mat image = room.Render(trajectory[0].T_world_camera);
 //   cv::Mat depth = room.RenderDepth(trajectory[0].T_world_camera);
 //   WriteSequence(room, trajectory, options, "/tmp/explore", &error);  // TUM layout
+//
+//   options.scene = ScenarioScene(RenderScenario::kDrive);  // kStreet
+//   SyntheticRoom street(options);
+//   WriteSequence(street, MakeTrajectory(RenderScenario::kDrive), options, "/tmp/drive", &error);
 #ifndef FRONTEND_SYNTHETIC_RENDERER_H_
 #define FRONTEND_SYNTHETIC_RENDERER_H_
 
@@ -50,11 +68,19 @@
 
 namespace rba {
 
+// The scenes of SyntheticRoom (see above).
+enum class RenderScene { kRoom, kStreet };
+
+// "room" or "street".
+const char* RenderSceneName(RenderScene scene);
+
 struct RenderOptions {
   int width = 640;
   int height = 480;
   // Must be a PinholeRadTan camera.
   Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, -0.05, 0.01, 0.0, 0.0);
+  // The scene SyntheticRoom builds.
+  RenderScene scene = RenderScene::kRoom;
   // Scene textures (SyntheticRoom) and pixel noise.
   uint64_t seed = 1;
   // Standard deviation of the pixel noise, gray levels (0: none).
@@ -79,40 +105,48 @@ struct SceneFace {
   Eigen::Vector3d normal;  // Unit, towards the free space.
   double u_size = 0.0;
   double v_size = 0.0;
-  int box = -1;  // The box the face belongs to; -1 for the room's walls, floor and ceiling.
+  int box = -1;  // The box the face belongs to; -1 for walls, floor, ceiling, road and sky.
 };
 
-// The scene and its textures. Immutable after construction: all methods are const and safe to
-// call from several threads. Movable, not copyable (the textures take ~15 MB).
+// The scene of options.scene (the room or the street) and its textures. Immutable after
+// construction: all methods are const and safe to call from several threads. Movable, not
+// copyable (the textures take ~15 MB for the room, ~55 MB for the street).
 class SyntheticRoom {
  public:
+  // The room (RenderScene::kRoom).
   static constexpr double kSizeX = 8.0;  // Room extent along x, m.
   static constexpr double kSizeY = 6.0;
   static constexpr double kSizeZ = 3.0;             // Floor at z = 0, ceiling at z = kSizeZ.
   static constexpr double kTexelsPerMetre = 200.0;  // Room surfaces; boxes have twice this.
 
-  // Builds the textures from options.seed and caches the rays of options' image. CHECKs that
-  // options.Check() passes (a programmer error otherwise).
+  // Builds options.scene with textures from options.seed and caches the rays of options' image.
+  // CHECKs that options.Check() passes (a programmer error otherwise).
   explicit SyntheticRoom(const RenderOptions& options = RenderOptions());
   ~SyntheticRoom();
   SyntheticRoom(SyntheticRoom&&) noexcept;
   SyntheticRoom& operator=(SyntheticRoom&&) noexcept;
 
   const RenderOptions& options() const;
-  // The room's six faces first (x = 0, x = kSizeX, y = 0, y = kSizeY, floor, ceiling), then
-  // five per box (its four sides and its top).
+  RenderScene scene() const;
+  // The scene's own faces first, then five per box (its four sides and its top). The room's are
+  // x = 0, x = kSizeX, y = 0, y = kSizeY, floor, ceiling; the street's are its facades and
+  // returns, its two end walls, three pieces of road and the sky. Every face is seen from the
+  // side of its normal only.
   const std::vector<SceneFace>& faces() const;
   int num_boxes() const;
 
-  // True if p is inside the room and outside every box, at least `margin` from all of them.
+  // True if p is inside the room (the street, between the facades at the building line) and
+  // outside every box, at least `margin` from all of them.
   bool IsFree(const Eigen::Vector3d& p_world, double margin) const;
 
-  // The view from a camera pose inside the room (CV_8UC1, options() size and camera), with
+  // The view from a camera pose inside the scene (CV_8UC1, options() size and camera), with
   // options().noise_sigma noise from the stream of (options().seed, frame_index). A box that
-  // contains the camera is not drawn; outside the room the image is black.
+  // contains the camera is not drawn; outside the room the image is black (outside the
+  // street, walls are seen through from behind).
   cv::Mat Render(const Rigid3d& T_world_camera, int frame_index = 0) const;
   // The same scene through other image options (size, camera, noise, supersampling); the rays
-  // of the last such options are cached. options.seed seeds only the noise here.
+  // of the last such options are cached. options.seed seeds only the noise here, and
+  // options.scene is not used.
   cv::Mat Render(const Rigid3d& T_world_camera, const RenderOptions& options,
                  int frame_index) const;
 
@@ -132,10 +166,11 @@ class SyntheticRoom {
   std::unique_ptr<Impl> impl_;
 };
 
-// Camera trajectories (T_world_camera at 30 Hz: timestamps i / 30 s) through the room, smooth,
+// Camera trajectories (T_world_camera, timestamps i / ScenarioFrameRate(scenario) s), smooth,
 // with a small deterministic jitter (~1 mm, ~0.1 deg at 1-3 Hz). Each keeps the camera at least
-// 0.3 m from every surface and box and at least ~1 m from whatever it looks at, and starts with
-// a sideways translation (parallax for a monocular initialiser within the first 20 frames).
+// 0.3 m from every surface and box and at least ~1 m from whatever it looks at. The room's
+// (30 Hz) each start with a sideways translation (parallax for a monocular initialiser within
+// the first 20 frames).
 //
 //  - kExplore: counter-clockwise around the box cluster on a rounded rectangle ~1.35 m from the
 //    walls at ~1.5 cm per frame, looking inwards at the boxes with the walls behind them and
@@ -152,14 +187,24 @@ class SyntheticRoom {
 //    ~1.5 cm per frame, looking outwards at the walls and the boxes along them, sweeping +-65
 //    deg (from ahead along the wall to behind), with height and pitch varying. Default 3000
 //    frames (~45 m, ~3 laps).
-enum class RenderScenario { kExplore, kLoops, kTurn90, kLong };
+//  - kDrive (the street, 10 Hz): a forward-looking car camera 1.5 m above the road, level,
+//    looking along the direction of travel, 1.5 m right of the street's axis at 1 m per frame
+//    (10 m/s): 80 m along +x from the origin, a left turn of 90 deg in 30 m (3 s; the heading
+//    follows (pi/2) (u - sin(2 pi u) / (2 pi)), u in [0, 1]: no jump in the yaw rate), 80 m
+//    along +y, a second left turn, then along -x to 25 m before the end wall. Default 300
+//    frames (299 m); fewer frames drive the start of the route, more drive all of it slower.
+enum class RenderScenario { kExplore, kLoops, kTurn90, kLong, kDrive };
 
-// "explore", "loops", "turn90" or "long".
+// "explore", "loops", "turn90", "long" or "drive".
 const char* RenderScenarioName(RenderScenario scenario);
 // Parses a name of RenderScenarioName; false (and *out untouched) on anything else.
 bool ParseRenderScenario(const std::string& name, RenderScenario* out);
 // The scenario's default length (see above).
 int DefaultFrameCount(RenderScenario scenario);
+// Frames per second of the scenario's timestamps: 10 for kDrive, 30 for the others.
+double ScenarioFrameRate(RenderScenario scenario);
+// The scene the scenario's trajectory runs through: kStreet for kDrive, kRoom for the others.
+RenderScene ScenarioScene(RenderScenario scenario);
 
 // num_frames <= 0 means DefaultFrameCount(scenario).
 Trajectory MakeTrajectory(RenderScenario scenario, int num_frames = 0);

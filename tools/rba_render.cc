@@ -1,9 +1,11 @@
-// rba_render: renders a synthetic image sequence of the textured room (frontend/
-// synthetic_renderer.h) with exact ground truth, in the TUM layout (rgb/, rgb.txt,
-// groundtruth.txt, calibration.yaml), and prints what it wrote and the render time per frame.
+// rba_render: renders a synthetic image sequence of the textured room, or of the street for
+// --scenario=drive (frontend/synthetic_renderer.h), with exact ground truth, in the TUM layout
+// (rgb/, rgb.txt, groundtruth.txt, calibration.yaml), and prints what it wrote and the render
+// time per frame.
 //
 //   rba_render --scenario=explore --frames=300 --out=/tmp/explore
 //   rba_render --scenario=long --out=/tmp/long --noise=1 --width=320 --height=240
+//   rba_render --scenario=drive --out=/tmp/drive   # 300 frames at 10 Hz, 1 m per frame
 #include <gflags/gflags.h>
 #include <glog/logging.h>
 
@@ -15,7 +17,9 @@
 
 #include "frontend/synthetic_renderer.h"
 
-DEFINE_string(scenario, "explore", "Trajectory: explore, loops, turn90 or long.");
+DEFINE_string(scenario, "explore",
+              "Trajectory: explore, loops, turn90 or long (the room, 30 Hz), or drive (the "
+              "street, 10 Hz).");
 DEFINE_int32(frames, 0, "Number of frames (0: the scenario's default length).");
 DEFINE_string(out, "", "Output directory (created if needed).");
 DEFINE_uint64(seed, 1, "Texture and noise seed.");
@@ -36,13 +40,15 @@ int Run() {
   if (FLAGS_out.empty()) return Fail("--out=DIR is required");
   RenderScenario scenario;
   if (!ParseRenderScenario(FLAGS_scenario, &scenario)) {
-    return Fail("unknown --scenario '" + FLAGS_scenario + "' (explore, loops, turn90, long)");
+    return Fail("unknown --scenario '" + FLAGS_scenario +
+                "' (explore, loops, turn90, long, drive)");
   }
   if (FLAGS_frames < 0) return Fail("--frames must be >= 0");
   RenderOptions options = DefaultRenderOptions(FLAGS_width, FLAGS_height);
   options.seed = FLAGS_seed;
   options.noise_sigma = FLAGS_noise;
   options.supersample = FLAGS_supersample;
+  options.scene = ScenarioScene(scenario);
   std::string error;
   if (!options.Check(&error)) return Fail(error);
 
@@ -55,10 +61,11 @@ int Run() {
   if (!WriteSequence(room, trajectory, options, FLAGS_out, &error, &stats)) return Fail(error);
 
   const int n = std::max(stats.frames, 1);
-  std::printf("scenario %s, %d frames of %dx%d (seed %llu, noise %.2f, supersample %d)\n",
-              RenderScenarioName(scenario), stats.frames, options.width, options.height,
-              static_cast<unsigned long long>(options.seed), options.noise_sigma,
-              options.supersample);
+  std::printf(
+      "scenario %s (%s), %d frames of %dx%d at %g Hz (seed %llu, noise %.2f, supersample %d)\n",
+      RenderScenarioName(scenario), RenderSceneName(options.scene), stats.frames, options.width,
+      options.height, ScenarioFrameRate(scenario), static_cast<unsigned long long>(options.seed),
+      options.noise_sigma, options.supersample);
   std::printf("wrote %s/rgb/000000.png .. %06d.png, rgb.txt, groundtruth.txt, calibration.yaml\n",
               FLAGS_out.c_str(), std::max(stats.frames - 1, 0));
   std::printf("scene build %.3f s; render %.2f ms per frame; encode and write %.2f ms per frame\n",

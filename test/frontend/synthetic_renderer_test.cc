@@ -26,13 +26,24 @@ namespace rba {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180;
+constexpr RenderScenario kRoomScenarios[] = {RenderScenario::kExplore, RenderScenario::kLoops,
+                                             RenderScenario::kTurn90, RenderScenario::kLong};
 constexpr RenderScenario kAllScenarios[] = {RenderScenario::kExplore, RenderScenario::kLoops,
-                                            RenderScenario::kTurn90, RenderScenario::kLong};
+                                            RenderScenario::kTurn90, RenderScenario::kLong,
+                                            RenderScenario::kDrive};
 
-RenderOptions SmallOptions(uint64_t seed = 1) {
+RenderOptions SmallOptions(uint64_t seed = 1, RenderScene scene = RenderScene::kRoom) {
   RenderOptions options = DefaultRenderOptions(320, 240);
   options.seed = seed;
+  options.scene = scene;
   return options;
+}
+
+// The street at 320 x 240, built once per test process (~1.5 s).
+const SyntheticRoom& SmallStreet() {
+  static const SyntheticRoom street(SmallOptions(1, RenderScene::kStreet));
+  return street;
 }
 
 int CountDifferentPixels(const cv::Mat& a, const cv::Mat& b) {
@@ -116,7 +127,21 @@ TEST(RenderScenarioTest, ParsesEveryName) {
   RenderScenario untouched = RenderScenario::kTurn90;
   EXPECT_FALSE(ParseRenderScenario("loop", &untouched));
   EXPECT_FALSE(ParseRenderScenario("", &untouched));
+  EXPECT_FALSE(ParseRenderScenario("street", &untouched));
   EXPECT_EQ(untouched, RenderScenario::kTurn90);
+}
+
+TEST(RenderScenarioTest, SceneAndFrameRateFollowTheScenario) {
+  for (RenderScenario scenario : kRoomScenarios) {
+    EXPECT_EQ(ScenarioScene(scenario), RenderScene::kRoom) << RenderScenarioName(scenario);
+    EXPECT_EQ(ScenarioFrameRate(scenario), 30.0) << RenderScenarioName(scenario);
+  }
+  EXPECT_EQ(ScenarioScene(RenderScenario::kDrive), RenderScene::kStreet);
+  EXPECT_EQ(ScenarioFrameRate(RenderScenario::kDrive), 10.0);
+  EXPECT_EQ(DefaultFrameCount(RenderScenario::kDrive), 300);
+  EXPECT_STREQ(RenderScenarioName(RenderScenario::kDrive), "drive");
+  EXPECT_STREQ(RenderSceneName(RenderScene::kStreet), "street");
+  EXPECT_EQ(RenderOptions().scene, RenderScene::kRoom);
 }
 
 TEST(SyntheticRoomTest, SameSeedSameBytesOtherSeedOtherImage) {
@@ -167,13 +192,16 @@ TEST(SyntheticRoomTest, SupersamplingChangesOnlyEdgePixels) {
 }
 
 TEST(SyntheticRoomTest, DepthAgreesWithGeometry) {
-  const SyntheticRoom room(SmallOptions());
-  const Camera& camera = room.options().camera;
+  const SyntheticRoom small_room(SmallOptions());
   std::mt19937 rng(42);
   std::uniform_int_distribution<int> column(0, 319), row(0, 239);
   std::uniform_real_distribution<double> sub(-0.5, 0.5);
   int box_hits = 0;
+  int street_box_hits = 0;
   for (RenderScenario scenario : kAllScenarios) {
+    const bool street = ScenarioScene(scenario) == RenderScene::kStreet;
+    const SyntheticRoom& room = street ? SmallStreet() : small_room;
+    const Camera& camera = room.options().camera;
     const Trajectory trajectory = MakeTrajectory(scenario);
     for (size_t index : {size_t{0}, trajectory.size() / 3, trajectory.size() - 1}) {
       const Rigid3d& T_world_camera = trajectory[index].T_world_camera;
@@ -198,7 +226,7 @@ TEST(SyntheticRoomTest, DepthAgreesWithGeometry) {
         const Eigen::Vector3d p_world = T_world_camera * p_camera;
         const SceneFace& f = room.faces()[face];
         EXPECT_NEAR(f.normal.dot(p_world - f.origin), 0.0, 1e-9);
-        if (f.box >= 0) ++box_hits;
+        if (f.box >= 0) ++(street ? street_box_hits : box_hits);
 
         // Sub-pixel depth through Depth().
         const Eigen::Vector2d subpixel = pixel + Eigen::Vector2d(sub(rng), sub(rng));
@@ -211,6 +239,7 @@ TEST(SyntheticRoomTest, DepthAgreesWithGeometry) {
     }
   }
   EXPECT_GT(box_hits, 200);
+  EXPECT_GT(street_box_hits, 30);
 }
 
 TEST(SyntheticRoomTest, PhotometricConsistencyAcrossViews) {
@@ -271,7 +300,7 @@ TEST(SyntheticRoomTest, PhotometricConsistencyAcrossViews) {
 
 TEST(SyntheticRoomTest, EveryScenarioHasRichTexture) {
   const SyntheticRoom room{RenderOptions()};
-  for (RenderScenario scenario : kAllScenarios) {
+  for (RenderScenario scenario : kRoomScenarios) {
     const Trajectory trajectory = MakeTrajectory(scenario);
     for (size_t index : {size_t{0}, trajectory.size() / 2}) {
       const cv::Mat image = room.Render(trajectory[index].T_world_camera, 0);
@@ -296,7 +325,7 @@ TEST(SyntheticRoomTest, IsFree) {
 
 TEST(TrajectoryTest, TimestampsSmoothAndFree) {
   const SyntheticRoom room(SmallOptions());
-  for (RenderScenario scenario : kAllScenarios) {
+  for (RenderScenario scenario : kRoomScenarios) {
     SCOPED_TRACE(RenderScenarioName(scenario));
     const Trajectory trajectory = MakeTrajectory(scenario);
     ASSERT_EQ(static_cast<int>(trajectory.size()), DefaultFrameCount(scenario));
@@ -322,9 +351,11 @@ TEST(TrajectoryTest, TimestampsSmoothAndFree) {
 }
 
 TEST(TrajectoryTest, ViewsKeepTheirDistance) {
-  const SyntheticRoom room(SmallOptions());
+  const SyntheticRoom small_room(SmallOptions());
   for (RenderScenario scenario : kAllScenarios) {
     SCOPED_TRACE(RenderScenarioName(scenario));
+    const SyntheticRoom& room =
+        ScenarioScene(scenario) == RenderScene::kStreet ? SmallStreet() : small_room;
     const Trajectory trajectory = MakeTrajectory(scenario);
     for (size_t i = 0; i < trajectory.size(); i += 10) {
       const Rigid3d& T = trajectory[i].T_world_camera;
@@ -391,6 +422,182 @@ TEST(TrajectoryTest, LongIsLongAndStaysInside) {
   }
   EXPECT_GT(length, 40.0);
   EXPECT_EQ(MakeTrajectory(RenderScenario::kLong, 100).size(), 100u);
+}
+
+// The direction of travel at frame i (central differences of the positions), yaw in rad.
+double TravelYaw(const Trajectory& trajectory, size_t i) {
+  const size_t a = i == 0 ? 0 : i - 1;
+  const size_t b = std::min(i + 1, trajectory.size() - 1);
+  const Eigen::Vector3d step = trajectory[b].T_world_camera.t - trajectory[a].T_world_camera.t;
+  return std::atan2(step.y(), step.x());
+}
+
+TEST(TrajectoryTest, DriveIsALevelForwardCameraAtTenHertzAndOneMetrePerFrame) {
+  const Trajectory trajectory = MakeTrajectory(RenderScenario::kDrive);
+  ASSERT_EQ(trajectory.size(), 300u);
+  for (size_t i = 0; i < trajectory.size(); ++i) {
+    const Rigid3d& T = trajectory[i].T_world_camera;
+    EXPECT_DOUBLE_EQ(trajectory[i].timestamp, i / 10.0);
+    EXPECT_NEAR(T.R.determinant(), 1.0, 1e-12);
+    EXPECT_NEAR(T.t.z(), 1.5, 0.01) << "frame " << i;
+    // Level: the optical axis and the image rows are horizontal.
+    EXPECT_LT(std::abs(T.R.col(2).z()), std::sin(0.5 * kDeg)) << "frame " << i;
+    EXPECT_LT(std::abs(T.R.col(0).z()), std::sin(0.5 * kDeg)) << "frame " << i;
+    // Looking where it goes.
+    EXPECT_LT(std::abs(WrapAngle(Yaw(T) - TravelYaw(trajectory, i))), 0.5 * kDeg) << "frame " << i;
+    if (i == 0) continue;
+    const double step = (T.t - trajectory[i - 1].T_world_camera.t).norm();
+    EXPECT_NEAR(step, 1.0, 0.01) << "frame " << i;
+    // In the camera frame, the motion is forward.
+    const Eigen::Vector3d move = T.R.transpose() * (T.t - trajectory[i - 1].T_world_camera.t);
+    EXPECT_GT(move.z(), 0.99 * step) << "frame " << i;
+  }
+  // Shorter drives are the start of the default one; longer ones drive the same route slower.
+  const Trajectory start = MakeTrajectory(RenderScenario::kDrive, 50);
+  ASSERT_EQ(start.size(), 50u);
+  for (size_t i = 0; i < start.size(); ++i) {
+    EXPECT_LT((start[i].T_world_camera.t - trajectory[i].T_world_camera.t).norm(), 1e-12);
+  }
+  const Trajectory slow = MakeTrajectory(RenderScenario::kDrive, 600);
+  ASSERT_EQ(slow.size(), 600u);
+  EXPECT_NEAR((slow[1].T_world_camera.t - slow[0].T_world_camera.t).norm(), 299.0 / 599, 0.01);
+  EXPECT_LT((slow.back().T_world_camera.t - trajectory.back().T_world_camera.t).norm(), 0.01);
+  EXPECT_DOUBLE_EQ(slow.back().timestamp, 59.9);
+}
+
+TEST(TrajectoryTest, DriveTurnsLeftTwiceByNinetyDegreesInThreeSeconds) {
+  const Trajectory trajectory = MakeTrajectory(RenderScenario::kDrive);
+  // Runs of frames in which the direction of travel turns by more than 0.2 deg per frame.
+  struct Turn {
+    size_t first, last;
+    double angle;
+  };
+  std::vector<Turn> turns;
+  std::vector<double> turn_rates(trajectory.size(), 0.0);
+  double total = 0.0;
+  for (size_t i = 1; i < trajectory.size(); ++i) {
+    const double turn = WrapAngle(TravelYaw(trajectory, i) - TravelYaw(trajectory, i - 1));
+    turn_rates[i] = turn;
+    total += turn;
+    if (std::abs(turn) < 0.2 * kDeg) continue;
+    if (turns.empty() || turns.back().last + 1 != i) turns.push_back({i, i, 0.0});
+    turns.back().last = i;
+    turns.back().angle += turn;
+  }
+  // Straight elsewhere (beyond the turns' first and last slow frames), to the jitter.
+  for (size_t i = 1; i < trajectory.size(); ++i) {
+    const bool near_a_turn = std::any_of(turns.begin(), turns.end(), [&](const Turn& turn) {
+      return i + 2 >= turn.first && i <= turn.last + 2;
+    });
+    if (!near_a_turn) {
+      EXPECT_LT(std::abs(turn_rates[i]), 0.15 * kDeg) << "frame " << i;
+    }
+  }
+  EXPECT_NEAR(total / kDeg, 180.0, 0.5);
+  ASSERT_EQ(turns.size(), 2u);
+  for (const Turn& turn : turns) {
+    SCOPED_TRACE("turn from frame " + std::to_string(turn.first));
+    EXPECT_NEAR(turn.angle / kDeg, 90.0, 1.0);  // Left: counter-clockwise seen from above.
+    const size_t frames = turn.last - turn.first + 1;
+    EXPECT_GE(frames, 24u);  // ~3 s at 10 Hz; the yaw rate is small at either end.
+    EXPECT_LE(frames, 31u);
+  }
+  EXPECT_GT(turns[1].first - turns[0].last, 60u);  // A straight between them.
+  // The camera's yaw follows: 180 deg from the first frame to the last.
+  const double yaw_change =
+      WrapAngle(Yaw(trajectory.back().T_world_camera) - Yaw(trajectory.front().T_world_camera));
+  EXPECT_NEAR(std::abs(yaw_change) / kDeg, 180.0, 0.5);
+}
+
+TEST(TrajectoryTest, DriveStaysInTheStreet) {
+  const SyntheticRoom& street = SmallStreet();
+  for (int n : {300, 1000}) {
+    const Trajectory trajectory = MakeTrajectory(RenderScenario::kDrive, n);
+    for (size_t i = 0; i < trajectory.size(); ++i) {
+      // 1.5 m above the road, at least 1.2 m from every facade and object.
+      EXPECT_TRUE(street.IsFree(trajectory[i].T_world_camera.t, 1.2))
+          << "frame " << i << " of " << n << " at " << trajectory[i].T_world_camera.t.transpose();
+    }
+  }
+}
+
+TEST(SyntheticStreetTest, IsFreeAndLayout) {
+  const SyntheticRoom& street = SmallStreet();
+  EXPECT_EQ(street.scene(), RenderScene::kStreet);
+  EXPECT_TRUE(street.IsFree(Eigen::Vector3d(20.0, 0.0, 1.5), 1.0));
+  EXPECT_FALSE(street.IsFree(Eigen::Vector3d(20.0, 0.0, 1.5), 1.6));   // Near the road.
+  EXPECT_FALSE(street.IsFree(Eigen::Vector3d(40.0, 40.0, 1.5), 0.0));  // In the block.
+  EXPECT_FALSE(street.IsFree(Eigen::Vector3d(20.0, 0.0, 12.5), 0.0));  // Above the roofs.
+  EXPECT_FALSE(street.IsFree(Eigen::Vector3d(20.0, 9.0, 1.5), 0.6));   // By the left facade.
+  ASSERT_GT(street.num_boxes(), 60);
+  const size_t num_scene_faces = street.faces().size() - 5u * street.num_boxes();
+  EXPECT_GT(num_scene_faces, 40u);
+  for (size_t f = 0; f < street.faces().size(); ++f) {
+    EXPECT_EQ(street.faces()[f].box >= 0, f >= num_scene_faces) << "face " << f;
+  }
+  // Inside an object: the centre of the first box's top.
+  const SceneFace& top = street.faces()[num_scene_faces + 4];
+  const Eigen::Vector3d centre =
+      top.origin + 0.5 * top.u_size * top.u_axis + 0.5 * top.v_size * top.v_axis;
+  EXPECT_FALSE(street.IsFree(centre - Eigen::Vector3d(0, 0, 0.1), 0.0));
+  EXPECT_TRUE(street.IsFree(centre + Eigen::Vector3d(0, 0, 0.5), 0.3));
+}
+
+// Every 10th frame of the drive at 320 x 240: corners everywhere, every ray hits the street
+// (no gap to see through), nothing closer than the road ahead, and surfaces at several depths:
+// facades and objects near the camera and facades far down the street.
+TEST(SyntheticStreetTest, EveryTenthFrameIsTexturedAndDeep) {
+  const SyntheticRoom& street = SmallStreet();
+  const Camera& camera = street.options().camera;
+  const Trajectory trajectory = MakeTrajectory(RenderScenario::kDrive);
+  int frames_with_near_objects = 0;
+  int frames_with_far_facades = 0;
+  int num_frames = 0;
+  for (size_t i = 0; i < trajectory.size(); i += 10) {
+    SCOPED_TRACE("frame " + std::to_string(i));
+    ++num_frames;
+    const Rigid3d& T = trajectory[i].T_world_camera;
+    const cv::Mat image = street.Render(T, static_cast<int>(i));
+    std::vector<cv::KeyPoint> corners;
+    cv::FAST(image, corners, 20, true);
+    EXPECT_GE(corners.size(), 250u);
+    cv::Scalar mean, deviation;
+    cv::meanStdDev(image, mean, deviation);
+    EXPECT_GT(deviation[0], 30.0);
+
+    const cv::Mat depth = street.RenderDepth(T);
+    EXPECT_EQ(cv::countNonZero(depth <= 0.0), 0);
+    double min_depth;
+    cv::minMaxLoc(depth, &min_depth);
+    EXPECT_GT(min_depth, 2.0);
+
+    // What the rays of every 4th pixel hit: facades, end walls and objects (not the road or
+    // the sky), near and far.
+    int near = 0, far = 0, very_far = 0, near_objects = 0, samples = 0;
+    for (int v = 0; v < 240; v += 4) {
+      for (int u = 0; u < 320; u += 4) {
+        Eigen::Vector2d xy;
+        ASSERT_TRUE(camera.Unproject(Eigen::Vector2d(u, v), &xy));
+        double t;
+        int face;
+        ASSERT_TRUE(street.CastRay(T.t, T.R * Eigen::Vector3d(xy.x(), xy.y(), 1.0), &t, &face));
+        ++samples;
+        const SceneFace& f = street.faces()[face];
+        if (f.box < 0 && std::abs(f.normal.z()) > 0.5) continue;
+        ++(t < 15.0 ? near : far);
+        if (t > 30.0) ++very_far;
+        if (f.box >= 0 && t < 10.0) ++near_objects;
+      }
+    }
+    EXPECT_GT(near, samples / 20);
+    EXPECT_GT(far, samples / 20);
+    if (near_objects > samples / 100) ++frames_with_near_objects;
+    if (very_far > samples / 100) ++frames_with_far_facades;
+  }
+  EXPECT_EQ(num_frames, 30);
+  // Not in every frame: in the turns the view is of the facades across the junction.
+  EXPECT_GE(frames_with_near_objects, num_frames / 2);
+  EXPECT_GE(frames_with_far_facades, num_frames * 2 / 3);
 }
 
 class WriteSequenceTest : public testing::Test {
