@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 #include <thread>
+#include <unordered_map>
 
 #include "frontend/ptam_adjuster.h"
 
@@ -50,6 +51,29 @@ cv::Mat SmallBlurryImage(const cv::Mat& gray) {
 
 }  // namespace
 
+const char* LandmarkMatcherName(LandmarkMatcher matcher) {
+  switch (matcher) {
+    case LandmarkMatcher::kPatch:
+      return "patch";
+    case LandmarkMatcher::kDescriptor:
+      return "descriptor";
+    case LandmarkMatcher::kBoth:
+      return "both";
+  }
+  return "unknown";
+}
+
+bool ParseLandmarkMatcher(const std::string& name, LandmarkMatcher* out) {
+  for (LandmarkMatcher m :
+       {LandmarkMatcher::kPatch, LandmarkMatcher::kDescriptor, LandmarkMatcher::kBoth}) {
+    if (name == LandmarkMatcherName(m)) {
+      *out = m;
+      return true;
+    }
+  }
+  return false;
+}
+
 const char* TrackingStateName(TrackingState state) {
   switch (state) {
     case TrackingState::kNotInitialised:
@@ -63,17 +87,33 @@ const char* TrackingStateName(TrackingState state) {
 }
 
 bool SlamOptions::Check(std::string* error) const {
-  if (!detector.Check(error) || !pose.Check(error) || !two_view.Check(error) ||
+  if (!detector.Check(error) || !orb.Check(error) || !pose.Check(error) || !two_view.Check(error) ||
       !tree.Check(error) || !ba.Check(error) || !PtamOptionsFrom(*this).Check(error)) {
     return false;
   }
   if (coarse_features < 6 || fine_features < coarse_features) {
     *error = "need 6 <= coarse_features <= fine_features";
+  } else if (local_covisible_keyframes < 2) {
+    *error =
+        "local_covisible_keyframes must be >= 2, got " + std::to_string(local_covisible_keyframes);
+  } else if (max_verify_distance < 0 || max_verify_distance > kOrbDescriptorBits) {
+    *error = "max_verify_distance must be in [0, 256], got " + std::to_string(max_verify_distance);
   } else if (min_frames_between_keyframes < 1) {
     *error = "min_frames_between_keyframes must be >= 1, got " +
              std::to_string(min_frames_between_keyframes);
-  } else if (!(keyframe_translation_ratio > 0.0)) {
-    *error = "keyframe_translation_ratio must be > 0";
+  } else if (!(keyframe_translation_ratio > 0.0) || !std::isfinite(keyframe_translation_ratio)) {
+    *error = "keyframe_translation_ratio must be finite and > 0";
+  } else if (!(keyframe_reference_share >= 0.0 && keyframe_reference_share <= 1.0)) {
+    *error = "keyframe_reference_share must be in [0, 1]";
+  } else if (!(keyframe_min_translation_ratio >= 0.0) ||
+             !(keyframe_min_translation_ratio <= keyframe_translation_ratio)) {
+    *error = "need 0 <= keyframe_min_translation_ratio <= keyframe_translation_ratio";
+  } else if (!(coarse_radius_px >= 0.0) || !(fine_radius_px >= 0.0) ||
+             !std::isfinite(coarse_radius_px) || !std::isfinite(fine_radius_px)) {
+    *error = "coarse_radius_px and fine_radius_px must be >= 0 (0: adaptive) and finite";
+  } else if (!(min_coarse_radius_px > 0.0) || !(min_fine_radius_px > 0.0) ||
+             !std::isfinite(min_coarse_radius_px) || !std::isfinite(min_fine_radius_px)) {
+    *error = "min_coarse_radius_px and min_fine_radius_px must be finite and > 0";
   } else if (!(lost_fraction < good_fraction) || good_fraction > 1.0 || lost_fraction < 0.0) {
     *error = "need 0 <= lost_fraction < good_fraction <= 1";
   } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {
@@ -114,12 +154,16 @@ std::vector<CornerGrid> SlamSystem::MakeGrids(const ImagePyramid& pyramid,
 
 SlamSystem::KeyframeData SlamSystem::MakeKeyframeData(const ImagePyramid& pyramid,
                                                       std::vector<Corner> corners,
-                                                      std::vector<CornerGrid> grids) const {
+                                                      std::vector<CornerGrid> grids,
+                                                      const CornerDescriptors* descriptors) const {
   KeyframeData data;
   data.pyramid = pyramid;
   data.corners = std::move(corners);
   data.grids = std::move(grids);
   data.small_blurry = SmallBlurryImage(pyramid.levels[0]);
+  data.descriptors = descriptors != nullptr
+                         ? *descriptors
+                         : ComputeDescriptors(pyramid, data.corners, options_.orb);
   return data;
 }
 
@@ -127,6 +171,12 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   std::unique_lock<std::mutex> lock(mutex_);
   ++frame_index_;
   current_timestamp_ = timestamp;
+  if (camera_width_ == 0.0) {
+    camera_width_ = gray.cols;
+    // Start wide; good frames narrow the windows down to what the motion needs.
+    coarse_radius_ = MaxCoarseRadius();
+    fine_radius_ = MaxFineRadius();
+  }
   if (!initialised_) return TryInitialise(gray, timestamp);
   lock.unlock();
 
@@ -136,6 +186,10 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
   std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
   std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+  CornerDescriptors descriptors;
+  if (options_.matcher != LandmarkMatcher::kPatch) {
+    descriptors = ComputeDescriptors(pyramid, corners, options_.orb);
+  }
   lock.lock();
   if (options_.threaded_mapping && options_.wait_for_mapper) {
     // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
@@ -158,12 +212,43 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
     result.tracking_ms = MillisecondsSince(start);
     return result;
   }
-  const bool ok = Track(pyramid, corners, grids, &result);
+  // Only the landmarks near the tracking seed are searched (see LocalLandmarks).
+  RefreshLocalMap(tracking_seed_ < map_.num_keyframes() ? tracking_seed_ : latest_);
+  // The motion model whose recent predictions were better, then, if the frame cannot be
+  // tracked from it, the other one and no motion at all, with the widest windows: a sudden
+  // change of motion costs a few searches instead of a relocalisation.
+  const bool constant_first = constant_velocity_error_ <= damped_velocity_error_;
+  const Rigid3d predictions[3] = {
+      (constant_first ? constant_velocity_ : damped_velocity_) * T_camera_latest_,
+      (constant_first ? damped_velocity_ : constant_velocity_) * T_camera_latest_,
+      T_camera_latest_};
+  const CornerDescriptors* frame_descriptors =
+      options_.matcher != LandmarkMatcher::kPatch ? &descriptors : nullptr;
+  bool ok = false;
+  for (int attempt = 0; attempt < 3 && !ok; ++attempt) {
+    if (attempt > 0 && (predictions[attempt].t - predictions[0].t).norm() < 1e-12 &&
+        (predictions[attempt].R - predictions[0].R).norm() < 1e-12) {
+      continue;  // The same prediction (after a relocalisation, both models are at rest).
+    }
+    const bool widest = attempt > 0;
+    const double coarse_radius = options_.coarse_radius_px > 0 ? options_.coarse_radius_px
+                                 : widest                      ? MaxCoarseRadius()
+                                                               : coarse_radius_;
+    const double fine_radius = options_.fine_radius_px > 0 ? options_.fine_radius_px
+                               : widest                    ? MaxFineRadius()
+                                                           : fine_radius_;
+    FrameResult attempt_result;
+    ok = Track(pyramid, corners, grids, frame_descriptors, predictions[attempt], coarse_radius,
+               fine_radius, &attempt_result);
+    if (ok || attempt == 0) result = attempt_result;
+    result.tracking_attempts = attempt + 1;
+  }
   result.tracking_ms = MillisecondsSince(start) - result.mapping_ms;
   if (!ok) {
+    UpdateSearchRadii(/*tracked=*/false, 0.0, 0.0, 0.0);
     state_ = TrackingState::kLost;
     result.state = state_;
-    velocity_ = Rigid3d::Identity();
+    ResetMotionModels(Rigid3d::Identity());
     return result;
   }
   state_ = TrackingState::kTracking;
@@ -293,7 +378,7 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   // The motion model starts from the initialisation's own motion, spread over its frames.
   const Vector6d per_frame = LogSE3(map_.T_parent_keyframe(1).Inverse()) /
                              std::max(1, frame_index_ - init_reference_frame_);
-  velocity_ = ExpSE3(per_frame);
+  ResetMotionModels(ExpSE3(per_frame));
   state_ = TrackingState::kTracking;
   frames_since_keyframe_ = 0;
   result.state = state_;
@@ -331,7 +416,7 @@ bool SlamSystem::SeedMap(const cv::Mat& gray, double timestamp,
   init_message_ = "seeded with " + std::to_string(pixels.size()) + " landmarks";
   latest_ = 0;
   T_camera_latest_ = Rigid3d::Identity();
-  velocity_ = Rigid3d::Identity();
+  ResetMotionModels(Rigid3d::Identity());
   state_ = TrackingState::kTracking;
   frames_since_keyframe_ = 0;
   return true;
@@ -356,7 +441,9 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
                                 const std::vector<CornerGrid>& grids,
                                 const std::vector<Rigid3d>& T_reference_keyframe,
                                 const Rigid3d& T_camera_reference, bool coarse, int budget,
-                                double radius, std::vector<Found>* found) {
+                                double radius, const CornerDescriptors* descriptors,
+                                const std::vector<LandmarkId>* candidates,
+                                std::vector<Found>* found) {
   struct Candidate {
     LandmarkId id;
     Eigen::Vector2d pixel;
@@ -371,18 +458,22 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
   for (KeyframeId k = 0; k < num_keyframes; ++k) {
     T_camera_keyframe[k] = T_camera_reference * T_reference_keyframe[k];
   }
-  std::vector<char> already(map_.num_landmarks(), 0);
-  for (const Found& f : *found) already[f.landmark] = 1;
+  // Landmarks already found are marked with a fresh stamp (no per-call array of the map's size).
+  search_stamps_.resize(map_.num_landmarks(), 0);
+  const uint32_t stamp = ++search_stamp_;
+  for (const Found& f : *found) search_stamps_[f.landmark] = stamp;
 
-  // Project every landmark through its keyframe's cached transform; bucket the candidates in
-  // a coarse grid so that the budget spreads over the image.
+  // Project every candidate (every landmark when none are given) through its keyframe's cached
+  // transform; bucket them in a coarse grid so that the budget spreads over the image.
   const int cell = 48;
   const int cells_x = (width + cell - 1) / cell;
   const int cells_y = (height + cell - 1) / cell;
   std::vector<std::vector<Candidate>> buckets(cells_x * cells_y);
-  for (LandmarkId i = 0; i < map_.num_landmarks(); ++i) {
+  const size_t num_candidates = candidates != nullptr ? candidates->size() : map_.num_landmarks();
+  for (size_t n = 0; n < num_candidates; ++n) {
+    const LandmarkId i = candidates != nullptr ? (*candidates)[n] : static_cast<LandmarkId>(n);
     const Landmark& lm = map_.landmark(i);
-    if (lm.removed || already[i]) continue;
+    if (lm.removed || search_stamps_[i] == stamp) continue;
     const LandmarkSource& source = sources_[i];
     if (lm.reference >= num_keyframes || source.keyframe >= num_keyframes) continue;
     const Eigen::Vector3d p = T_camera_keyframe[lm.reference] * lm.position;
@@ -422,9 +513,31 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
     }
     if (!any) break;
   }
+  // Patches, descriptors or both (SlamOptions::matcher); without the image's descriptors, or
+  // for a landmark without one, patches only.
+  const LandmarkMatcher matcher =
+      descriptors != nullptr ? options_.matcher : LandmarkMatcher::kPatch;
   int attempted = 0;
   WarpedPatch patch;
   for (const Candidate& c : chosen) {
+    const LandmarkAppearance& appearance = appearances_[c.id];
+    const bool describe = matcher != LandmarkMatcher::kPatch && appearance.valid;
+    if (matcher == LandmarkMatcher::kDescriptor) {
+      if (!describe) continue;
+      ++attempted;
+      DescriptorWindow window;
+      window.center_level0 = c.pixel;
+      window.radius_level0 = radius;
+      window.min_level = std::max(0, c.level - 1);
+      window.max_level = std::min(num_levels - 1, c.level + 1);
+      const DescriptorMatch match =
+          MatchInWindow(appearance.descriptor, window, corners, grids, *descriptors, options_.orb);
+      if (match.found) {
+        const Corner& corner = corners[match.corner_index];
+        found->push_back({c.id, corner.Level0(), corner.level});
+      }
+      continue;
+    }
     const LandmarkSource& source = sources_[c.id];
     if (!patch.Build(keyframe_data_[source.keyframe].pyramid, source.pixel, c.warp, c.level,
                      options_.patch)) {
@@ -433,7 +546,27 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
     ++attempted;
     const PatchMatch match = SearchPatch(patch, pyramid, corners, grids[patch.search_level()],
                                          c.pixel, radius, options_.patch);
-    if (match.found) found->push_back({c.id, match.pixel_level0, match.level});
+    const bool verified =
+        !describe || !match.found || match.corner_index < 0 ||
+        !descriptors->valid[match.corner_index] ||
+        HammingDistance(appearance.descriptor, descriptors->descriptors[match.corner_index]) <=
+            options_.max_verify_distance;
+    if (match.found && verified) {
+      found->push_back({c.id, match.pixel_level0, match.level});
+    } else if (describe && !match.found) {
+      // The patch found nothing here: the descriptor may (a changed view, a blurred frame).
+      DescriptorWindow window;
+      window.center_level0 = c.pixel;
+      window.radius_level0 = radius;
+      window.min_level = std::max(0, patch.search_level() - 1);
+      window.max_level = std::min(num_levels - 1, patch.search_level() + 1);
+      const DescriptorMatch second =
+          MatchInWindow(appearance.descriptor, window, corners, grids, *descriptors, options_.orb);
+      if (second.found) {
+        const Corner& corner = corners[second.corner_index];
+        found->push_back({c.id, corner.Level0(), corner.level});
+      }
+    }
   }
   return attempted;
 }
@@ -454,23 +587,157 @@ bool SlamSystem::OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_
   return true;
 }
 
+double SlamSystem::MedianPredictionError(const std::vector<Found>& found,
+                                         const std::vector<bool>& inlier,
+                                         const Rigid3d& T_camera_latest) const {
+  std::vector<double> errors;
+  for (size_t i = 0; i < found.size(); ++i) {
+    if (!inlier[i]) continue;
+    const Landmark& lm = map_.landmark(found[i].landmark);
+    Eigen::Vector2d uv;
+    if (camera_.Project(T_camera_latest * (T_latest_keyframe_[lm.reference] * lm.position), &uv)) {
+      errors.push_back((uv - found[i].pixel).norm());
+    }
+  }
+  return Median(errors);
+}
+
+std::vector<KeyframeId> SlamSystem::CovisibleKeyframes(KeyframeId keyframe,
+                                                       size_t max_count) const {
+  std::unordered_map<KeyframeId, int> shared;
+  if (keyframe < keyframe_landmarks_.size()) {
+    for (LandmarkId landmark : keyframe_landmarks_[keyframe]) {
+      if (map_.landmark(landmark).removed) continue;
+      for (KeyframeId k : observers_[landmark]) {
+        if (k != keyframe) ++shared[k];
+      }
+    }
+  }
+  std::vector<std::pair<int, KeyframeId>> ranked;
+  for (const auto& [k, count] : shared) ranked.emplace_back(-count, k);
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<KeyframeId> out;
+  for (size_t i = 0; i < ranked.size() && i < max_count; ++i) out.push_back(ranked[i].second);
+  return out;
+}
+
+void SlamSystem::LocalLandmarks(KeyframeId seed, std::vector<LandmarkId>* landmarks) {
+  // The seed, the keyframes that share the most landmarks with it, and theirs: what a camera
+  // near the seed can see, whatever the size of the map.
+  std::vector<KeyframeId> keyframes = {seed};
+  for (KeyframeId k : CovisibleKeyframes(seed, options_.local_covisible_keyframes)) {
+    keyframes.push_back(k);
+  }
+  const size_t first_ring = keyframes.size();
+  for (size_t i = 1; i < first_ring; ++i) {
+    for (KeyframeId k : CovisibleKeyframes(keyframes[i], options_.local_covisible_keyframes / 2)) {
+      if (std::find(keyframes.begin(), keyframes.end(), k) == keyframes.end()) {
+        keyframes.push_back(k);
+      }
+    }
+  }
+  search_stamps_.resize(map_.num_landmarks(), 0);
+  const uint32_t stamp = ++search_stamp_;
+  landmarks->clear();
+  for (KeyframeId k : keyframes) {
+    if (k >= keyframe_landmarks_.size()) continue;
+    for (LandmarkId landmark : keyframe_landmarks_[k]) {
+      if (search_stamps_[landmark] == stamp || map_.landmark(landmark).removed) continue;
+      search_stamps_[landmark] = stamp;
+      landmarks->push_back(landmark);
+    }
+  }
+}
+
+void SlamSystem::RefreshLocalMap(KeyframeId seed) {
+  // Rebuilt when the seed changes or the map has grown (a keyframe's landmarks, new ones).
+  if (seed == local_seed_ && map_.num_landmarks() == local_built_landmarks_ &&
+      map_.num_measurements() == local_built_measurements_) {
+    return;
+  }
+  local_seed_ = seed;
+  local_built_landmarks_ = map_.num_landmarks();
+  local_built_measurements_ = map_.num_measurements();
+  LocalLandmarks(seed, &local_landmarks_);
+}
+
+double SlamSystem::MaxCoarseRadius() const {
+  return std::max(options_.min_coarse_radius_px, camera_width_ / 6.0);
+}
+
+double SlamSystem::MaxFineRadius() const {
+  return std::max(options_.min_fine_radius_px, camera_width_ / 30.0);
+}
+
+void SlamSystem::ResetMotionModels(const Rigid3d& velocity) {
+  constant_velocity_ = damped_velocity_ = velocity;
+  constant_velocity_error_ = damped_velocity_error_ = 0.0;
+}
+
+void SlamSystem::UpdateSearchRadii(bool tracked, double fraction, double prediction_error,
+                                   double coarse_error) {
+  // A window a few times the median error of the prediction (the motion model's for the
+  // coarse stage, the coarse stage's for the fine one). The errors found are at most the radius
+  // searched, so a lost frame, or one that found far fewer landmarks than this sequence's
+  // frames usually find, doubles it instead; "usually" is measured (the found fraction of
+  // tracked frames, smoothed), as it differs between kinds of scene and camera.
+  const double coarse_max = MaxCoarseRadius();
+  const double fine_max = MaxFineRadius();
+  const bool poor = !tracked || fraction < 0.6 * typical_fraction_;
+  if (tracked) typical_fraction_ += 0.2 * (fraction - typical_fraction_);
+  if (poor) {
+    coarse_radius_ = std::min(coarse_max, 2.0 * coarse_radius_);
+    fine_radius_ = std::min(fine_max, 2.0 * fine_radius_);
+    return;
+  }
+  coarse_radius_ = std::clamp(std::max(4.0 * prediction_error, 0.5 * coarse_radius_),
+                              options_.min_coarse_radius_px, coarse_max);
+  fine_radius_ = std::clamp(std::max(4.0 * coarse_error, 0.5 * fine_radius_),
+                            options_.min_fine_radius_px, fine_max);
+}
+
+void SlamSystem::UpdateMotionModels(const std::vector<Found>& found,
+                                    const std::vector<bool>& inlier, const Rigid3d& T) {
+  // Each model's error on this frame (the median pixel error of its prediction), smoothed over
+  // the last few frames, then both models take in the measured motion.
+  const double constant_error =
+      MedianPredictionError(found, inlier, constant_velocity_ * T_camera_latest_);
+  const double damped_error =
+      MedianPredictionError(found, inlier, damped_velocity_ * T_camera_latest_);
+  constexpr double kSmoothing = 0.3;
+  constant_velocity_error_ += kSmoothing * (constant_error - constant_velocity_error_);
+  damped_velocity_error_ += kSmoothing * (damped_error - damped_velocity_error_);
+  const Rigid3d measured = T * T_camera_latest_.Inverse();  // T_current_previous.
+  // Both average the measured motion with the previous velocity; only the damped one decays
+  // (its steady state is 0.82 of a steady motion). The average matters: a velocity that is the
+  // last measured motion alone feeds a frame's error into the next prediction undamped, and on
+  // a rendered room with an exact map it ran away (1 m in 40 frames).
+  constant_velocity_ = ExpSE3(Vector6d(0.5 * LogSE3(measured) + 0.5 * LogSE3(constant_velocity_)));
+  damped_velocity_ =
+      ExpSE3(Vector6d(0.9 * (0.5 * LogSE3(measured) + 0.5 * LogSE3(damped_velocity_))));
+}
+
 bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
-                       const std::vector<CornerGrid>& grids, FrameResult* result) {
-  // Motion model: constant velocity, relative to the latest keyframe.
-  Rigid3d T = velocity_ * T_camera_latest_;
+                       const std::vector<CornerGrid>& grids, const CornerDescriptors* descriptors,
+                       const Rigid3d& T_predicted, double coarse_radius, double fine_radius,
+                       FrameResult* result) {
+  Rigid3d T = T_predicted;
+  result->coarse_radius_px = coarse_radius;
+  result->fine_radius_px = fine_radius;
   std::vector<Found> found;
   std::vector<bool> inlier;
-  const int coarse_attempted =
-      SearchLandmarks(pyramid, corners, grids, T_latest_keyframe_, T, /*coarse=*/true,
-                      options_.coarse_features, options_.coarse_radius_px, &found);
+  const int coarse_attempted = SearchLandmarks(
+      pyramid, corners, grids, T_latest_keyframe_, T, /*coarse=*/true, options_.coarse_features,
+      coarse_radius, descriptors, &local_landmarks_, &found);
   if (coarse_attempted > 0 && static_cast<int>(found.size()) >= 10) {
     Rigid3d refined = T;
     if (OptimizeCameraPose(found, &refined, &inlier)) T = refined;
   }
+  const Rigid3d T_coarse = T;
   found.clear();
   const int attempted =
       SearchLandmarks(pyramid, corners, grids, T_latest_keyframe_, T, /*coarse=*/false,
-                      options_.fine_features, options_.fine_radius_px, &found);
+                      options_.fine_features, fine_radius, descriptors, &local_landmarks_, &found);
   result->attempted = attempted;
   if (static_cast<int>(found.size()) < options_.min_found ||
       !OptimizeCameraPose(found, &T, &inlier)) {
@@ -493,20 +760,38 @@ bool SlamSystem::Track(const ImagePyramid& pyramid, const std::vector<Corner>& c
     result->message = "lost: tracking quality " + std::to_string(fraction);
     return false;
   }
-  // Motion model as PTAM updates it: the measured T_current_previous averaged with the previous
-  // velocity and decayed, so that an overshooting estimate cannot feed on itself.
-  const Vector6d measured = LogSE3(Rigid3d(T * T_camera_latest_.Inverse()));
-  velocity_ = ExpSE3(Vector6d(0.9 * (0.5 * measured + 0.5 * LogSE3(velocity_))));
+  const bool good = fraction >= options_.good_fraction;
+  UpdateMotionModels(found, inlier, T);
+  UpdateSearchRadii(/*tracked=*/true, fraction, MedianPredictionError(found, inlier, T_predicted),
+                    MedianPredictionError(found, inlier, T_coarse));
+  // What the tracker still sees of the map: the landmarks found now against the most found in
+  // a frame since the last keyframe (landmarks are made only in keyframes, so the count falls
+  // as the view moves on from them).
+  peak_found_ = std::max(peak_found_, result->found);
+  result->reference_share = double(result->found) / peak_found_;
   T_camera_latest_ = T;
-  if (fraction >= options_.good_fraction && ShouldAddKeyframe(T, Median(depths))) {
+  // The next frame's local map grows from the keyframe that shares the most landmarks with
+  // this one (the camera may have come back to older keyframes' views).
+  std::vector<int> shared(map_.num_keyframes(), 0);
+  for (const Found& f : inliers) {
+    for (KeyframeId k : observers_[f.landmark]) ++shared[k];
+  }
+  tracking_seed_ =
+      static_cast<KeyframeId>(std::max_element(shared.begin(), shared.end()) - shared.begin());
+  // A keyframe needs good tracking, except when the view is running out of landmarks: then a
+  // keyframe from the inliers left is what keeps the camera on the map (as ORB-SLAM does).
+  const bool running_out = result->reference_share < options_.keyframe_reference_share &&
+                           result->found >= 2 * options_.min_found;
+  if ((good || running_out) && ShouldAddKeyframe(T, Median(depths), result->reference_share)) {
     const auto start = std::chrono::steady_clock::now();
-    AddKeyframe(pyramid, corners, grids, T, inliers, result);
+    AddKeyframe(pyramid, corners, descriptors, grids, T, inliers, result);
     result->mapping_ms = MillisecondsSince(start);
   }
   return true;
 }
 
-bool SlamSystem::ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth) const {
+bool SlamSystem::ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth,
+                                   double reference_share) const {
   if (frames_since_keyframe_ + 1 < options_.min_frames_between_keyframes) return false;
   if (queue_.size() >= 3) return false;  // The mapper is behind: wait for it (PTAM's rule).
   if (!(median_depth > 0.0)) return false;
@@ -516,7 +801,12 @@ bool SlamSystem::ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median
   for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {
     nearest = std::min(nearest, (T_latest_keyframe_[k].t - center).norm());
   }
-  return nearest > options_.keyframe_translation_ratio * median_depth;
+  if (nearest > options_.keyframe_translation_ratio * median_depth) return true;
+  // The view has moved on (the landmarks found are falling) with some baseline from the
+  // reference keyframe: a new keyframe before the map runs out. The nearest keyframe may be
+  // close and look elsewhere (a hand turning over a desk), so it does not count here.
+  return reference_share < options_.keyframe_reference_share &&
+         center.norm() > options_.keyframe_min_translation_ratio * median_depth;
 }
 
 LandmarkId SlamSystem::AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
@@ -528,6 +818,7 @@ LandmarkId SlamSystem::AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p
     id = map_.AddLandmark(keyframe, p_keyframe);
   }
   sources_.push_back({kInvalidKeyframe, pixel, level});  // Set by the first measurement.
+  appearances_.emplace_back();
   observers_.emplace_back();
   return id;
 }
@@ -536,17 +827,39 @@ void SlamSystem::AddMeasurement(LandmarkId landmark, KeyframeId keyframe,
                                 const Eigen::Vector2d& pixel, int level) {
   map_.AddMeasurement(landmark, keyframe, pixel, ImagePyramid::Scale(level));
   observers_[landmark].push_back(keyframe);
+  if (keyframe_landmarks_.size() <= keyframe) keyframe_landmarks_.resize(keyframe + 1);
+  keyframe_landmarks_[keyframe].push_back(landmark);
+
   // Patches are read from the newest keyframe that measured the landmark: the closest view to
   // the camera, so the warp stays near the identity (matters for forward motion).
   LandmarkSource& source = sources_[landmark];
   if (source.keyframe == kInvalidKeyframe || keyframe > source.keyframe) {
     source = {keyframe, pixel, level};
+    // The descriptor of the keyframe's corner at the measurement, if it has one.
+    const KeyframeData& data = keyframe_data_[keyframe];
+    const double scale = ImagePyramid::Scale(level);
+    const Eigen::Vector2f at = (pixel / scale).cast<float>();
+    int nearest = -1;
+    float nearest_distance = 1.5f;
+    data.grids[level].ForEachInRadius(at, 1.5f, [&](int index, const Eigen::Vector2f& position) {
+      const float d = (position - at).norm();
+      if (d <= nearest_distance && data.descriptors.valid[index]) {
+        nearest_distance = d;
+        nearest = index;
+      }
+    });
+    LandmarkAppearance& appearance = appearances_[landmark];
+    if (nearest >= 0) {
+      appearance.descriptor = data.descriptors.descriptors[nearest];
+      appearance.valid = true;
+    }
   }
 }
 
 void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
-                             std::vector<CornerGrid> grids, const Rigid3d& T_camera_latest,
-                             const std::vector<Found>& found, FrameResult* result) {
+                             const CornerDescriptors* descriptors, std::vector<CornerGrid> grids,
+                             const Rigid3d& T_camera_latest, const std::vector<Found>& found,
+                             FrameResult* result) {
   // Parent by the paper's rule, from the landmarks this frame shares with each keyframe.
   const size_t n = map_.num_keyframes();
   std::vector<int> shared(n, 0);
@@ -563,7 +876,8 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
   const Rigid3d T_parent_new = T_latest_keyframe_[parent].Inverse() * T_latest_camera;
   const KeyframeId id = map_.AddKeyframe(parent, LogSE3(T_parent_new));
   map_.mutable_timestamp(id) = current_timestamp_;
-  keyframe_data_.push_back(MakeKeyframeData(pyramid, std::move(corners), std::move(grids)));
+  keyframe_data_.push_back(
+      MakeKeyframeData(pyramid, std::move(corners), std::move(grids), descriptors));
   for (const Found& f : found) AddMeasurement(f.landmark, id, f.pixel, f.level);
 
   // The new keyframe becomes the tracking reference.
@@ -571,8 +885,10 @@ void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> co
   const Rigid3d T_new_latest = T_camera_latest;
   for (Rigid3d& T : T_latest_keyframe_) T = T_new_latest * T;
   latest_ = id;
+  tracking_seed_ = id;
   T_camera_latest_ = Rigid3d::Identity();
   frames_since_keyframe_ = 0;
+  peak_found_ = 0;
   result->new_keyframe = true;
 
   std::vector<double> depths;
@@ -607,9 +923,11 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
     }
     const size_t known = all.size();
     const KeyframeData& data = keyframe_data_[id];
+    std::vector<LandmarkId> keyframe_local;
+    LocalLandmarks(id, &keyframe_local);
     SearchLandmarks(data.pyramid, data.corners, data.grids, T_id_keyframe, Rigid3d::Identity(),
-                    /*coarse=*/false, options_.keyframe_search_budget, options_.fine_radius_px,
-                    &all);
+                    /*coarse=*/false, options_.keyframe_search_budget,
+                    options_.keyframe_search_radius_px, &data.descriptors, &keyframe_local, &all);
     for (size_t i = known; i < all.size(); ++i) {
       AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
     }
@@ -789,7 +1107,10 @@ bool SlamSystem::Relocalise(const ImagePyramid& pyramid) {
   if (best_keyframe == kInvalidKeyframe) return false;
   // Camera at the keyframe: T_camera_latest = T_best_latest.
   T_camera_latest_ = T_latest_keyframe_[best_keyframe].Inverse();
-  velocity_ = Rigid3d::Identity();
+  ResetMotionModels(Rigid3d::Identity());
+  peak_found_ = 0;
+  tracking_seed_ = best_keyframe;
+  RefreshLocalMap(tracking_seed_);
   return true;
 }
 

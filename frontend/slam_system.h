@@ -34,6 +34,7 @@
 
 #include "frontend/corner_grid.h"
 #include "frontend/feature_detector.h"
+#include "frontend/orb_descriptors.h"
 #include "frontend/patch_search.h"
 #include "frontend/pose_optimizer.h"
 #include "frontend/two_view_initializer.h"
@@ -45,8 +46,21 @@
 
 namespace rba {
 
+// How landmarks are found in an image: PTAM's warped patches, ORB descriptors (each landmark's
+// from its newest keyframe view, matched within the projected window), or both (patches
+// first, a match whose descriptor disagrees rejected, descriptors where the patch finds
+// nothing).
+enum class LandmarkMatcher { kPatch, kDescriptor, kBoth };
+const char* LandmarkMatcherName(LandmarkMatcher matcher);
+bool ParseLandmarkMatcher(const std::string& name, LandmarkMatcher* out);
+
 struct SlamOptions {
   FeatureDetectorOptions detector;
+  OrbDescriptorOptions orb;
+  LandmarkMatcher matcher = LandmarkMatcher::kBoth;
+  // With kBoth, a patch match is rejected when its corner's descriptor is farther than this
+  // (Hamming bits of 256) from the landmark's.
+  int max_verify_distance = 80;
   PatchSearchOptions patch;
   PoseOptimizerOptions pose;
   TwoViewOptions two_view;
@@ -63,19 +77,37 @@ struct SlamOptions {
   // Tracking.
   int coarse_features = 60;
   int fine_features = 1000;
-  double coarse_radius_px = 40;  // Search radius of the coarse stage, level-0 pixels.
-  double fine_radius_px = 8.0;   // Search radius of the fine stage, level-0 pixels.
-  double good_fraction = 0.2;    // Found / attempted at or above this: tracking is good.
-  double lost_fraction = 0.08;   // Below this (or too few found): tracking is lost.
+  // Search radii of the two stages, level-0 pixels. 0 (the default): adaptive, a few times the
+  // median error of each stage's prediction in the last frame (the motion model's for the
+  // coarse stage, the coarse pose's for the fine one), doubled after a poor or lost frame, at
+  // least the min_ below and at most a sixth (coarse) or a thirtieth (fine) of the image width.
+  // > 0: fixed at that radius.
+  double coarse_radius_px = 0.0;
+  double fine_radius_px = 0.0;
+  double min_coarse_radius_px = 20.0;
+  double min_fine_radius_px = 6.0;
+  double good_fraction = 0.2;   // Found / attempted at or above this: tracking is good.
+  double lost_fraction = 0.08;  // Below this (or too few found): tracking is lost.
   int min_found = 25;
 
   // Keyframes.
-  int min_frames_between_keyframes = 10;
-  double keyframe_translation_ratio = 0.08;  // Of the median scene depth.
+  // A keyframe is added after good tracking, with fewer than three keyframes queued, when the
+  // camera is keyframe_translation_ratio of the median scene depth from every keyframe, or
+  // when the landmarks found fall under keyframe_reference_share of the most found in a frame
+  // since the last keyframe and it is at least keyframe_min_translation_ratio of the depth away
+  // (the view has moved on: a car's forward motion, a hand's turn with a little translation).
+  int min_frames_between_keyframes = 1;
+  double keyframe_translation_ratio = 0.08;
+  double keyframe_reference_share = 0.5;
+  double keyframe_min_translation_ratio = 0.02;
   int new_landmarks_per_keyframe = 400;
   // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
   // long forward motion (KITTI) the old landmarks' patches mislead more than they help.
   int keyframe_search_budget = 3000;
+  double keyframe_search_radius_px = 8.0;  // Level-0 pixels around each projection.
+  // The tracker searches the landmarks of the keyframe nearest in covisibility, of this many of
+  // its most covisible keyframes and of half as many of each of theirs (not the whole map).
+  int local_covisible_keyframes = 10;
   // Map new keyframes (search, triangulation, bundle adjustment) in a thread of their own, as
   // PTAM does; false maps them right after the frame that made them (deterministic).
   bool threaded_mapping = false;
@@ -104,10 +136,14 @@ struct FrameResult {
   Rigid3d T_world_camera;  // When tracked.
   int attempted = 0;       // Fine-stage landmarks searched and found.
   int found = 0;
-  double tracking_ms = 0.0;  // Tracking only (no image decoding, no mapping).
-  double mapping_ms = 0.0;   // Keyframe insertion and adjustments after this frame.
-  double ba_ms = 0.0;        // Of which in the adjuster (sequential mapping only).
-  std::string message;       // Why not initialised, lost, etc.
+  double tracking_ms = 0.0;       // Tracking only (no image decoding, no mapping).
+  double mapping_ms = 0.0;        // Keyframe insertion and adjustments after this frame.
+  double ba_ms = 0.0;             // Of which in the adjuster (sequential mapping only).
+  double coarse_radius_px = 0.0;  // The search radii used for this frame.
+  double fine_radius_px = 0.0;
+  double reference_share = 0.0;  // Found now / the most found since the last keyframe.
+  int tracking_attempts = 0;     // Predictions tried (motion models, then none).
+  std::string message;           // Why not initialised, lost, etc.
 };
 
 class SlamSystem {
@@ -166,6 +202,7 @@ class SlamSystem {
     std::vector<Corner> corners;
     std::vector<CornerGrid> grids;  // One per level.
     cv::Mat small_blurry;           // For relocalisation (zero-mean, 40x30, blurred).
+    CornerDescriptors descriptors;  // Of the corners.
   };
   struct LandmarkSource {  // Where the landmark's patch is read from.
     KeyframeId keyframe = kInvalidKeyframe;
@@ -177,11 +214,22 @@ class SlamSystem {
     Eigen::Vector2d pixel;
     int level;
   };
+  struct LandmarkAppearance {  // A landmark's descriptor, from its newest keyframe view.
+    OrbDescriptor descriptor;
+    bool valid = false;
+  };
 
   FrameResult TryInitialise(const cv::Mat& gray, double timestamp);
   void ResetInitialisation(const cv::Mat& gray, double timestamp);
+  // Tracks the frame from a predicted pose (relative to the latest keyframe) with the given
+  // search radii; on success updates the motion models, the radii and the pose, and may add a
+  // keyframe; on failure changes nothing. descriptors: of the corners, null for patches only.
   bool Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
-             const std::vector<CornerGrid>& grids, FrameResult* result);
+             const std::vector<CornerGrid>& grids, const CornerDescriptors* descriptors,
+             const Rigid3d& T_predicted, double coarse_radius, double fine_radius,
+             FrameResult* result);
+  double MaxCoarseRadius() const;  // The adaptive radii's bounds for this image width.
+  double MaxFineRadius() const;
   // Searches landmarks for a camera at T_camera_latest; appends what it found.
   // T_reference_keyframe: every keyframe's pose in the reference frame; T_camera_reference:
   // the camera in it.
@@ -189,14 +237,34 @@ class SlamSystem {
                       const std::vector<CornerGrid>& grids,
                       const std::vector<Rigid3d>& T_reference_keyframe,
                       const Rigid3d& T_camera_reference, bool coarse, int budget, double radius,
-                      std::vector<Found>* found);
+                      const CornerDescriptors* descriptors,
+                      const std::vector<LandmarkId>* candidates, std::vector<Found>* found);
+  // The keyframes that share the most landmarks with `keyframe`, most first.
+  std::vector<KeyframeId> CovisibleKeyframes(KeyframeId keyframe, size_t max_count) const;
+  // The landmarks of `seed`, of its local_covisible_keyframes most covisible keyframes and of
+  // half as many of theirs: the tracker's candidates, so that a frame costs the same however
+  // large the map.
+  void LocalLandmarks(KeyframeId seed, std::vector<LandmarkId>* landmarks);
+  void RefreshLocalMap(KeyframeId seed);
   bool OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_camera_latest,
                           std::vector<bool>* inlier);
   bool Relocalise(const ImagePyramid& pyramid);
-  bool ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth) const;
+  bool ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth,
+                         double reference_share) const;
+  // Median pixel distance between the inliers found and their projections at T_camera_latest.
+  double MedianPredictionError(const std::vector<Found>& found, const std::vector<bool>& inlier,
+                               const Rigid3d& T_camera_latest) const;
+  // Both motion models take in the frame's pose T (relative to the latest keyframe).
+  void UpdateMotionModels(const std::vector<Found>& found, const std::vector<bool>& inlier,
+                          const Rigid3d& T);
+  void ResetMotionModels(const Rigid3d& velocity);
+  // The adaptive search radii after a frame (see SlamOptions::coarse_radius_px).
+  void UpdateSearchRadii(bool tracked, double fraction, double prediction_error,
+                         double coarse_error);
   void AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
-                   std::vector<CornerGrid> grids, const Rigid3d& T_camera_latest,
-                   const std::vector<Found>& found, FrameResult* result);
+                   const CornerDescriptors* descriptors, std::vector<CornerGrid> grids,
+                   const Rigid3d& T_camera_latest, const std::vector<Found>& found,
+                   FrameResult* result);
   int TriangulateNewLandmarks(KeyframeId new_keyframe, double median_depth);
   KeyframeId NearestKeyframe(KeyframeId keyframe) const;
   struct MappingJob {
@@ -210,8 +278,10 @@ class SlamSystem {
   bool CompleteAdjustment(bool write_back, bool wait_for_mapping, AdjustmentSummary* summary,
                           std::string* error);
   void FlagOutliersAndCull();
+  // Computes the corners' descriptors unless given.
   KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
-                                std::vector<CornerGrid> grids) const;
+                                std::vector<CornerGrid> grids,
+                                const CornerDescriptors* descriptors = nullptr) const;
   std::vector<CornerGrid> MakeGrids(const ImagePyramid& pyramid,
                                     const std::vector<Corner>& corners) const;
   LandmarkId AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
@@ -227,6 +297,7 @@ class SlamSystem {
   Map map_;
   std::vector<KeyframeData> keyframe_data_;
   std::vector<LandmarkSource> sources_;
+  std::vector<LandmarkAppearance> appearances_;     // Per landmark.
   std::vector<std::vector<KeyframeId>> observers_;  // Per landmark.
 
   bool initialised_ = false;
@@ -245,8 +316,27 @@ class SlamSystem {
   TrackingState state_ = TrackingState::kNotInitialised;
   KeyframeId latest_ = kInvalidKeyframe;
   Rigid3d T_camera_latest_;  // Current camera pose relative to the latest keyframe.
-  Rigid3d velocity_;         // T_previous_current of the last two frames.
+  // Two motion models (T_current_previous per frame): a smoothed constant velocity, which
+  // predicts a car's steady motion, and PTAM's damped velocity, which suits a hand's jerks; each
+  // frame is predicted by the one whose recent prediction errors (pixels, smoothed) are smaller.
+  Rigid3d constant_velocity_, damped_velocity_;
+  double constant_velocity_error_ = 0.0, damped_velocity_error_ = 0.0;
   int frames_since_keyframe_ = 0;
+  double camera_width_ = 0.0;   // Of the frames, pixels.
+  double coarse_radius_ = 0.0;  // The adaptive search radii for the next frame.
+  double fine_radius_ = 0.0;
+  double typical_fraction_ = 0.0;  // Found / attempted of tracked frames, smoothed.
+  int peak_found_ = 0;
+  // The tracker's local map: the keyframe it grows from (the latest keyframe, or the one that
+  // shared the most landmarks with the last frame) and its landmarks, rebuilt when either
+  // changes or the map grows.
+  KeyframeId tracking_seed_ = kInvalidKeyframe;
+  KeyframeId local_seed_ = kInvalidKeyframe;
+  size_t local_built_landmarks_ = 0, local_built_measurements_ = 0;
+  std::vector<LandmarkId> local_landmarks_;
+  std::vector<std::vector<LandmarkId>> keyframe_landmarks_;  // Per keyframe, its measurements'.
+  std::vector<uint32_t> search_stamps_;  // Per landmark: marks of SearchLandmarks.
+  uint32_t search_stamp_ = 0;  // The most landmarks found in a frame since the last keyframe.
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
   std::vector<double> ba_ms_;
 

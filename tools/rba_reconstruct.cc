@@ -36,7 +36,7 @@ DEFINE_int32(first_frame, 0, "First frame to process.");
 DEFINE_int32(last_frame, -1, "Last frame to process (inclusive; -1: all).");
 DEFINE_int32(step, 1, "Process every step-th frame.");
 DEFINE_string(frame, "relative", "Bundle adjustment frame: relative or global.");
-DEFINE_int32(keyframe_min_frames, 10, "At least this many frames between keyframes.");
+DEFINE_int32(keyframe_min_frames, 1, "At least this many frames between keyframes.");
 DEFINE_double(keyframe_translation, 0.08,
               "Keyframe when the camera has moved this share of "
               "the median scene depth from every keyframe.");
@@ -88,8 +88,10 @@ DEFINE_bool(checkpoint_live, false,
 DEFINE_bool(stop_on_missing_image, false, "Stop at an unreadable image instead of skipping it.");
 DEFINE_bool(progress, true, "Print progress while running.");
 DEFINE_bool(verbose, false, "Print a line for every frame.");
-DEFINE_double(coarse_radius, 40.0, "Coarse tracking stage search radius, level-0 pixels.");
-DEFINE_double(fine_radius, 8.0, "Fine tracking stage search radius, level-0 pixels.");
+DEFINE_double(coarse_radius, 0.0,
+              "Coarse tracking stage search radius, level-0 pixels (0: adaptive, from the "
+              "last frames' prediction errors).");
+DEFINE_double(fine_radius, 0.0, "Fine tracking stage search radius, level-0 pixels (0: adaptive).");
 DEFINE_double(
     good_fraction, 0.2,
     "Tracking is good (keyframes allowed) when this share of the searched landmarks is found.");
@@ -103,6 +105,9 @@ DEFINE_bool(wait_for_mapper, true,
 DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
+DEFINE_string(matcher, "both",
+              "How landmarks are found: patch (PTAM's warped patches), descriptor (ORB) or both "
+              "(patches verified by descriptors, descriptors where patches find nothing).");
 DEFINE_double(max_dt, 0.02, "Ground-truth association tolerance, seconds.");
 
 namespace rba {
@@ -118,6 +123,20 @@ double Percentile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   const size_t i = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
   return v[i];
+}
+
+// Length of the ground truth's path between two times, metres.
+double PathLength(const Trajectory& ground_truth, double first, double last) {
+  double length = 0.0;
+  const StampedPose* previous = nullptr;
+  for (const StampedPose& pose : ground_truth) {
+    if (pose.timestamp < first || pose.timestamp > last) continue;
+    if (previous != nullptr) {
+      length += (pose.T_world_camera.t - previous->T_world_camera.t).norm();
+    }
+    previous = &pose;
+  }
+  return length;
 }
 
 // The --mapping strategy for SlamSystem (null: its default, PTAM's from SlamOptions); false
@@ -194,6 +213,9 @@ int Run() {
   options.good_fraction = FLAGS_good_fraction;
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
+  if (!ParseLandmarkMatcher(FLAGS_matcher, &options.matcher)) {
+    return Fail("--matcher must be patch, descriptor or both, got '" + FLAGS_matcher + "'");
+  }
   options.threaded_mapping = FLAGS_threaded_mapping;
   options.wait_for_mapper = FLAGS_wait_for_mapper;
   if (!options.Check(&error)) return Fail(error);
@@ -220,6 +242,7 @@ int Run() {
   Trajectory trajectory;
   std::vector<double> tracking_ms, decode_ms;
   int tracked = 0, skipped = 0, lost = 0;
+  int frames_after_init = 0, tracked_after_init = 0;  // Frames after the initialising one.
   std::string last_message;
   cv::Mat image;
   // --checkpoint_every: keyframes, measurements, the cost as the mapping left it, the cost
@@ -240,6 +263,10 @@ int Run() {
             .count());
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
     if (slam.initialised()) tracking_ms.push_back(r.tracking_ms);
+    if (slam.initialised() && !r.initialised_here) {
+      ++frames_after_init;
+      if (r.tracked) ++tracked_after_init;
+    }
     if (r.tracked) {
       ++tracked;
       trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
@@ -266,11 +293,12 @@ int Run() {
     if (FLAGS_verbose ||
         (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
       std::printf(
-          "frame %zu/%zu %s: %d/%d found, %.1f ms track, %.1f ms map, %zu keyframes, "
-          "%zu landmarks%s%s\n",
-          i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted, r.tracking_ms,
-          r.mapping_ms, slam.map().num_keyframes(), slam.map().num_landmarks(),
-          r.message.empty() ? "" : ": ", r.message.c_str());
+          "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
+          "%zu keyframes, %zu landmarks%s%s\n",
+          i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
+          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms,
+          slam.map().num_keyframes(), slam.map().num_landmarks(), r.message.empty() ? "" : ": ",
+          r.message.c_str());
     }
   }
   // The mapping's own account, once it has finished and before the final adjustment.
@@ -289,6 +317,7 @@ int Run() {
   report.Set("frame", FLAGS_frame);
   report.Set("threaded_mapping", FLAGS_threaded_mapping);
   report.Set("mapping", mapping.mapping);
+  report.Set("matcher", FLAGS_matcher);
   report.Set("frames", dataset->size());
   report.Set("frames_skipped", skipped);
   report.Set("frames_tracked", tracked);
@@ -296,6 +325,8 @@ int Run() {
   report.Set("initialised", slam.initialised());
   report.Set("init_frame", slam.init_frame());
   report.Set("init_message", slam.init_message());
+  report.Set("frames_after_init", frames_after_init);
+  report.Set("tracked_after_init", tracked_after_init);
   size_t landmarks = 0;
   for (const Landmark& lm : slam.map().landmarks()) landmarks += lm.removed ? 0 : 1;
   report.Set("keyframes", slam.initialised() ? slam.map().num_keyframes() : 0);
@@ -339,6 +370,8 @@ int Run() {
       report.Set("ate_rmse_m", ate.rmse);
       report.Set("ate_matched", ate.matched);
       report.Set("ate_scale", ate.scale);
+      report.Set("groundtruth_path_m", PathLength(dataset->ground_truth(), dataset->timestamp(0),
+                                                  dataset->timestamp(dataset->size() - 1)));
     } else {
       std::cerr << "rba_reconstruct: no ATE: " << error << "\n";
     }
@@ -356,11 +389,11 @@ int Run() {
   std::string adjustments = "index,map_keyframes,local_ms,problem_keyframes\n";
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
     char row[128];
-    std::snprintf(row, sizeof(row), "%zu,%d,%.3f,%d\n", a,
-                  a < mapping.local_map_keyframes.size() ? mapping.local_map_keyframes[a] : -1,
-                  mapping.local_ms[a],
-                  a < mapping.local_problem_keyframes.size() ? mapping.local_problem_keyframes[a]
-                                                             : -1);
+    std::snprintf(
+        row, sizeof(row), "%zu,%d,%.3f,%d\n", a,
+        a < mapping.local_map_keyframes.size() ? mapping.local_map_keyframes[a] : -1,
+        mapping.local_ms[a],
+        a < mapping.local_problem_keyframes.size() ? mapping.local_problem_keyframes[a] : -1);
     adjustments += row;
   }
   if (!WriteFileAtomically(FLAGS_out + "/adjustments.csv", adjustments, &error)) {

@@ -24,7 +24,9 @@ struct RunStats {
   int tracked = 0;
   int tracked_after_init = 0;
   int frames_after_init = 0;
+  int init_frame = -1;  // Index of the frame that initialised.
   double ate_rmse = -1.0;
+  double path_length = 0.0;  // Of the ground truth over the sequence's frames, metres.
   size_t keyframes = 0;
   std::string message;
 };
@@ -42,6 +44,7 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
     EXPECT_TRUE(dataset->LoadImage(i, &image, &error)) << error;
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
     ++stats.frames;
+    if (r.initialised_here) stats.init_frame = static_cast<int>(i);
     if (slam.initialised() && !r.initialised_here) ++stats.frames_after_init;
     if (r.tracked) {
       ++stats.tracked;
@@ -57,6 +60,17 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
     AteResult ate;
     if (ComputeAte(trajectory, dataset->ground_truth(), AteOptions(), &ate, &error)) {
       stats.ate_rmse = ate.rmse;
+    }
+    const StampedPose* previous = nullptr;
+    for (const StampedPose& pose : dataset->ground_truth()) {
+      if (pose.timestamp < dataset->timestamp(0) ||
+          pose.timestamp > dataset->timestamp(dataset->size() - 1)) {
+        continue;
+      }
+      if (previous != nullptr) {
+        stats.path_length += (pose.T_world_camera.t - previous->T_world_camera.t).norm();
+      }
+      previous = &pose;
     }
   }
   return stats;
@@ -230,10 +244,10 @@ TEST(SlamSystemTest, InitialisationOnARenderedPairRecoversTheRelativePose) {
       << "translation direction off by " << std::acos(std::min(1.0, cosine)) * 180 / M_PI << " deg";
 }
 
-// KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz): with
-// keyframes allowed every frame and wider search radii it initialises, tracks at least 90
-// percent of the frames after initialisation, and the Sim(3)-aligned ATE stays at a few
-// centimetres over 45 m (measured: all 46 frames after initialisation, 2.4 cm; COLMAP 3.8
+// KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz), with the
+// default options (the same as for the handheld desk): it initialises within 15 frames, tracks
+// at least 98 percent of the frames after initialisation, and the Sim(3)-aligned ATE stays at a
+// few centimetres over 45 m (measured: all 45 frames after initialisation, 3.0 cm; COLMAP 3.8
 // reaches 2.0 cm here in about 5 minutes).
 TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   const std::string path = test::DataPath("kitti/odometry_06_first51");
@@ -242,15 +256,48 @@ TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   dataset_options.type = "kitti";
   dataset_options.path = path;
   SlamOptions options;
-  options.min_frames_between_keyframes = 1;
-  options.coarse_radius_px = 80.0;
-  options.fine_radius_px = 16.0;
-  options.keyframe_search_budget = 0;
   const RunStats stats = RunSequence(dataset_options, options);
   ASSERT_TRUE(stats.initialised) << stats.message;
-  EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
+  EXPECT_LE(stats.init_frame, 15);
+  EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.06);
+}
+
+// KITTI 07, frames 0-159 (91 m of driving with two turns, 0.1 to 0.85 m per frame, parked cars
+// close by on a straight), default options: initialised within 15 frames, at least 98 percent
+// of the frames after it tracked, ATE below 0.5 percent of the path (measured: all 153 frames,
+// 0.37 m, 0.40 percent; COLMAP 3.8 misplaces a stretch here: 3.87 m).
+TEST(SlamSystemTest, KittiDrivingWithTurnsIsTracked) {
+  const std::string path = test::DataPath("kitti/odometry_07_first160");
+  RBA_REQUIRE_DATA_FILE(path + "/sequences/07/times.txt");
+  DatasetOptions dataset_options;
+  dataset_options.type = "kitti";
+  dataset_options.path = path;
+  const RunStats stats = RunSequence(dataset_options, SlamOptions());
+  ASSERT_TRUE(stats.initialised) << stats.message;
+  EXPECT_LE(stats.init_frame, 15);
+  EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
+  EXPECT_GT(stats.path_length, 85.0);
+  EXPECT_GT(stats.ate_rmse, 0.0);
+  EXPECT_LT(stats.ate_rmse, 0.005 * stats.path_length);
+}
+
+// The whole desk sequence (736 frames of a hand over a desk, with fast turns and rolls), default
+// options: at least 98 percent of the frames after initialisation tracked, ATE a few
+// centimetres (measured: 726 of 727, 3.2 cm; COLMAP on every 4th frame: 2.7 cm).
+TEST(SlamSystemTest, WholeDeskSequenceIsTracked) {
+  const std::string path = test::DataPath("vamr/desk_checkerboard_736");
+  RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
+  DatasetOptions dataset_options;
+  dataset_options.type = "tum";
+  dataset_options.path = path;
+  const RunStats stats = RunSequence(dataset_options, SlamOptions());
+  ASSERT_TRUE(stats.initialised) << stats.message;
+  EXPECT_LE(stats.init_frame, 15);
+  EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
+  EXPECT_GT(stats.ate_rmse, 0.0);
+  EXPECT_LT(stats.ate_rmse, 0.05);
 }
 
 // The same desk frames with mapping in its own thread (PTAM's arrangement): tracking goes on
