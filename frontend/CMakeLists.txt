@@ -3,11 +3,13 @@
 add_library(rba_frontend
   corner_grid.cc
   dataset.cc
+  geometry.cc
   feature_detector.cc
   orb_descriptors.cc
   patch_search.cc
   pose_optimizer.cc
   ptam_adjuster.cc
+  slam_options.cc
   slam_system.cc
   synthetic_renderer.cc
   two_view_initializer.cc

@@ -12,6 +12,7 @@
 #include <thread>
 #include <unordered_map>
 
+#include "frontend/geometry.h"
 #include "frontend/ptam_adjuster.h"
 
 namespace rba {
@@ -22,107 +23,7 @@ double MillisecondsSince(std::chrono::steady_clock::time_point start) {
       .count();
 }
 
-// PTAM's adjustments from the fields of SlamOptions that describe them.
-PtamAdjusterOptions PtamOptionsFrom(const SlamOptions& options) {
-  PtamAdjusterOptions ptam;
-  ptam.ba = options.ba;
-  ptam.local_ba_neighbours = options.local_ba_neighbours;
-  ptam.full_ba_interval = options.full_ba_interval;
-  ptam.local_ba_iterations = options.local_ba_iterations;
-  ptam.full_ba_iterations = options.full_ba_iterations;
-  return ptam;
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
-}
-
-// PTAM's small blurry image: 40x30 (for 4:3), blurred, zero mean.
-cv::Mat SmallBlurryImage(const cv::Mat& gray) {
-  cv::Mat small, blurred, out;
-  cv::resize(gray, small, cv::Size(40, 30), 0, 0, cv::INTER_AREA);
-  small.convertTo(small, CV_32F);
-  cv::GaussianBlur(small, blurred, cv::Size(0, 0), 2.5);
-  out = blurred - cv::mean(blurred)[0];
-  return out;
-}
-
 }  // namespace
-
-const char* LandmarkMatcherName(LandmarkMatcher matcher) {
-  switch (matcher) {
-    case LandmarkMatcher::kPatch:
-      return "patch";
-    case LandmarkMatcher::kDescriptor:
-      return "descriptor";
-    case LandmarkMatcher::kBoth:
-      return "both";
-  }
-  return "unknown";
-}
-
-bool ParseLandmarkMatcher(const std::string& name, LandmarkMatcher* out) {
-  for (LandmarkMatcher m :
-       {LandmarkMatcher::kPatch, LandmarkMatcher::kDescriptor, LandmarkMatcher::kBoth}) {
-    if (name == LandmarkMatcherName(m)) {
-      *out = m;
-      return true;
-    }
-  }
-  return false;
-}
-
-const char* TrackingStateName(TrackingState state) {
-  switch (state) {
-    case TrackingState::kNotInitialised:
-      return "not_initialised";
-    case TrackingState::kTracking:
-      return "tracking";
-    case TrackingState::kLost:
-      return "lost";
-  }
-  return "unknown";
-}
-
-bool SlamOptions::Check(std::string* error) const {
-  if (!detector.Check(error) || !orb.Check(error) || !pose.Check(error) || !two_view.Check(error) ||
-      !tree.Check(error) || !ba.Check(error) || !PtamOptionsFrom(*this).Check(error)) {
-    return false;
-  }
-  if (coarse_features < 6 || fine_features < coarse_features) {
-    *error = "need 6 <= coarse_features <= fine_features";
-  } else if (local_covisible_keyframes < 2) {
-    *error =
-        "local_covisible_keyframes must be >= 2, got " + std::to_string(local_covisible_keyframes);
-  } else if (max_verify_distance < 0 || max_verify_distance > kOrbDescriptorBits) {
-    *error = "max_verify_distance must be in [0, 256], got " + std::to_string(max_verify_distance);
-  } else if (min_frames_between_keyframes < 1) {
-    *error = "min_frames_between_keyframes must be >= 1, got " +
-             std::to_string(min_frames_between_keyframes);
-  } else if (!(keyframe_translation_ratio > 0.0) || !std::isfinite(keyframe_translation_ratio)) {
-    *error = "keyframe_translation_ratio must be finite and > 0";
-  } else if (!(keyframe_reference_share >= 0.0 && keyframe_reference_share <= 1.0)) {
-    *error = "keyframe_reference_share must be in [0, 1]";
-  } else if (!(keyframe_min_translation_ratio >= 0.0) ||
-             !(keyframe_min_translation_ratio <= keyframe_translation_ratio)) {
-    *error = "need 0 <= keyframe_min_translation_ratio <= keyframe_translation_ratio";
-  } else if (!(coarse_radius_px >= 0.0) || !(fine_radius_px >= 0.0) ||
-             !std::isfinite(coarse_radius_px) || !std::isfinite(fine_radius_px)) {
-    *error = "coarse_radius_px and fine_radius_px must be >= 0 (0: adaptive) and finite";
-  } else if (!(min_coarse_radius_px > 0.0) || !(min_fine_radius_px > 0.0) ||
-             !std::isfinite(min_coarse_radius_px) || !std::isfinite(min_fine_radius_px)) {
-    *error = "min_coarse_radius_px and min_fine_radius_px must be finite and > 0";
-  } else if (!(lost_fraction < good_fraction) || good_fraction > 1.0 || lost_fraction < 0.0) {
-    *error = "need 0 <= lost_fraction < good_fraction <= 1";
-  } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {
-    *error = "need 1 <= init_min_frames < init_max_frames";
-  } else {
-    return true;
-  }
-  return false;
-}
 
 SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options,
                        MapAdjusterFactory adjuster_factory)
@@ -422,21 +323,6 @@ bool SlamSystem::SeedMap(const cv::Mat& gray, double timestamp,
   return true;
 }
 
-Eigen::Matrix2d SlamSystem::PatchWarp(const Eigen::Vector3d& p_source,
-                                      const Rigid3d& T_camera_source) const {
-  // A fronto-parallel patch in the source keyframe: X(a) = p_source + [a1, a2, 0].
-  double uv[2];
-  Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J_source, J_camera;
-  PinholeRadTanModel::ProjectWithJacobians(camera_.params.data(), p_source, uv, J_source.data(),
-                                           nullptr);
-  const Eigen::Vector3d p_camera = T_camera_source * p_source;
-  PinholeRadTanModel::ProjectWithJacobians(camera_.params.data(), p_camera, uv, J_camera.data(),
-                                           nullptr);
-  const Eigen::Matrix2d d_source = J_source.leftCols<2>();
-  const Eigen::Matrix2d d_camera = J_camera * T_camera_source.R.leftCols<2>();
-  return d_camera * d_source.inverse();
-}
-
 int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
                                 const std::vector<CornerGrid>& grids,
                                 const std::vector<Rigid3d>& T_reference_keyframe,
@@ -486,7 +372,7 @@ int SlamSystem::SearchLandmarks(const ImagePyramid& pyramid, const std::vector<C
         T_reference_keyframe[source.keyframe].Inverse() * T_reference_keyframe[lm.reference];
     const Eigen::Vector3d p_source = T_source_reference * lm.position;
     if (p_source.z() < 1e-3) continue;
-    const Eigen::Matrix2d warp = PatchWarp(p_source, T_camera_keyframe[source.keyframe]);
+    const Eigen::Matrix2d warp = PatchWarp(camera_, p_source, T_camera_keyframe[source.keyframe]);
     const double det = warp.determinant();
     if (!(det > 0.1) || det > 10.0) continue;  // Seen from too different a scale or side.
     const double scale = std::sqrt(det) * ImagePyramid::Scale(source.level);
@@ -1018,7 +904,7 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
         !camera_.Project(T_other_new * (max_depth * ray), &far_px)) {
       continue;
     }
-    const Eigen::Matrix2d warp = PatchWarp(median_depth * ray, T_other_new);
+    const Eigen::Matrix2d warp = PatchWarp(camera_, median_depth * ray, T_other_new);
     if (!(warp.determinant() > 0.1)) continue;
     if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
     const double length = (far_px - near_px).norm();
@@ -1036,19 +922,11 @@ int SlamSystem::TriangulateNewLandmarks(KeyframeId new_keyframe, double median_d
     // Midpoint triangulation in the new keyframe's frame.
     Eigen::Vector2d other_normalized;
     if (!camera_.Unproject(best.pixel_level0, &other_normalized)) continue;
-    const Eigen::Vector3d d1 = ray.normalized();
-    const Eigen::Vector3d d2 = (T_other_new.R.transpose() *
-                                Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0))
-                                   .normalized();
-    const Eigen::Vector3d o2 = T_other_new.Inverse().t;
-    const Eigen::Vector3d w = -o2;
-    const double a = d1.dot(d1), b = d1.dot(d2), cc = d2.dot(d2), d = d1.dot(w), e = d2.dot(w);
-    const double denom = a * cc - b * b;
-    if (std::abs(denom) < 1e-9) continue;
-    const double s1 = (b * e - cc * d) / denom;
-    const double s2 = (a * e - b * d) / denom;
-    const Eigen::Vector3d X = 0.5 * (s1 * d1 + (o2 + s2 * d2));
-    const double parallax = std::acos(std::clamp(d1.dot(d2), -1.0, 1.0)) * 180.0 / M_PI;
+    const MidpointTriangulation triangulated = TriangulateMidpoint(
+        ray, Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0), T_other_new);
+    if (!triangulated.success) continue;
+    const Eigen::Vector3d& X = triangulated.point_a;
+    const double parallax = triangulated.parallax_deg;
     if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
     const Eigen::Vector3d X_other = T_other_new * X;
     Eigen::Vector2d uv1, uv2;

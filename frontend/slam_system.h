@@ -37,6 +37,7 @@
 #include "frontend/orb_descriptors.h"
 #include "frontend/patch_search.h"
 #include "frontend/pose_optimizer.h"
+#include "frontend/slam_options.h"
 #include "frontend/two_view_initializer.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -45,106 +46,6 @@
 #include "rba/stamped_pose.h"
 
 namespace rba {
-
-// How landmarks are found in an image: PTAM's warped patches, ORB descriptors (each landmark's
-// from its newest keyframe view, matched within the projected window), or both (patches
-// first, a match whose descriptor disagrees rejected, descriptors where the patch finds
-// nothing).
-enum class LandmarkMatcher { kPatch, kDescriptor, kBoth };
-const char* LandmarkMatcherName(LandmarkMatcher matcher);
-bool ParseLandmarkMatcher(const std::string& name, LandmarkMatcher* out);
-
-struct SlamOptions {
-  FeatureDetectorOptions detector;
-  OrbDescriptorOptions orb;
-  LandmarkMatcher matcher = LandmarkMatcher::kBoth;
-  // With kBoth, a patch match is rejected when its corner's descriptor is farther than this
-  // (Hamming bits of 256) from the landmark's.
-  int max_verify_distance = 80;
-  PatchSearchOptions patch;
-  PoseOptimizerOptions pose;
-  TwoViewOptions two_view;
-  ParentRuleOptions tree;
-  BundleAdjusterOptions ba;
-  bool global_frame = false;  // Keep the map as a star tree (global-frame BA) instead.
-
-  // Initialisation: corners of a reference frame followed by pyramidal Lucas-Kanade.
-  int init_corners = 1000;
-  int init_min_tracks = 80;
-  int init_max_frames = 90;  // Frames after which the reference frame is renewed.
-  int init_min_frames = 5;   // Frames between the reference and the first attempt.
-
-  // Tracking.
-  int coarse_features = 60;
-  int fine_features = 1000;
-  // Search radii of the two stages, level-0 pixels. 0 (the default): adaptive, a few times the
-  // median error of each stage's prediction in the last frame (the motion model's for the
-  // coarse stage, the coarse pose's for the fine one), doubled after a poor or lost frame, at
-  // least the min_ below and at most a sixth (coarse) or a thirtieth (fine) of the image width.
-  // > 0: fixed at that radius.
-  double coarse_radius_px = 0.0;
-  double fine_radius_px = 0.0;
-  double min_coarse_radius_px = 20.0;
-  double min_fine_radius_px = 6.0;
-  double good_fraction = 0.2;   // Found / attempted at or above this: tracking is good.
-  double lost_fraction = 0.08;  // Below this (or too few found): tracking is lost.
-  int min_found = 25;
-
-  // Keyframes.
-  // A keyframe is added after good tracking, with fewer than three keyframes queued, when the
-  // camera is keyframe_translation_ratio of the median scene depth from every keyframe, or
-  // when the landmarks found fall under keyframe_reference_share of the most found in a frame
-  // since the last keyframe and it is at least keyframe_min_translation_ratio of the depth away
-  // (the view has moved on: a car's forward motion, a hand's turn with a little translation).
-  int min_frames_between_keyframes = 1;
-  double keyframe_translation_ratio = 0.08;
-  double keyframe_reference_share = 0.5;
-  double keyframe_min_translation_ratio = 0.02;
-  int new_landmarks_per_keyframe = 400;
-  // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
-  // long forward motion (KITTI) the old landmarks' patches mislead more than they help.
-  int keyframe_search_budget = 3000;
-  double keyframe_search_radius_px = 8.0;  // Level-0 pixels around each projection.
-  // The tracker searches the landmarks of the keyframe nearest in covisibility, of this many of
-  // its most covisible keyframes and of half as many of each of theirs (not the whole map).
-  int local_covisible_keyframes = 10;
-  // Map new keyframes (search, triangulation, bundle adjustment) in a thread of their own, as
-  // PTAM does; false maps them right after the frame that made them (deterministic).
-  bool threaded_mapping = false;
-  // With threaded_mapping: before tracking a frame, wait while three keyframes are queued (or
-  // two wait for a threaded adjuster's foreground adjustment, MapAdjuster::KeyframesBehind),
-  // so that an offline run (frames faster than real time) never loses keyframes to a busy
-  // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
-  bool wait_for_mapper = true;
-  // PTAM's adjustments (frontend/ptam_adjuster.h), when no adjuster factory is given.
-  int local_ba_neighbours = 4;
-  int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
-  int local_ba_iterations = 10;
-  int full_ba_iterations = 15;  // FinalAdjustment makes max(this, 30) iterations.
-
-  bool Check(std::string* error) const;
-};
-
-enum class TrackingState { kNotInitialised, kTracking, kLost };
-const char* TrackingStateName(TrackingState state);
-
-struct FrameResult {
-  TrackingState state = TrackingState::kNotInitialised;
-  bool tracked = false;  // A pose was estimated for this frame.
-  bool new_keyframe = false;
-  bool initialised_here = false;
-  Rigid3d T_world_camera;  // When tracked.
-  int attempted = 0;       // Fine-stage landmarks searched and found.
-  int found = 0;
-  double tracking_ms = 0.0;       // Tracking only (no image decoding, no mapping).
-  double mapping_ms = 0.0;        // Keyframe insertion and adjustments after this frame.
-  double ba_ms = 0.0;             // Of which in the adjuster (sequential mapping only).
-  double coarse_radius_px = 0.0;  // The search radii used for this frame.
-  double fine_radius_px = 0.0;
-  double reference_share = 0.0;  // Found now / the most found since the last keyframe.
-  int tracking_attempts = 0;     // Predictions tried (motion models, then none).
-  std::string message;           // Why not initialised, lost, etc.
-};
 
 class SlamSystem {
  public:
@@ -288,9 +189,6 @@ class SlamSystem {
                          const Eigen::Vector2d& pixel, int level);
   void AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
                       int level);
-  // Affine map d(camera pixel) / d(source pixel) for a landmark at p_source in the source
-  // keyframe seen by a camera at T_camera_source.
-  Eigen::Matrix2d PatchWarp(const Eigen::Vector3d& p_source, const Rigid3d& T_camera_source) const;
 
   Camera camera_;
   SlamOptions options_;
