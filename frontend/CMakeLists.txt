@@ -3,7 +3,11 @@
 add_library(rba_frontend
   corner_grid.cc
   dataset.cc
+  frontend_map.cc
   geometry.cc
+  initializer.cc
+  keyframe_inserter.cc
+  landmark_search.cc
   feature_detector.cc
   orb_descriptors.cc
   patch_search.cc
@@ -12,6 +16,7 @@ add_library(rba_frontend
   slam_options.cc
   slam_system.cc
   synthetic_renderer.cc
+  tracker.cc
   two_view_initializer.cc
 )
 add_library(rba::frontend ALIAS rba_frontend)

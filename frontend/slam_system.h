@@ -32,12 +32,11 @@
 #include <thread>
 #include <vector>
 
-#include "frontend/corner_grid.h"
-#include "frontend/feature_detector.h"
-#include "frontend/orb_descriptors.h"
-#include "frontend/patch_search.h"
-#include "frontend/pose_optimizer.h"
+#include "frontend/frontend_map.h"
+#include "frontend/initializer.h"
+#include "frontend/keyframe_inserter.h"
 #include "frontend/slam_options.h"
+#include "frontend/tracker.h"
 #include "frontend/two_view_initializer.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -98,151 +97,47 @@ class SlamSystem {
   int init_frame() const { return init_frame_; }
 
  private:
-  struct KeyframeData {
-    ImagePyramid pyramid;
-    std::vector<Corner> corners;
-    std::vector<CornerGrid> grids;  // One per level.
-    cv::Mat small_blurry;           // For relocalisation (zero-mean, 40x30, blurred).
-    CornerDescriptors descriptors;  // Of the corners.
-  };
-  struct LandmarkSource {  // Where the landmark's patch is read from.
-    KeyframeId keyframe = kInvalidKeyframe;
-    Eigen::Vector2d pixel;
-    int level = 0;
-  };
-  struct Found {  // A landmark found in the current frame.
-    LandmarkId landmark;
-    Eigen::Vector2d pixel;
-    int level;
-  };
-  struct LandmarkAppearance {  // A landmark's descriptor, from its newest keyframe view.
-    OrbDescriptor descriptor;
-    bool valid = false;
-  };
-
-  FrameResult TryInitialise(const cv::Mat& gray, double timestamp);
-  void ResetInitialisation(const cv::Mat& gray, double timestamp);
-  // Tracks the frame from a predicted pose (relative to the latest keyframe) with the given
-  // search radii; on success updates the motion models, the radii and the pose, and may add a
-  // keyframe; on failure changes nothing. descriptors: of the corners, null for patches only.
-  bool Track(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
-             const std::vector<CornerGrid>& grids, const CornerDescriptors* descriptors,
-             const Rigid3d& T_predicted, double coarse_radius, double fine_radius,
-             FrameResult* result);
-  double MaxCoarseRadius() const;  // The adaptive radii's bounds for this image width.
-  double MaxFineRadius() const;
-  // Searches landmarks for a camera at T_camera_latest; appends what it found.
-  // T_reference_keyframe: every keyframe's pose in the reference frame; T_camera_reference:
-  // the camera in it.
-  int SearchLandmarks(const ImagePyramid& pyramid, const std::vector<Corner>& corners,
-                      const std::vector<CornerGrid>& grids,
-                      const std::vector<Rigid3d>& T_reference_keyframe,
-                      const Rigid3d& T_camera_reference, bool coarse, int budget, double radius,
-                      const CornerDescriptors* descriptors,
-                      const std::vector<LandmarkId>* candidates, std::vector<Found>* found);
-  // The keyframes that share the most landmarks with `keyframe`, most first.
-  std::vector<KeyframeId> CovisibleKeyframes(KeyframeId keyframe, size_t max_count) const;
-  // The landmarks of `seed`, of its local_covisible_keyframes most covisible keyframes and of
-  // half as many of theirs: the tracker's candidates, so that a frame costs the same however
-  // large the map.
-  void LocalLandmarks(KeyframeId seed, std::vector<LandmarkId>* landmarks);
-  void RefreshLocalMap(KeyframeId seed);
-  bool OptimizeCameraPose(const std::vector<Found>& found, Rigid3d* T_camera_latest,
-                          std::vector<bool>* inlier);
-  bool Relocalise(const ImagePyramid& pyramid);
-  bool ShouldAddKeyframe(const Rigid3d& T_camera_latest, double median_depth,
-                         double reference_share) const;
-  // Median pixel distance between the inliers found and their projections at T_camera_latest.
-  double MedianPredictionError(const std::vector<Found>& found, const std::vector<bool>& inlier,
-                               const Rigid3d& T_camera_latest) const;
-  // Both motion models take in the frame's pose T (relative to the latest keyframe).
-  void UpdateMotionModels(const std::vector<Found>& found, const std::vector<bool>& inlier,
-                          const Rigid3d& T);
-  void ResetMotionModels(const Rigid3d& velocity);
-  // The adaptive search radii after a frame (see SlamOptions::coarse_radius_px).
-  void UpdateSearchRadii(bool tracked, double fraction, double prediction_error,
-                         double coarse_error);
-  void AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
-                   const CornerDescriptors* descriptors, std::vector<CornerGrid> grids,
-                   const Rigid3d& T_camera_latest, const std::vector<Found>& found,
-                   FrameResult* result);
-  int TriangulateNewLandmarks(KeyframeId new_keyframe, double median_depth);
-  KeyframeId NearestKeyframe(KeyframeId keyframe) const;
   struct MappingJob {
     KeyframeId keyframe;
     double median_depth;  // Of the landmarks tracked in it: sets the triangulation's depth range.
   };
+  FrameResult TryInitialise(const cv::Mat& gray, double timestamp);
+  // Builds the frontend map from the initialiser's two keyframes.
+  void AdoptInitialMap(const InitialMap& initial, const cv::Mat& gray, double timestamp);
+  // The tracked frame becomes a keyframe; it is mapped at once or queued for the thread.
+  void AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
+                   std::vector<CornerGrid> grids, const CornerDescriptors* descriptors,
+                   const std::vector<FoundLandmark>& found, FrameResult* result);
   // Keyframe search, triangulation, adjustment (through the adjuster) and culling of a new
   // keyframe. With `lock` (the mapping thread), the adjuster is called with it released.
   void MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>* lock, FrameResult* result);
   void MappingLoop();
   bool CompleteAdjustment(bool write_back, bool wait_for_mapping, AdjustmentSummary* summary,
                           std::string* error);
-  void FlagOutliersAndCull();
-  // Computes the corners' descriptors unless given.
-  KeyframeData MakeKeyframeData(const ImagePyramid& pyramid, std::vector<Corner> corners,
-                                std::vector<CornerGrid> grids,
-                                const CornerDescriptors* descriptors = nullptr) const;
-  std::vector<CornerGrid> MakeGrids(const ImagePyramid& pyramid,
-                                    const std::vector<Corner>& corners) const;
-  LandmarkId AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
-                         const Eigen::Vector2d& pixel, int level);
-  void AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
-                      int level);
 
   Camera camera_;
   SlamOptions options_;
-  Map map_;
-  std::vector<KeyframeData> keyframe_data_;
-  std::vector<LandmarkSource> sources_;
-  std::vector<LandmarkAppearance> appearances_;     // Per landmark.
-  std::vector<std::vector<KeyframeId>> observers_;  // Per landmark.
+  // The frontend map and the parts that work on it, each under the mutex below.
+  FrontendMap frontend_map_;
+  Map& map_;  // frontend_map_.map().
+  Initializer initializer_;
+  Tracker tracker_;
+  KeyframeInserter inserter_;
 
   bool initialised_ = false;
   int frame_index_ = -1;
   double current_timestamp_ = 0.0;
   int init_frame_ = -1;
   std::string init_message_ = "no frame yet";
-  std::string last_init_failure_;
-  // Initialisation tracks.
-  cv::Mat init_reference_, init_previous_;
-  double init_reference_timestamp_ = 0.0;
-  int init_reference_frame_ = 0;
-  std::vector<cv::Point2f> init_reference_points_, init_previous_points_;
-
-  // Tracking state.
-  TrackingState state_ = TrackingState::kNotInitialised;
-  KeyframeId latest_ = kInvalidKeyframe;
-  Rigid3d T_camera_latest_;  // Current camera pose relative to the latest keyframe.
-  // Two motion models (T_current_previous per frame): a smoothed constant velocity, which
-  // predicts a car's steady motion, and PTAM's damped velocity, which suits a hand's jerks; each
-  // frame is predicted by the one whose recent prediction errors (pixels, smoothed) are smaller.
-  Rigid3d constant_velocity_, damped_velocity_;
-  double constant_velocity_error_ = 0.0, damped_velocity_error_ = 0.0;
-  int frames_since_keyframe_ = 0;
-  double camera_width_ = 0.0;   // Of the frames, pixels.
-  double coarse_radius_ = 0.0;  // The adaptive search radii for the next frame.
-  double fine_radius_ = 0.0;
-  double typical_fraction_ = 0.0;  // Found / attempted of tracked frames, smoothed.
-  int peak_found_ = 0;
-  // The tracker's local map: the keyframe it grows from (the latest keyframe, or the one that
-  // shared the most landmarks with the last frame) and its landmarks, rebuilt when either
-  // changes or the map grows.
-  KeyframeId tracking_seed_ = kInvalidKeyframe;
-  KeyframeId local_seed_ = kInvalidKeyframe;
-  size_t local_built_landmarks_ = 0, local_built_measurements_ = 0;
-  std::vector<LandmarkId> local_landmarks_;
-  std::vector<std::vector<LandmarkId>> keyframe_landmarks_;  // Per keyframe, its measurements'.
-  std::vector<uint32_t> search_stamps_;  // Per landmark: marks of SearchLandmarks.
-  uint32_t search_stamp_ = 0;  // The most landmarks found in a frame since the last keyframe.
-  std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
+  bool width_set_ = false;
   std::vector<double> ba_ms_;
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
-  // above; the tracker holds it while it tracks a frame (not while it detects corners), the
-  // mapping thread while it searches, triangulates and culls, never while it calls the
-  // adjuster. A threaded adjuster takes it itself to copy a problem and to write the results
-  // back (rba/map_adjuster.h), never while a solve runs.
+  // above (the frontend map, the tracker's, the inserter's); the tracker holds it while it
+  // tracks a frame (not while it detects corners), the mapping thread while it searches,
+  // triangulates and culls, never while it calls the adjuster. A threaded adjuster takes it
+  // itself to copy a problem and to write the results back (rba/map_adjuster.h), never while a
+  // solve runs.
   mutable std::mutex mutex_;
   std::condition_variable queue_changed_;
   std::deque<MappingJob> queue_;

@@ -43,6 +43,7 @@ frontend_test(synthetic_renderer_test frontend/synthetic_renderer_test.cc)
 rba_test(trajectory_io_test rba/trajectory_io_test.cc)
 frontend_test(dataset_test frontend/dataset_test.cc)
 frontend_test(geometry_test frontend/geometry_test.cc)
+frontend_test(keyframe_inserter_test frontend/keyframe_inserter_test.cc)
 frontend_test(slam_system_test frontend/slam_system_test.cc)
 
 # The installed package works for another CMake project (find_package(rba), rba::rba).

@@ -1,0 +1,211 @@
+#include "frontend/keyframe_inserter.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <limits>
+#include <utility>
+
+#include "frontend/geometry.h"
+#include "frontend/patch_search.h"
+
+namespace rba {
+
+KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe) {
+  const Eigen::Vector3d center = map.T_root_keyframe(keyframe).t;
+  KeyframeId best = kInvalidKeyframe;
+  double best_distance = std::numeric_limits<double>::max();
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    if (k == keyframe) continue;
+    const double d = (map.T_root_keyframe(k).t - center).norm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = k;
+    }
+  }
+  return best;
+}
+
+void FlagOutliersAndCull(const Camera& camera, Map* map) {
+  // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
+  // measurements, or with more outliers than inliers, are culled.
+  std::vector<int> inliers(map->num_landmarks(), 0), outliers(map->num_landmarks(), 0);
+  for (size_t i = 0; i < map->num_measurements(); ++i) {
+    const Measurement& m = map->measurements()[i];
+    const Landmark& lm = map->landmark(m.landmark);
+    if (lm.removed) continue;
+    if (!m.outlier) {
+      const Eigen::Vector3d p = map->T_a_b(m.keyframe, lm.reference) * lm.position;
+      Eigen::Vector2d uv;
+      if (!camera.Project(p, &uv) || (uv - m.pixel).norm() > 3.0 * m.sigma) {
+        map->mutable_measurement(i).outlier = true;
+      }
+    }
+    (map->measurements()[i].outlier ? outliers : inliers)[m.landmark]++;
+  }
+  std::vector<LandmarkId> cull;
+  for (LandmarkId i = 0; i < map->num_landmarks(); ++i) {
+    if (map->landmark(i).removed) continue;
+    if (inliers[i] < 2 || outliers[i] > inliers[i]) cull.push_back(i);
+  }
+  map->RemoveLandmarks(cull);
+}
+
+double MedianDepth(const Map& map, const std::vector<FoundLandmark>& found,
+                   const std::vector<Rigid3d>& T_frame_keyframe) {
+  std::vector<double> depths;
+  for (const FoundLandmark& f : found) {
+    const Landmark& lm = map.landmark(f.landmark);
+    depths.push_back((T_frame_keyframe[lm.reference] * lm.position).z());
+  }
+  return Median(depths);
+}
+
+KeyframeInserter::KeyframeInserter(const SlamOptions& options)
+    : options_(options), searcher_(options) {}
+
+KeyframeId KeyframeInserter::AddKeyframe(FrontendMap* map, KeyframeId latest,
+                                         const std::vector<Rigid3d>& T_latest_keyframe,
+                                         const Rigid3d& T_camera_latest, double timestamp,
+                                         const ImagePyramid& pyramid, std::vector<Corner> corners,
+                                         std::vector<CornerGrid> grids,
+                                         const CornerDescriptors* descriptors,
+                                         const std::vector<FoundLandmark>& found) {
+  // Parent by the paper's rule, from the landmarks this frame shares with each keyframe.
+  const size_t n = map->map().num_keyframes();
+  std::vector<int> shared(n, 0);
+  std::vector<int> children(n, 0);
+  for (KeyframeId k = 0; k < n; ++k)
+    children[k] = static_cast<int>(map->map().keyframe(k).children.size());
+  for (const FoundLandmark& f : found) {
+    for (KeyframeId k : map->observers(f.landmark)) ++shared[k];
+  }
+  KeyframeId parent =
+      options_.global_frame ? map->map().root() : ChooseParent(shared, children, options_.tree);
+  if (parent == kInvalidKeyframe) parent = latest;
+  const Rigid3d T_latest_camera = T_camera_latest.Inverse();
+  const Rigid3d T_parent_new = T_latest_keyframe[parent].Inverse() * T_latest_camera;
+  const KeyframeId id = map->map().AddKeyframe(parent, LogSE3(T_parent_new));
+  map->map().mutable_timestamp(id) = timestamp;
+  map->AddKeyframeImage(pyramid, std::move(corners), std::move(grids), descriptors);
+  for (const FoundLandmark& f : found) map->AddMeasurement(f.landmark, id, f.pixel, f.level);
+  return id;
+}
+
+int KeyframeInserter::SearchKeyframe(FrontendMap* map, KeyframeId id) {
+  // The tracker searched at most fine_features of them.
+  if (options_.keyframe_search_budget <= 0) return 0;
+  std::vector<Rigid3d> T_id_keyframe(map->map().num_keyframes());
+  const Rigid3d T_id_root = map->map().T_root_keyframe(id).Inverse();
+  for (KeyframeId k = 0; k < map->map().num_keyframes(); ++k) {
+    T_id_keyframe[k] = T_id_root * map->map().T_root_keyframe(k);
+  }
+  std::vector<FoundLandmark> all;
+  for (size_t i = 0; i < map->map().num_measurements(); ++i) {
+    const Measurement& m = map->map().measurements()[i];
+    if (m.keyframe == id) all.push_back({m.landmark, m.pixel, 0});
+  }
+  const size_t known = all.size();
+  const KeyframeImage& data = map->image(id);
+  std::vector<LandmarkId> keyframe_local;
+  map->LocalLandmarks(id, options_.local_covisible_keyframes, &local_marks_, &keyframe_local);
+  const ImageFeatures image{&data.pyramid, &data.corners, &data.grids, &data.descriptors};
+  searcher_.Search(
+      *map, image, T_id_keyframe, Rigid3d::Identity(),
+      {/*coarse=*/false, options_.keyframe_search_budget, options_.keyframe_search_radius_px},
+      &keyframe_local, &all);
+  for (size_t i = known; i < all.size(); ++i) {
+    map->AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
+  }
+  return static_cast<int>(all.size() - known);
+}
+
+int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_keyframe,
+                                              double median_depth) {
+  const KeyframeId other = NearestKeyframe(map->map(), new_keyframe);
+  if (other == kInvalidKeyframe || !(median_depth > 0.0)) return 0;
+  const KeyframeImage& data = map->image(new_keyframe);
+  const KeyframeImage& other_data = map->image(other);
+  const Rigid3d T_other_new = map->map().T_a_b(other, new_keyframe);
+  const int width = data.pyramid.levels[0].cols;
+  const int height = data.pyramid.levels[0].rows;
+
+  // Cells already holding a measurement of this keyframe are skipped.
+  const int cell = 16;
+  const int cells_x = (width + cell - 1) / cell;
+  const int cells_y = (height + cell - 1) / cell;
+  std::vector<char> occupied(cells_x * cells_y, 0);
+  auto cell_of = [&](const Eigen::Vector2d& p) {
+    const int x = std::clamp(static_cast<int>(p.x()) / cell, 0, cells_x - 1);
+    const int y = std::clamp(static_cast<int>(p.y()) / cell, 0, cells_y - 1);
+    return x + cells_x * y;
+  };
+  for (const Measurement& m : map->map().measurements()) {
+    if (m.keyframe == new_keyframe) occupied[cell_of(m.pixel)] = 1;
+  }
+  std::vector<const Corner*> candidates;
+  for (const Corner& c : data.corners) candidates.push_back(&c);
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Corner* a, const Corner* b) { return a->score > b->score; });
+
+  const double min_depth = 0.25 * median_depth;
+  const double max_depth = 4.0 * median_depth;
+  int added = 0;
+  WarpedPatch patch;
+  for (const Corner* corner : candidates) {
+    if (added >= options_.new_landmarks_per_keyframe) break;
+    const Eigen::Vector2d pixel = corner->Level0();
+    const int c = cell_of(pixel);
+    if (occupied[c]) continue;
+    Eigen::Vector2d normalized;
+    if (!map->camera().Unproject(pixel, &normalized)) continue;
+    const Eigen::Vector3d ray(normalized.x(), normalized.y(), 1.0);
+    // The epipolar segment in the other keyframe, sampled at steps of the search radius.
+    const double radius = 3.0 * ImagePyramid::Scale(corner->level);
+    Eigen::Vector2d near_px, far_px;
+    if (!map->camera().Project(T_other_new * (min_depth * ray), &near_px) ||
+        !map->camera().Project(T_other_new * (max_depth * ray), &far_px)) {
+      continue;
+    }
+    const Eigen::Matrix2d warp = PatchWarp(map->camera(), median_depth * ray, T_other_new);
+    if (!(warp.determinant() > 0.1)) continue;
+    if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
+    const double length = (far_px - near_px).norm();
+    const int steps = std::min(200, static_cast<int>(length / radius) + 1);
+    PatchMatch best;
+    for (int s = 0; s <= steps; ++s) {
+      const Eigen::Vector2d at = near_px + (far_px - near_px) * (double(s) / std::max(1, steps));
+      if (at.x() < 0 || at.y() < 0 || at.x() >= width || at.y() >= height) continue;
+      const PatchMatch match =
+          SearchPatch(patch, other_data.pyramid, other_data.corners,
+                      other_data.grids[patch.search_level()], at, radius, options_.patch);
+      if (match.found && (!best.found || match.mean_zssd < best.mean_zssd)) best = match;
+    }
+    if (!best.found) continue;
+    // Midpoint triangulation in the new keyframe's frame.
+    Eigen::Vector2d other_normalized;
+    if (!map->camera().Unproject(best.pixel_level0, &other_normalized)) continue;
+    const MidpointTriangulation triangulated = TriangulateMidpoint(
+        ray, Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0), T_other_new);
+    if (!triangulated.success) continue;
+    const Eigen::Vector3d& X = triangulated.point_a;
+    const double parallax = triangulated.parallax_deg;
+    if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
+    const Eigen::Vector3d X_other = T_other_new * X;
+    Eigen::Vector2d uv1, uv2;
+    if (X_other.z() <= 0 || !map->camera().Project(X, &uv1) ||
+        !map->camera().Project(X_other, &uv2))
+      continue;
+    const double sigma = ImagePyramid::Scale(corner->level);
+    if ((uv1 - pixel).norm() > 2.0 * sigma || (uv2 - best.pixel_level0).norm() > 2.0 * sigma) {
+      continue;
+    }
+    const LandmarkId id = map->AddLandmark(new_keyframe, X, pixel, corner->level);
+    map->AddMeasurement(id, new_keyframe, pixel, corner->level);
+    map->AddMeasurement(id, other, best.pixel_level0, best.level);
+    occupied[c] = 1;
+    ++added;
+  }
+  return added;
+}
+
+}  // namespace rba

@@ -1,0 +1,60 @@
+// The keyframe inserter: a tracked frame becomes a keyframe of the map (its parent by the
+// paper's rule, its image data, the measurements of the landmarks tracked in it); then the
+// keyframe is searched for the other landmarks it should see, new landmarks are triangulated
+// against the spatially nearest keyframe by an epipolar patch search, and after an adjustment
+// outlier measurements are flagged and their landmarks culled.
+//
+// Each call changes the frontend map; the caller holds the map's lock (SlamSystem's mutex)
+// through it.
+#ifndef FRONTEND_KEYFRAME_INSERTER_H_
+#define FRONTEND_KEYFRAME_INSERTER_H_
+
+#include <vector>
+
+#include "frontend/frontend_map.h"
+#include "frontend/landmark_search.h"
+#include "frontend/slam_options.h"
+
+namespace rba {
+
+// The keyframe nearest to `keyframe` by camera centre, kInvalidKeyframe if it is alone.
+KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe);
+
+// Measurements beyond 3 sigma of their projection are flagged outliers; landmarks left with
+// fewer than two inlier measurements, or with more outliers than inliers, are removed.
+void FlagOutliersAndCull(const Camera& camera, Map* map);
+
+// The median depth of the landmarks found in a keyframe, given every keyframe's pose in it.
+double MedianDepth(const Map& map, const std::vector<FoundLandmark>& found,
+                   const std::vector<Rigid3d>& T_frame_keyframe);
+
+class KeyframeInserter {
+ public:
+  explicit KeyframeInserter(const SlamOptions& options);
+
+  // Adds the frame (at T_camera_latest relative to keyframe `latest`, with every keyframe's
+  // pose in `latest`) as a keyframe with its image, and measures the landmarks found in it;
+  // returns its id.
+  KeyframeId AddKeyframe(FrontendMap* map, KeyframeId latest,
+                         const std::vector<Rigid3d>& T_latest_keyframe,
+                         const Rigid3d& T_camera_latest, double timestamp,
+                         const ImagePyramid& pyramid, std::vector<Corner> corners,
+                         std::vector<CornerGrid> grids, const CornerDescriptors* descriptors,
+                         const std::vector<FoundLandmark>& found);
+  // Searches the keyframe for the landmarks of its local map not measured in it yet (at most
+  // keyframe_search_budget), and measures those found; returns how many.
+  int SearchKeyframe(FrontendMap* map, KeyframeId keyframe);
+  // New landmarks from the keyframe's strongest corners in cells without a measurement,
+  // matched along their epipolar segments (depths median_depth / 4 to 4 median_depth) in the
+  // nearest keyframe and triangulated; returns how many.
+  int TriangulateNewLandmarks(FrontendMap* map, KeyframeId keyframe, double median_depth);
+
+ private:
+  SlamOptions options_;
+  LandmarkSearcher searcher_;
+  LandmarkMarks local_marks_;
+};
+
+}  // namespace rba
+
+#endif  // FRONTEND_KEYFRAME_INSERTER_H_

@@ -1,0 +1,53 @@
+#include "frontend/keyframe_inserter.h"
+
+#include <gtest/gtest.h>
+
+namespace rba {
+namespace {
+
+// Two keyframes 0.5 m apart seeing three landmarks exactly; one landmark's second measurement
+// is moved 20 pixels away (an injected outlier): that measurement is flagged, and the landmark,
+// left with one inlier, is culled; the others stay.
+TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
+  const Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0);
+  Map map;
+  map.AddCamera(camera);
+  map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  Vector6d twist = Vector6d::Zero();
+  twist(0) = 0.5;
+  map.AddKeyframe(0, twist);
+  const Eigen::Vector3d points[3] = {{0.1, 0.2, 3.0}, {-0.4, 0.1, 2.5}, {0.3, -0.3, 4.0}};
+  for (int i = 0; i < 3; ++i) {
+    const LandmarkId id = map.AddLandmark(0, points[i]);
+    for (KeyframeId k = 0; k < 2; ++k) {
+      Eigen::Vector2d uv;
+      ASSERT_TRUE(camera.Project(map.T_a_b(k, 0) * points[i], &uv));
+      if (i == 1 && k == 1) uv.x() += 20.0;
+      map.AddMeasurement(id, k, uv, 1.0);
+    }
+  }
+  FlagOutliersAndCull(camera, &map);
+  EXPECT_FALSE(map.landmark(0).removed);
+  EXPECT_TRUE(map.landmark(1).removed);
+  EXPECT_FALSE(map.landmark(2).removed);
+  for (const Measurement& m : map.measurements()) {
+    if (m.landmark != 1) EXPECT_FALSE(m.outlier) << m.landmark;
+  }
+}
+
+TEST(KeyframeInserterTest, NearestKeyframeIsTheClosestCentre) {
+  Map map;
+  map.AddCamera(Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0));
+  map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  EXPECT_EQ(NearestKeyframe(map, 0), kInvalidKeyframe);
+  for (double x : {2.0, 0.5, 3.0}) {
+    Vector6d twist = Vector6d::Zero();
+    twist(0) = x;
+    map.AddKeyframe(0, twist);
+  }
+  EXPECT_EQ(NearestKeyframe(map, 0), 2u);
+  EXPECT_EQ(NearestKeyframe(map, 3), 1u);
+}
+
+}  // namespace
+}  // namespace rba
