@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
-# The frontend on every shared real sequence with default flags (issue 10): frames tracked after
-# initialisation, the initialisation frame, ATE after a Sim(3) alignment (and as a share of the
-# path length), tracking time and keyframes, one Markdown row per sequence. KITTI 07 also runs
-# as a plain folder of images, which the folder reader stamps at 30 Hz (a dashcam folder), to
-# show that the measured motion, not the dataset type or its clock, sets the tracker.
+# The frontend on every shared real sequence and the rendered drive, with default flags (issue
+# 10): frames tracked after initialisation, the initialisation frame, ATE after a Sim(3)
+# alignment (and as a share of the path length), tracking time and keyframes, one Markdown row
+# per sequence. KITTI 07 also runs as a plain folder of images, which the folder reader stamps at
+# 30 Hz (a dashcam folder), to show that the measured motion, not the dataset type or its
+# clock, sets the tracker.
 #
 #   benchmarks/frontend_sequences.sh [scratch dir, default /tmp/rba_frontend] [-- extra flags]
 #
 # Extra flags go to every rba_reconstruct run (e.g. -- --descriptors=off). Build first
-# (scripts/build.sh). About 5 minutes on 2 cores.
+# (scripts/build.sh). About 3 minutes on 2 cores (the drive is rendered once, into the scratch
+# directory).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 work="${1:-/tmp/rba_frontend}"
@@ -72,6 +74,12 @@ awk 'NR <= 160 { printf "%.6f\n", (NR - 1) / 30.0 }' \
   --kitti_times="$work/kitti07_times_30hz.txt" --json="$work/kitti07_folder_ate.json" \
   > "$work/kitti07_folder_eval.log" 2>&1 || true
 
+# The rendered drive (rba_render --scenario=drive: 300 frames at 10 Hz, 1 m per frame, two
+# 90-degree turns).
+[ -f "$work/render_drive/groundtruth.txt" ] ||
+  "$bin/rba_render" --scenario=drive --out="$work/render_drive" > /dev/null
+run drive tum "$work/render_drive"
+
 echo "| sequence | init frame | tracked after init | ATE (Sim(3)) | ATE / path | tracking ms median / p95 | keyframes |"
 echo "|---|---|---|---|---|---|---|"
 row euroc_still
@@ -79,3 +87,4 @@ row desk
 row kitti06
 row kitti07
 row kitti07_folder "$work/kitti07_folder_ate.json" kitti07
+row drive

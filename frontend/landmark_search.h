@@ -18,6 +18,8 @@ struct ImageFeatures {
   const std::vector<Corner>* corners = nullptr;
   const std::vector<CornerGrid>* grids = nullptr;
   const CornerDescriptors* descriptors = nullptr;  // Of the corners; null: patches only.
+  // Where the tracker may compute the descriptors when patches alone do poorly (null: never).
+  CornerDescriptors* lazy_descriptors = nullptr;
 };
 
 struct SearchStage {

@@ -107,7 +107,8 @@ struct FrameResult {
   Rigid3d T_world_camera;  // When tracked.
   int attempted = 0;       // Fine-stage landmarks searched and found.
   int found = 0;
-  double tracking_ms = 0.0;       // Tracking only (no image decoding, no mapping).
+  double tracking_ms = 0.0;       // Tracking only (no image decoding, no mapping, no waits).
+  double wait_ms = 0.0;           // For the map's lock and a busy mapper (threaded mapping).
   double mapping_ms = 0.0;        // Keyframe insertion and adjustments after this frame.
   double ba_ms = 0.0;             // Of which in the adjuster (sequential mapping only).
   double coarse_radius_px = 0.0;  // The search radii used for this frame.

@@ -58,10 +58,15 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
   std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
   std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+  // Descriptors up front for the descriptor matcher; with both, only if the patches need them
+  // (the tracker computes them then).
   CornerDescriptors descriptors;
-  if (options_.matcher != LandmarkMatcher::kPatch) {
+  if (options_.matcher == LandmarkMatcher::kDescriptor) {
     descriptors = ComputeDescriptors(pyramid, corners, options_.orb);
   }
+  // Waiting for the lock (the mapping thread holds it while it searches and triangulates) and
+  // for the mapper is not tracking time.
+  const auto wait_start = std::chrono::steady_clock::now();
   lock.lock();
   if (options_.threaded_mapping && options_.wait_for_mapper) {
     // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
@@ -70,17 +75,20 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
       queue_changed_.wait_for(lock, std::chrono::milliseconds(2));
     }
   }
-  const CornerDescriptors* frame_descriptors =
-      options_.matcher != LandmarkMatcher::kPatch ? &descriptors : nullptr;
-  const ImageFeatures image{&pyramid, &corners, &grids, frame_descriptors};
+  const double wait_ms = MillisecondsSince(wait_start);
+  ImageFeatures image{&pyramid, &corners, &grids, nullptr, nullptr};
+  if (options_.matcher == LandmarkMatcher::kDescriptor) image.descriptors = &descriptors;
+  if (options_.matcher == LandmarkMatcher::kBoth) image.lazy_descriptors = &descriptors;
   const TrackedFrame tracked = tracker_.Track(frontend_map_, image, queue_.size(), &result);
   if (tracked.make_keyframe) {
     const auto keyframe_start = std::chrono::steady_clock::now();
-    AddKeyframe(pyramid, std::move(corners), std::move(grids), frame_descriptors, tracked.inliers,
+    // A keyframe always gets its corners' descriptors (computed now if the tracker did not).
+    AddKeyframe(pyramid, std::move(corners), std::move(grids), tracked.descriptors, tracked.inliers,
                 &result);
     result.mapping_ms = MillisecondsSince(keyframe_start);
   }
-  result.tracking_ms = MillisecondsSince(start) - result.mapping_ms;
+  result.wait_ms = wait_ms;
+  result.tracking_ms = MillisecondsSince(start) - result.mapping_ms - wait_ms;
   if (!tracked.tracked) return result;
   // After the keyframe's mapping, which may have adjusted the latest keyframe's pose.
   result.T_world_camera =

@@ -52,7 +52,13 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
       (constant_first ? constant_velocity_ : damped_velocity_) * T_camera_latest_,
       (constant_first ? damped_velocity_ : constant_velocity_) * T_camera_latest_,
       T_camera_latest_};
+  // With the matcher kBoth, the image's descriptors are computed only when the patches alone
+  // track the frame poorly (a blurred frame, a changed view): the same prediction is then tried
+  // again with descriptors, and so are the retries.
+  ImageFeatures current = image;
+  const bool lazy = current.descriptors == nullptr && current.lazy_descriptors != nullptr;
   bool ok = false;
+  int tries = 0;
   for (int attempt = 0; attempt < 3 && !ok; ++attempt) {
     if (attempt > 0 && (predictions[attempt].t - predictions[0].t).norm() < 1e-12 &&
         (predictions[attempt].R - predictions[0].R).norm() < 1e-12) {
@@ -65,16 +71,27 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
     const double fine_radius = options_.fine_radius_px > 0 ? options_.fine_radius_px
                                : widest                    ? MaxFineRadius()
                                                            : fine_radius_;
-    FrameResult attempt_result;
-    TrackedFrame attempt_tracked;
-    ok = TrackFrom(map, image, predictions[attempt], coarse_radius, fine_radius, keyframes_queued,
-                   &attempt_result, &attempt_tracked);
-    if (ok || attempt == 0) {
-      *result = attempt_result;
-      tracked = std::move(attempt_tracked);
+    for (int pass = 0; pass < 2 && !ok; ++pass) {
+      const bool patches_only = current.descriptors == nullptr;
+      if (pass == 1 && !(lazy && patches_only)) break;
+      if (pass == 1) {
+        *current.lazy_descriptors =
+            ComputeDescriptors(*current.pyramid, *current.corners, options_.orb);
+        current.descriptors = current.lazy_descriptors;
+      }
+      FrameResult attempt_result;
+      TrackedFrame attempt_tracked;
+      ok = TrackFrom(map, current, predictions[attempt], coarse_radius, fine_radius,
+                     keyframes_queued, /*accept_poor=*/!(lazy && current.descriptors == nullptr),
+                     &attempt_result, &attempt_tracked);
+      if (ok || tries == 0) {
+        *result = attempt_result;
+        tracked = std::move(attempt_tracked);
+      }
+      result->tracking_attempts = ++tries;
     }
-    result->tracking_attempts = attempt + 1;
   }
+  tracked.descriptors = current.descriptors;
   if (!ok) {
     UpdateSearchRadii(/*tracked=*/false, 0.0, 0.0, 0.0);
     state_ = TrackingState::kLost;
@@ -103,7 +120,8 @@ void Tracker::OnKeyframeAdded(KeyframeId id) {
 
 bool Tracker::TrackFrom(const FrontendMap& map, const ImageFeatures& image,
                         const Rigid3d& T_predicted, double coarse_radius, double fine_radius,
-                        size_t keyframes_queued, FrameResult* result, TrackedFrame* tracked) {
+                        size_t keyframes_queued, bool accept_poor, FrameResult* result,
+                        TrackedFrame* tracked) {
   Rigid3d T = T_predicted;
   result->coarse_radius_px = coarse_radius;
   result->fine_radius_px = fine_radius;
@@ -141,6 +159,10 @@ bool Tracker::TrackFrom(const FrontendMap& map, const ImageFeatures& image,
   const double fraction = attempted > 0 ? double(inliers.size()) / attempted : 0.0;
   if (fraction < options_.lost_fraction || result->found < options_.min_found) {
     result->message = "lost: tracking quality " + std::to_string(fraction);
+    return false;
+  }
+  if (!accept_poor && fraction < kPoorShare * typical_fraction_) {
+    result->message = "poor: tracking quality " + std::to_string(fraction);
     return false;
   }
   const bool good = fraction >= options_.good_fraction;
@@ -241,7 +263,7 @@ void Tracker::UpdateSearchRadii(bool tracked, double fraction, double prediction
   // tracked frames, smoothed), as it differs between kinds of scene and camera.
   const double coarse_max = MaxCoarseRadius();
   const double fine_max = MaxFineRadius();
-  const bool poor = !tracked || fraction < 0.6 * typical_fraction_;
+  const bool poor = !tracked || fraction < kPoorShare * typical_fraction_;
   if (tracked) typical_fraction_ += 0.2 * (fraction - typical_fraction_);
   if (poor) {
     coarse_radius_ = std::min(coarse_max, 2.0 * coarse_radius_);

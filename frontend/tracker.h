@@ -23,7 +23,13 @@ struct TrackedFrame {
   bool tracked = false;
   bool make_keyframe = false;          // Tracked, and the view calls for a keyframe.
   std::vector<FoundLandmark> inliers;  // The landmarks found, when tracked.
+  // The image's descriptors if the tracker had them (given, or computed into the image's
+  // lazy_descriptors), else null.
+  const CornerDescriptors* descriptors = nullptr;
 };
+
+// A frame is poor when its found fraction is under this share of the sequence's usual one.
+inline constexpr double kPoorShare = 0.6;
 
 class Tracker {
  public:
@@ -51,10 +57,11 @@ class Tracker {
 
  private:
   // One attempt from a predicted pose (relative to the latest keyframe) with the given radii;
-  // on success updates the motion models, the radii and the pose; on failure changes nothing.
+  // on success updates the motion models, the radii and the pose; on failure (or, unless
+  // accept_poor, a poor frame) changes nothing.
   bool TrackFrom(const FrontendMap& map, const ImageFeatures& image, const Rigid3d& T_predicted,
                  double coarse_radius, double fine_radius, size_t keyframes_queued,
-                 FrameResult* result, TrackedFrame* tracked);
+                 bool accept_poor, FrameResult* result, TrackedFrame* tracked);
   bool OptimizeCameraPose(const FrontendMap& map, const std::vector<FoundLandmark>& found,
                           Rigid3d* T_camera_latest, std::vector<bool>* inlier) const;
   bool Relocalise(const FrontendMap& map, const ImagePyramid& pyramid);
