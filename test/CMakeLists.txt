@@ -45,6 +45,10 @@ frontend_test(dataset_test frontend/dataset_test.cc)
 frontend_test(geometry_test frontend/geometry_test.cc)
 frontend_test(keyframe_inserter_test frontend/keyframe_inserter_test.cc)
 frontend_test(slam_system_test frontend/slam_system_test.cc)
+frontend_test(slam_drive_test frontend/slam_drive_test.cc)
+frontend_test(tracker_test frontend/tracker_test.cc)
+frontend_test(initializer_test frontend/initializer_test.cc)
+frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 
 # The installed package works for another CMake project (find_package(rba), rba::rba).
 add_test(NAME package_find_and_link
