@@ -244,60 +244,50 @@ TEST(SlamSystemTest, InitialisationOnARenderedPairRecoversTheRelativePose) {
       << "translation direction off by " << std::acos(std::min(1.0, cosine)) * 180 / M_PI << " deg";
 }
 
-// KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz), with the
-// default options (the same as for the handheld desk): it initialises within 15 frames, tracks
-// at least 98 percent of the frames after initialisation, and the Sim(3)-aligned ATE stays at a
-// few centimetres over 45 m (measured: all 45 frames after initialisation, 3.0 cm; COLMAP 3.8
-// reaches 2.0 cm here in about 5 minutes).
-TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
-  const std::string path = test::DataPath("kitti/odometry_06_first51");
-  RBA_REQUIRE_DATA_FILE(path + "/sequences/06/times.txt");
+// A whole shared sequence with the default options (the same for a hand and a car):
+// initialised within 15 frames, at least 98 percent of the frames after initialisation tracked.
+// `data` is the dataset's folder under the data directory, `marker` a file in it that must exist.
+RunStats ExpectTrackedWithDefaults(const std::string& type, const std::string& data,
+                                   const std::string& marker) {
+  const std::string path = test::DataPath(data);
+  RunStats stats;
+  if (!test::RequireDataFile(path + "/" + marker)) return stats;
   DatasetOptions dataset_options;
-  dataset_options.type = "kitti";
+  dataset_options.type = type;
   dataset_options.path = path;
-  SlamOptions options;
-  const RunStats stats = RunSequence(dataset_options, options);
-  ASSERT_TRUE(stats.initialised) << stats.message;
+  stats = RunSequence(dataset_options, SlamOptions());
+  EXPECT_TRUE(stats.initialised) << stats.message;
   EXPECT_LE(stats.init_frame, 15);
   EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
-  EXPECT_LT(stats.ate_rmse, 0.06);
+  return stats;
+}
+
+// KITTI 06, frames 0-50 (a car driving straight ahead, about 1 m per frame at 10 Hz): the ATE
+// stays at a few centimetres over 45 m (measured: all 45 frames after initialisation, 2.6 cm;
+// COLMAP 3.8 reaches 2.0 cm here in about 5 minutes).
+TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
+  const RunStats stats =
+      ExpectTrackedWithDefaults("kitti", "kitti/odometry_06_first51", "sequences/06/times.txt");
+  if (stats.frames > 0) EXPECT_LT(stats.ate_rmse, 0.06);
 }
 
 // KITTI 07, frames 0-159 (91 m of driving with two turns, 0.1 to 0.85 m per frame, parked cars
-// close by on a straight), default options: initialised within 15 frames, at least 98 percent
-// of the frames after it tracked, ATE below 0.5 percent of the path (measured: all 153 frames,
-// 0.37 m, 0.40 percent; COLMAP 3.8 misplaces a stretch here: 3.87 m).
+// close by on a straight): ATE below 0.5 percent of the path (measured: all 153 frames, 0.36 m,
+// 0.40 percent; COLMAP 3.8 misplaces a stretch here: 3.87 m).
 TEST(SlamSystemTest, KittiDrivingWithTurnsIsTracked) {
-  const std::string path = test::DataPath("kitti/odometry_07_first160");
-  RBA_REQUIRE_DATA_FILE(path + "/sequences/07/times.txt");
-  DatasetOptions dataset_options;
-  dataset_options.type = "kitti";
-  dataset_options.path = path;
-  const RunStats stats = RunSequence(dataset_options, SlamOptions());
-  ASSERT_TRUE(stats.initialised) << stats.message;
-  EXPECT_LE(stats.init_frame, 15);
-  EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
+  const RunStats stats =
+      ExpectTrackedWithDefaults("kitti", "kitti/odometry_07_first160", "sequences/07/times.txt");
+  if (stats.frames == 0) return;
   EXPECT_GT(stats.path_length, 85.0);
-  EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.005 * stats.path_length);
 }
 
-// The whole desk sequence (736 frames of a hand over a desk, with fast turns and rolls), default
-// options: at least 98 percent of the frames after initialisation tracked, ATE a few
-// centimetres (measured: 726 of 727, 3.2 cm; COLMAP on every 4th frame: 2.7 cm).
+// The whole desk sequence (736 frames of a hand over a desk, with fast turns and rolls): ATE a
+// few centimetres (measured: 727 of 727, 3.3 cm; COLMAP on every 4th frame: 2.7 cm).
 TEST(SlamSystemTest, WholeDeskSequenceIsTracked) {
-  const std::string path = test::DataPath("vamr/desk_checkerboard_736");
-  RBA_REQUIRE_DATA_FILE(path + "/rgb.txt");
-  DatasetOptions dataset_options;
-  dataset_options.type = "tum";
-  dataset_options.path = path;
-  const RunStats stats = RunSequence(dataset_options, SlamOptions());
-  ASSERT_TRUE(stats.initialised) << stats.message;
-  EXPECT_LE(stats.init_frame, 15);
-  EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
-  EXPECT_GT(stats.ate_rmse, 0.0);
-  EXPECT_LT(stats.ate_rmse, 0.05);
+  const RunStats stats = ExpectTrackedWithDefaults("tum", "vamr/desk_checkerboard_736", "rgb.txt");
+  if (stats.frames > 0) EXPECT_LT(stats.ate_rmse, 0.05);
 }
 
 // The same desk frames with mapping in its own thread (PTAM's arrangement): tracking goes on
