@@ -27,7 +27,7 @@ std::vector<LandmarkSearcher::Candidate> LandmarkSearcher::Choose(
   const int cell = 48;
   const int cells_x = (width + cell - 1) / cell;
   const int cells_y = (height + cell - 1) / cell;
-  std::vector<std::vector<Candidate>> buckets(cells_x * cells_y);
+  std::vector<std::vector<Projected>> buckets(cells_x * cells_y);
   const size_t num_candidates =
       candidates != nullptr ? candidates->size() : map.map().num_landmarks();
   for (size_t n = 0; n < num_candidates; ++n) {
@@ -41,36 +41,48 @@ std::vector<LandmarkSearcher::Candidate> LandmarkSearcher::Choose(
     Eigen::Vector2d uv;
     if (!map.camera().Project(p, &uv)) continue;
     if (uv.x() < 8 || uv.y() < 8 || uv.x() > width - 9 || uv.y() > height - 9) continue;
-    // Patch warp from the source keyframe and the search level from its scale.
+    const int b = std::min(cells_x - 1, static_cast<int>(uv.x()) / cell) +
+                  cells_x * std::min(cells_y - 1, static_cast<int>(uv.y()) / cell);
+    buckets[b].push_back({i, uv});
+  }
+  // The patch warp from the source keyframe and the search level from its scale, for the
+  // candidates taken only (most projected landmarks are not); false if the landmark is seen
+  // from too different a scale or side, or has no coarse level for the coarse stage.
+  auto evaluate = [&](const Projected& projected, Candidate* candidate) {
+    const Landmark& lm = map.map().landmark(projected.id);
+    const LandmarkSource& source = map.source(projected.id);
     const Rigid3d T_source_reference =
         T_reference_keyframe[source.keyframe].Inverse() * T_reference_keyframe[lm.reference];
     const Eigen::Vector3d p_source = T_source_reference * lm.position;
-    if (p_source.z() < 1e-3) continue;
+    if (p_source.z() < 1e-3) return false;
     const Eigen::Matrix2d warp =
         PatchWarp(map.camera(), p_source, T_camera_keyframe[source.keyframe]);
     const double det = warp.determinant();
-    if (!(det > 0.1) || det > 10.0) continue;  // Seen from too different a scale or side.
+    if (!(det > 0.1) || det > 10.0) return false;
     const double scale = std::sqrt(det) * ImagePyramid::Scale(source.level);
     int level = std::clamp(static_cast<int>(std::lround(std::log2(std::max(scale, 1.0)))), 0,
                            num_levels - 1);
     if (stage.coarse && level < 2) {
-      if (num_levels < 3) continue;
+      if (num_levels < 3) return false;
       level = std::min(num_levels - 1, 2);
     }
-    const int b = std::min(cells_x - 1, static_cast<int>(uv.x()) / cell) +
-                  cells_x * std::min(cells_y - 1, static_cast<int>(uv.y()) / cell);
-    buckets[b].push_back({i, uv, warp, level});
-  }
-  // Round-robin over the buckets until the budget is spent.
+    *candidate = {projected.id, projected.pixel, warp, level};
+    return true;
+  };
+  // Round-robin over the buckets until the budget is spent: each round takes the next
+  // candidate of every bucket that passes `evaluate`.
   std::vector<Candidate> chosen;
-  for (size_t round = 0; static_cast<int>(chosen.size()) < stage.budget; ++round) {
+  std::vector<size_t> cursor(buckets.size(), 0);
+  while (static_cast<int>(chosen.size()) < stage.budget) {
     bool any = false;
-    for (auto& bucket : buckets) {
-      if (round < bucket.size()) {
-        chosen.push_back(bucket[round]);
-        any = true;
-        if (static_cast<int>(chosen.size()) >= stage.budget) break;
+    for (size_t b = 0; b < buckets.size(); ++b) {
+      Candidate candidate;
+      while (cursor[b] < buckets[b].size() && !evaluate(buckets[b][cursor[b]++], &candidate)) {
       }
+      if (candidate.id == kInvalidLandmark) continue;
+      chosen.push_back(candidate);
+      any = true;
+      if (static_cast<int>(chosen.size()) >= stage.budget) break;
     }
     if (!any) break;
   }

@@ -41,11 +41,15 @@ class LandmarkSearcher {
              std::vector<FoundLandmark>* found);
 
  private:
-  struct Candidate {
+  struct Projected {  // A landmark that projects into the image.
     LandmarkId id;
     Eigen::Vector2d pixel;
+  };
+  struct Candidate {  // ... taken for the search, with its patch warp and search level.
+    LandmarkId id = kInvalidLandmark;
+    Eigen::Vector2d pixel;
     Eigen::Matrix2d warp;
-    int level;
+    int level = 0;
   };
   // The candidates that project into the image, with their warps and levels, spread over a
   // coarse grid round-robin until the budget is spent.

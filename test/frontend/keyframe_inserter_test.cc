@@ -31,7 +31,9 @@ TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
   EXPECT_TRUE(map.landmark(1).removed);
   EXPECT_FALSE(map.landmark(2).removed);
   for (const Measurement& m : map.measurements()) {
-    if (m.landmark != 1) EXPECT_FALSE(m.outlier) << m.landmark;
+    if (m.landmark != 1) {
+      EXPECT_FALSE(m.outlier) << m.landmark;
+    }
   }
 }
 

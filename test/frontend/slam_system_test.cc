@@ -269,7 +269,9 @@ RunStats ExpectTrackedWithDefaults(const std::string& type, const std::string& d
 TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   const RunStats stats =
       ExpectTrackedWithDefaults("kitti", "kitti/odometry_06_first51", "sequences/06/times.txt");
-  if (stats.frames > 0) EXPECT_LT(stats.ate_rmse, 0.06);
+  if (stats.frames > 0) {
+    EXPECT_LT(stats.ate_rmse, 0.06);
+  }
 }
 
 // KITTI 07, frames 0-159 (91 m of driving with two turns, 0.1 to 0.85 m per frame, parked cars
@@ -287,7 +289,9 @@ TEST(SlamSystemTest, KittiDrivingWithTurnsIsTracked) {
 // few centimetres (measured: 727 of 727, 3.3 cm; COLMAP on every 4th frame: 2.7 cm).
 TEST(SlamSystemTest, WholeDeskSequenceIsTracked) {
   const RunStats stats = ExpectTrackedWithDefaults("tum", "vamr/desk_checkerboard_736", "rgb.txt");
-  if (stats.frames > 0) EXPECT_LT(stats.ate_rmse, 0.05);
+  if (stats.frames > 0) {
+    EXPECT_LT(stats.ate_rmse, 0.05);
+  }
 }
 
 // The same desk frames with mapping in its own thread (PTAM's arrangement): tracking goes on
