@@ -31,11 +31,29 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
                             size_t keyframes_queued, FrameResult* result) {
   TrackedFrame tracked;
   // Transforms from every keyframe into the latest one, once per frame (not per point).
-  T_latest_keyframe_.resize(map.map().num_keyframes());
-  const Rigid3d T_latest_root = map.map().T_root_keyframe(latest_).Inverse();
-  for (KeyframeId k = 0; k < map.map().num_keyframes(); ++k) {
-    T_latest_keyframe_[k] = T_latest_root * map.map().T_root_keyframe(k);
+  // Each keyframe's pose in the root from its parent's, one exponential per keyframe (the
+  // chain of every keyframe walked from scratch would cost the tree's depth for each).
+  const Map& m = map.map();
+  const size_t n = m.num_keyframes();
+  T_root_keyframe_.resize(n);
+  computed_.assign(n, 0);
+  for (KeyframeId k = 0; k < n; ++k) {
+    chain_.clear();
+    KeyframeId j = k;
+    while (j != kInvalidKeyframe && !computed_[j]) {
+      chain_.push_back(j);
+      j = m.keyframe(j).parent;
+    }
+    Rigid3d T = j == kInvalidKeyframe ? Rigid3d::Identity() : T_root_keyframe_[j];
+    for (auto it = chain_.rbegin(); it != chain_.rend(); ++it) {
+      if (m.keyframe(*it).parent != kInvalidKeyframe) T = T * m.T_parent_keyframe(*it);
+      T_root_keyframe_[*it] = T;
+      computed_[*it] = 1;
+    }
   }
+  T_latest_keyframe_.resize(n);
+  const Rigid3d T_latest_root = T_root_keyframe_[latest_].Inverse();
+  for (KeyframeId k = 0; k < n; ++k) T_latest_keyframe_[k] = T_latest_root * T_root_keyframe_[k];
 
   if (state_ == TrackingState::kLost && !Relocalise(map, *image.pyramid)) {
     result->state = TrackingState::kLost;

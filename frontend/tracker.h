@@ -108,6 +108,9 @@ class Tracker {
   std::vector<LandmarkId> local_landmarks_;
   LandmarkMarks local_marks_;
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
+  std::vector<Rigid3d> T_root_keyframe_;    // ... from these (scratch of Track).
+  std::vector<char> computed_;
+  std::vector<KeyframeId> chain_;
 };
 
 }  // namespace rba
