@@ -19,6 +19,7 @@
 #include <opencv2/videoio.hpp>
 #include <sstream>
 #include <utility>
+#include <vector>
 
 #include "rba/trajectory_io.h"
 #include "rba/text_io.h"
@@ -297,6 +298,43 @@ std::string Lowercase(std::string s) {
   return s;
 }
 
+// The whole file; false with errno set if it cannot be read.
+bool ReadBytes(const std::string& path, std::vector<uchar>* bytes) {
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) return false;
+  bytes->clear();
+  uchar buffer[1 << 16];
+  size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof(buffer), file)) > 0) {
+    bytes->insert(bytes->end(), buffer, buffer + n);
+  }
+  const bool failed = std::ferror(file) != 0;
+  const int read_errno = errno;
+  std::fclose(file);
+  errno = read_errno;
+  return !failed;
+}
+
+// A JPEG (it starts with the SOI marker FF D8) whose last start-of-scan marker (FF DA) is not
+// followed by the end-of-image marker (FF D9). Entropy-coded data stuffs every FF byte, so
+// neither marker can occur inside a scan; an EXIF thumbnail's own markers come before the
+// main image's scans, so its end marker does not hide a truncated main image.
+bool IsTruncatedJpeg(const std::vector<uchar>& bytes) {
+  if (bytes.size() < 4 || bytes[0] != 0xFF || bytes[1] != 0xD8) return false;
+  size_t last_scan = std::string::npos;
+  for (size_t k = bytes.size() - 1; k-- > 0;) {
+    if (bytes[k] == 0xFF && bytes[k + 1] == 0xDA) {
+      last_scan = k;
+      break;
+    }
+  }
+  if (last_scan == std::string::npos) return true;  // No scan at all: nothing but headers.
+  for (size_t k = last_scan + 2; k + 1 < bytes.size(); ++k) {
+    if (bytes[k] == 0xFF && bytes[k + 1] == 0xD9) return false;
+  }
+  return true;
+}
+
 // Converts a decoded image to 8-bit gray.
 cv::Mat ToGray8(const cv::Mat& image) {
   cv::Mat gray = image;
@@ -326,9 +364,21 @@ class ImageFilesDataset : public Dataset {
       SetError(error, "image " + path + " (frame " + std::to_string(i) + ") does not exist");
       return false;
     }
-    cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    const std::string frame = "image " + path + " (frame " + std::to_string(i) + ")";
+    std::vector<uchar> bytes;
+    if (!ReadBytes(path, &bytes)) {
+      SetError(error, frame + " cannot be read: " + std::strerror(errno));
+      return false;
+    }
+    if (IsTruncatedJpeg(bytes)) {
+      // libjpeg would decode it with a grey or smeared bottom and only a warning that names
+      // no file; such a frame misleads the tracker.
+      SetError(error, frame + " is a truncated JPEG (no end-of-image marker after its last scan)");
+      return false;
+    }
+    cv::Mat image = cv::imdecode(bytes, cv::IMREAD_GRAYSCALE);
     if (image.empty()) {
-      SetError(error, "image " + path + " (frame " + std::to_string(i) + ") cannot be decoded");
+      SetError(error, frame + " cannot be decoded");
       return false;
     }
     return Finish(image, path, gray8, error);
@@ -854,7 +904,13 @@ bool ReadCalibrationYaml(const std::string& path, Camera* camera, int* width, in
                         "only k1, k2, p1, p2");
     return false;
   }
-  *camera = Camera::PinholeRadTan(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]);
+  const Camera parsed = Camera::PinholeRadTan(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]);
+  std::string why;
+  if (!parsed.CheckDistortionOverImage(w, h, &why)) {
+    SetError(error, At(path, yaml.LineOf("k1")) + ": " + why);
+    return false;
+  }
+  *camera = parsed;
   *width = w;
   *height = h;
   return true;
@@ -920,6 +976,11 @@ bool ReadEurocSensorYaml(const std::string& path, bool need_camera, EurocCameraS
                                        distortion[0], distortion[1], distortion[2], distortion[3]);
     out.width = static_cast<int>(resolution[0]);
     out.height = static_cast<int>(resolution[1]);
+    std::string why;
+    if (!out.camera.CheckDistortionOverImage(out.width, out.height, &why)) {
+      SetError(error, At(path, yaml.LineOf("distortion_coefficients")) + ": " + why);
+      return false;
+    }
   }
   *sensor = out;
   return true;

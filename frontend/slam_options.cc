@@ -79,6 +79,14 @@ bool SlamOptions::Check(std::string* error) const {
     *error = "min_coarse_radius_px and min_fine_radius_px must be finite and > 0";
   } else if (!(lost_fraction < good_fraction) || good_fraction > 1.0 || lost_fraction < 0.0) {
     *error = "need 0 <= lost_fraction < good_fraction <= 1";
+  } else if (keyframe_search_budget < 0) {
+    *error = "keyframe_search_budget must be >= 0 (0: only the landmarks tracked), got " +
+             std::to_string(keyframe_search_budget);
+  } else if (!(keyframe_search_radius_px > 0.0) || !std::isfinite(keyframe_search_radius_px)) {
+    *error = "keyframe_search_radius_px must be finite and > 0";
+  } else if (new_landmarks_per_keyframe < 0) {
+    *error = "new_landmarks_per_keyframe must be >= 0, got " +
+             std::to_string(new_landmarks_per_keyframe);
   } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {
     *error = "need 1 <= init_min_frames < init_max_frames";
   } else {

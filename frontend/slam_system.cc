@@ -41,6 +41,17 @@ SlamSystem::SlamSystem(const Camera& camera, const SlamOptions& options,
   if (options_.threaded_mapping) mapper_ = std::thread([this] { MappingLoop(); });
 }
 
+std::unique_ptr<SlamSystem> SlamSystem::Create(const Camera& camera, const SlamOptions& options,
+                                               MapAdjusterFactory adjuster_factory,
+                                               std::string* error) {
+  if (camera.model != CameraModel::kPinholeRadTan) {
+    *error = "the SLAM frontend needs a pinhole radial-tangential camera";
+    return nullptr;
+  }
+  if (!camera.Check(error) || !options.Check(error)) return nullptr;
+  return std::make_unique<SlamSystem>(camera, options, std::move(adjuster_factory));
+}
+
 FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   std::unique_lock<std::mutex> lock(mutex_);
   ++frame_index_;

@@ -50,9 +50,14 @@ class SlamSystem {
  public:
   // `adjuster_factory` builds the mapping strategy on the system's map (with its mutex when
   // options.threaded_mapping, null otherwise); null: PTAM's, from `options`. CHECK-fails on
-  // invalid options.
+  // invalid options or camera; Create returns null with the reason instead (for options from
+  // outside). The factory must return an adjuster (build it with CreateAdjuster from options
+  // checked beforehand).
   SlamSystem(const Camera& camera, const SlamOptions& options,
              MapAdjusterFactory adjuster_factory = nullptr);
+  static std::unique_ptr<SlamSystem> Create(const Camera& camera, const SlamOptions& options,
+                                            MapAdjusterFactory adjuster_factory,
+                                            std::string* error);
   // Stops the mapping thread, then the adjuster (and its threads), before the map goes.
   ~SlamSystem();
   SlamSystem(const SlamSystem&) = delete;

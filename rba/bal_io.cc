@@ -13,6 +13,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
+#include <sstream>
 #include <string_view>
 #include <vector>
 
@@ -253,9 +255,11 @@ class BalParser {
     return true;
   }
 
-  // Reads `count` numbers laid out with any whitespace; `what` names number i for messages.
-  template <typename Describe>
-  bool ParseNumbers(long long count, std::vector<double>* values, Describe&& what) {
+  // Reads `count` numbers laid out with any whitespace; `what` names number i for messages,
+  // `refuse` says why number i is refused (empty: taken).
+  template <typename Describe, typename Refuse>
+  bool ParseNumbers(long long count, std::vector<double>* values, Describe&& what,
+                    Refuse&& refuse) {
     values->reserve(
         static_cast<size_t>(std::min<long long>(count, static_cast<long long>(max_reserve_))));
     for (long long i = 0; i < count; ++i) {
@@ -275,23 +279,40 @@ class BalParser {
         case NumberStatus::kNotFinite:
           return Fail(line, what(i) + ": " + QuoteToken(token) + " is not a finite number");
       }
+      const std::string refused = refuse(i, value);
+      if (!refused.empty()) return Fail(line, what(i) + ": " + refused);
       values->push_back(value);
     }
     return true;
   }
 
   bool ParseCameras() {
-    return ParseNumbers(9 * num_cameras_, &camera_values_, [this](long long i) {
-      return "camera " + std::to_string(i / 9) + " (of " + std::to_string(num_cameras_) +
-             ") parameter " + kCameraParameterNames[i % 9];
-    });
+    return ParseNumbers(
+        9 * num_cameras_, &camera_values_,
+        [this](long long i) {
+          return "camera " + std::to_string(i / 9) + " (of " + std::to_string(num_cameras_) +
+                 ") parameter " + kCameraParameterNames[i % 9];
+        },
+        [](long long i, double value) {
+          // The focal length: the projection divides by nothing, but a camera with f <= 0
+          // mirrors or collapses the image, which no real camera does.
+          if (i % 9 == 6 && !(value > 0.0)) {
+            std::ostringstream out;
+            out << "the focal length must be positive, got " << value;
+            return out.str();
+          }
+          return std::string();
+        });
   }
 
   bool ParsePoints() {
-    return ParseNumbers(3 * num_points_, &point_values_, [this](long long i) {
-      return "point " + std::to_string(i / 3) + " (of " + std::to_string(num_points_) +
-             ") coordinate " + kPointCoordinateNames[i % 3];
-    });
+    return ParseNumbers(
+        3 * num_points_, &point_values_,
+        [this](long long i) {
+          return "point " + std::to_string(i / 3) + " (of " + std::to_string(num_points_) +
+                 ") coordinate " + kPointCoordinateNames[i % 3];
+        },
+        [](long long, double) { return std::string(); });
   }
 
   bool ParseEnd() {
@@ -350,19 +371,62 @@ bool SetError(std::string* error, const std::string& message) {
   return false;
 }
 
-bool ReadWholeFile(const std::string& path, std::string* text, std::string* error) {
+// The reader's bounds: the header must fit in its first kMaxHeaderBytes, and the whole text
+// in kMaxBytesPerNumber per number the header announces (4 per observation, 9 per camera, 3 per
+// point; a real file uses about 25) plus kSlackBytes. A file or device that goes on (a wrong
+// header, /dev/zero) is refused once it passes the bound, with memory held to the bound.
+constexpr size_t kMaxHeaderBytes = 4096;
+constexpr double kMaxBytesPerNumber = 128.0;
+constexpr double kSlackBytes = 1 << 20;
+
+// The byte bound for the text whose first line is `header`; 0 when the header has no three
+// non-negative counts (the parser then reports what is wrong with it).
+size_t TextBound(const std::string& header) {
+  std::istringstream in(header);
+  long long counts[3];
+  for (long long& c : counts) {
+    if (!(in >> c) || c < 0 || c >= kMaxCount) return 0;
+  }
+  const double numbers = 9.0 * counts[0] + 3.0 * counts[1] + 4.0 * counts[2];
+  return static_cast<size_t>(
+      std::min(numbers * kMaxBytesPerNumber + kSlackBytes,
+               static_cast<double>(std::numeric_limits<size_t>::max() / 2)));
+}
+
+bool ReadBoundedText(const std::string& path, std::string* text, std::string* error) {
   std::FILE* file = std::fopen(path.c_str(), "rb");
   if (file == nullptr) {
     return SetError(error, path + ": cannot open for reading: " + std::strerror(errno));
   }
   text->clear();
   char buffer[1 << 16];
+  size_t bound = 0;  // Known once the header line has been read.
+  bool too_long = false;
   size_t n = 0;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), file)) > 0) text->append(buffer, n);
+  while ((n = std::fread(buffer, 1, bound == 0 ? kMaxHeaderBytes : sizeof(buffer), file)) > 0) {
+    text->append(buffer, n);
+    if (bound == 0) {
+      const size_t newline = text->find('\n');
+      if (newline == std::string::npos && text->size() < kMaxHeaderBytes) continue;
+      bound = TextBound(text->substr(0, std::min(newline, kMaxHeaderBytes)));
+      if (bound == 0) break;  // No header: the parser says so from what was read.
+    }
+    if (text->size() > bound) {
+      too_long = true;
+      break;
+    }
+  }
   const bool failed = std::ferror(file) != 0;
   const int read_errno = errno;
   std::fclose(file);
   if (failed) return SetError(error, path + ": read error: " + std::strerror(read_errno));
+  if (too_long) {
+    return SetError(error, path + ": more than " + std::to_string(bound) +
+                               " bytes, more than the counts of its header (line 1) can take (" +
+                               std::to_string(static_cast<int>(kMaxBytesPerNumber)) +
+                               " bytes per number); the header is wrong or this is not a BAL "
+                               "file");
+  }
   return true;
 }
 
@@ -371,7 +435,7 @@ bool ReadWholeFile(const std::string& path, std::string* text, std::string* erro
 bool ReadBal(const std::string& path, BalScene* scene, std::string* error) {
   CHECK(scene != nullptr);
   std::string text;
-  if (!ReadWholeFile(path, &text, error)) return false;
+  if (!ReadBoundedText(path, &text, error)) return false;
   BalParser parser(path, text);
   if (!parser.Parse(scene)) return SetError(error, parser.error());
   return true;

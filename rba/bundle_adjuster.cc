@@ -4,6 +4,7 @@
 #include <glog/logging.h>
 
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <sstream>
 
@@ -114,8 +115,8 @@ BundleAdjusterOptions::BundleAdjusterOptions() {
 }
 
 bool BundleAdjusterOptions::Check(std::string* error) const {
-  if (!(loss_scale > 0.0)) {
-    *error = "loss_scale must be > 0, got " + std::to_string(loss_scale);
+  if (!(loss_scale > 0.0) || !std::isfinite(loss_scale)) {
+    *error = "loss_scale must be finite and > 0, got " + std::to_string(loss_scale);
     return false;
   }
   std::string message;
@@ -143,6 +144,40 @@ std::string AdjustmentSummary::BriefReport() const {
   return out.str();
 }
 
+namespace {
+
+// Every index of the selection in range, and no list beside all_measurements.
+bool CheckSelection(const ProblemSelection& selection, const Map& map, std::string* error) {
+  auto out_of_range = [error](const char* what, size_t value, size_t size) {
+    *error = std::string("selection: ") + what + " " + std::to_string(value) +
+             " out of range [0, " + std::to_string(size) + ")";
+    return false;
+  };
+  if (selection.all_measurements && !selection.measurements.empty()) {
+    *error = "selection: " + std::to_string(selection.measurements.size()) +
+             " measurements listed but all_measurements is true (set it false to adjust only "
+             "the listed ones)";
+    return false;
+  }
+  for (size_t m : selection.measurements) {
+    if (m >= map.num_measurements()) {
+      return out_of_range("measurement index", m, map.num_measurements());
+    }
+  }
+  for (KeyframeId k : selection.constant_keyframes) {
+    if (k >= map.num_keyframes()) return out_of_range("constant keyframe", k, map.num_keyframes());
+  }
+  for (LandmarkId i : selection.constant_landmarks) {
+    if (i >= map.num_landmarks()) return out_of_range("constant landmark", i, map.num_landmarks());
+  }
+  if (selection.scale_anchor != kInvalidKeyframe && selection.scale_anchor >= map.num_keyframes()) {
+    return out_of_range("scale_anchor keyframe", selection.scale_anchor, map.num_keyframes());
+  }
+  return true;
+}
+
+}  // namespace
+
 bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
             AdjustmentSummary* summary, std::string* error) {
   CHECK(map != nullptr);
@@ -152,19 +187,13 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   const auto setup_start = std::chrono::steady_clock::now();
   *summary = AdjustmentSummary();
 
+  if (!CheckSelection(selection, *map, error)) return false;
   std::vector<size_t> measurements;
   if (selection.all_measurements) {
     for (size_t m = 0; m < map->num_measurements(); ++m) {
       if (!map->measurements()[m].outlier) measurements.push_back(m);
     }
   } else {
-    for (size_t m : selection.measurements) {
-      if (m >= map->num_measurements()) {
-        *error = "selection: measurement index " + std::to_string(m) + " out of range [0, " +
-                 std::to_string(map->num_measurements()) + ")";
-        return false;
-      }
-    }
     measurements = selection.measurements;
   }
 
@@ -283,13 +312,13 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     landmark_used[z.landmark] = 1;
   }
   for (KeyframeId k : selection.constant_keyframes) {
-    if (k < keyframe_used.size() && keyframe_used[k]) {
+    if (keyframe_used[k]) {
       problem.SetParameterBlockConstant(block_of(k));
       keyframe_used[k] = 0;  // Not written back.
     }
   }
   for (LandmarkId i : selection.constant_landmarks) {
-    if (i < landmark_used.size() && landmark_used[i]) {
+    if (landmark_used[i]) {
       problem.SetParameterBlockConstant(points[i].data());
       landmark_used[i] = 0;
     }

@@ -55,16 +55,20 @@ struct BundleAdjusterOptions {
 // What a problem contains. By default: every inlier measurement, every keyframe and landmark
 // they touch, nothing held constant but the intrinsics (unless optimize_intrinsics).
 struct ProblemSelection {
-  // Indices into map.measurements(); empty means all measurements not flagged as outliers.
-  std::vector<size_t> measurements;
+  // Every measurement not flagged as an outlier (the default), or, with all_measurements
+  // false, exactly the listed indices into map.measurements() (none: nothing to adjust).
+  // Adjust refuses a list given while all_measurements is still true, so that a caller who
+  // fills the list without clearing the flag gets an error, not every measurement.
   bool all_measurements = true;
-  // Held constant (their values enter the residuals but are not changed).
+  std::vector<size_t> measurements;
+  // Held constant (their values enter the residuals but are not changed). Ids out of range
+  // are refused.
   std::vector<KeyframeId> constant_keyframes;
   std::vector<LandmarkId> constant_landmarks;
   // With fix_scale, the keyframe whose |rho| (distance to its parent) is held; by default
-  // ScaleAnchor(map), the root's first child. A problem that holds some keyframe p but not the
-  // root (a submap) names a child of p here, or its scale is free. Ignored when that keyframe
-  // is not in the problem or is held constant.
+  // (kInvalidKeyframe) ScaleAnchor(map), the root's first child. A problem that holds some
+  // keyframe p but not the root (a submap) names a child of p here, or its scale is free.
+  // Ignored when that keyframe is not in the problem or is held constant; out of range refused.
   KeyframeId scale_anchor = kInvalidKeyframe;
 };
 

@@ -1,6 +1,10 @@
 #include "rba/camera.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <Eigen/LU>
+#include <Eigen/SVD>
 #include <glog/logging.h>
 
 namespace rba {
@@ -54,6 +58,87 @@ bool Camera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector2d* normalized
     return false;
   }
   *normalized = x;
+  return true;
+}
+
+bool Camera::Check(std::string* error) const {
+  const size_t expected = model == CameraModel::kPinholeRadTan
+                              ? size_t{PinholeRadTanModel::kNumParams}
+                              : size_t{BalModel::kNumParams};
+  if (params.size() != expected) {
+    *error = std::string("a ") + CameraModelName(model) + " camera has " +
+             std::to_string(expected) + " parameters, got " + std::to_string(params.size());
+    return false;
+  }
+  for (size_t i = 0; i < params.size(); ++i) {
+    if (!std::isfinite(params[i])) {
+      *error = "camera parameter " + std::to_string(i) + " is not finite";
+      return false;
+    }
+  }
+  const int focal_count = model == CameraModel::kPinholeRadTan ? 2 : 1;
+  for (int i = 0; i < focal_count; ++i) {
+    if (!(params[i] > 0.0)) {
+      *error = std::string("the focal length ") +
+               (model == CameraModel::kBal ? "f" : (i == 0 ? "fx" : "fy")) +
+               " must be positive, got " + std::to_string(params[i]);
+      return false;
+    }
+  }
+  return true;
+}
+
+bool Camera::CheckDistortionOverImage(int width, int height, std::string* error) const {
+  CHECK(model == CameraModel::kPinholeRadTan) << "CheckDistortionOverImage is for the pinhole model";
+  if (!Check(error)) return false;
+  const double* k = params.data();
+  // d(xd, yd) / d(x, y) at a normalised point: the distortion's own Jacobian.
+  auto distortion_jacobian = [k](const Eigen::Vector2d& x) {
+    double uv[2];
+    double J[6];
+    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J,
+                                             nullptr);
+    Eigen::Matrix2d A;
+    A << J[0] / k[0], J[1] / k[0], J[3] / k[1], J[4] / k[1];
+    return A;
+  };
+  auto describe = [](const Eigen::Vector2d& pixel) {
+    return "pixel (" + std::to_string(static_cast<int>(pixel.x())) + ", " +
+           std::to_string(static_cast<int>(pixel.y())) + ")";
+  };
+  constexpr int kGrid = 16;   // Cells per side: (kGrid + 1)^2 pixels, the border included.
+  constexpr int kSteps = 24;  // Points along each ray from the principal point.
+  for (int gy = 0; gy <= kGrid; ++gy) {
+    for (int gx = 0; gx <= kGrid; ++gx) {
+      const Eigen::Vector2d pixel((width - 1) * gx / static_cast<double>(kGrid),
+                                  (height - 1) * gy / static_cast<double>(kGrid));
+      Eigen::Vector2d x;
+      if (!Unproject(pixel, &x)) {
+        *error = "the distortion (k1, k2, p1, p2) cannot be undone at " + describe(pixel) +
+                 " of the " + std::to_string(width) + "x" + std::to_string(height) + " image";
+        return false;
+      }
+      for (int s = 1; s <= kSteps; ++s) {
+        const Eigen::Matrix2d A = distortion_jacobian(x * (s / static_cast<double>(kSteps)));
+        const Eigen::JacobiSVD<Eigen::Matrix2d> svd(A);
+        const double largest = svd.singularValues()(0);
+        const double smallest = svd.singularValues()(1);
+        const double stretch = std::max(largest, 1.0 / std::max(smallest, 1e-300));
+        if (!(A.determinant() > 0.0) || !(stretch <= kMaxDistortionStretch)) {
+          const std::string what =
+              A.determinant() > 0.0
+                  ? "stretches the image " + std::to_string(stretch) + " times (at most " +
+                        std::to_string(kMaxDistortionStretch) + " is taken)"
+                  : std::string("folds the image");
+          *error = "the distortion (k1, k2, p1, p2) " + what + " on the way to " +
+                   describe(pixel) + " of the " + std::to_string(width) + "x" +
+                   std::to_string(height) +
+                   " image: outside the range a radial-tangential model is valid in";
+          return false;
+        }
+      }
+    }
+  }
   return true;
 }
 

@@ -39,6 +39,19 @@ struct Camera {
   // distortion by Gauss-Newton; false if it does not converge (far outside the valid field).
   // Pinhole model only (CHECK).
   bool Unproject(const Eigen::Vector2d& pixel, Eigen::Vector2d* normalized) const;
+
+  // The parameters fit the model: their count, all finite, the focal length(s) positive. False
+  // with the parameter at fault in *error.
+  bool Check(std::string* error) const;
+  // Pinhole model: the distortion is usable over a width x height image. At a grid of pixels
+  // over the image (its border included) the distortion can be undone, and along the ray from
+  // the principal point to each of them it neither folds (the Jacobian of the distortion keeps
+  // a positive determinant) nor stretches or shrinks the image locally by more than
+  // kMaxDistortionStretch: beyond that the polynomial is used far outside the field it was
+  // fitted on (a calibration with k1 = 1e6, a sign error), and tracking would follow garbage.
+  // False with the pixel and the stretch found in *error.
+  bool CheckDistortionOverImage(int width, int height, std::string* error) const;
+  static constexpr double kMaxDistortionStretch = 10.0;
 };
 
 struct PinholeRadTanModel {

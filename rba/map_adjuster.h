@@ -65,6 +65,21 @@ class MapAdjuster {
 using MapAdjusterFactory =
     std::function<std::unique_ptr<MapAdjuster>(Map* map, std::mutex* map_mutex)>;
 
+// Builds an adjuster of type T (or a ScismMapper: any class constructed from a map, a mutex
+// and options with Check) from options that come from outside, a host program's configuration
+// or a user's flags: null with the reason in *error where the constructor would CHECK-fail.
+// The constructors treat invalid options as a programming error and abort.
+template <typename T, typename Options>
+std::unique_ptr<T> CreateAdjuster(Map* map, std::mutex* map_mutex, const Options& options,
+                                  std::string* error) {
+  if (map == nullptr) {
+    *error = "no map given to the adjuster";
+    return nullptr;
+  }
+  if (!options.Check(error)) return nullptr;
+  return std::make_unique<T>(map, map_mutex, options);
+}
+
 // The reference strategy: every keyframe triggers a complete adjustment of every inlier
 // measurement (the root fixed and, with options.fix_scale, the scale held), in whichever frame
 // the map is kept. With a mutex, the adjustment runs on a copy, in the caller's thread.

@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include "rba/map_adjuster.h"
+
 namespace rba {
 
 bool ScismMapperOptions::Check(std::string* error) const {
@@ -61,6 +63,16 @@ ScismMapper::ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptio
     local_thread_ = std::thread(&ScismMapper::Worker, this, AdjustmentRequest::kLocal);
     bulk_thread_ = std::thread(&ScismMapper::Worker, this, AdjustmentRequest::kBulk);
   }
+}
+
+std::unique_ptr<ScismMapper> ScismMapper::Create(Map* map, std::mutex* map_mutex,
+                                                 const ScismMapperOptions& options,
+                                                 std::string* error) {
+  if (options.threaded && map_mutex == nullptr) {
+    *error = "threaded SCISM mapping needs a map mutex";
+    return nullptr;
+  }
+  return CreateAdjuster<ScismMapper>(map, map_mutex, options, error);
 }
 
 ScismMapper::~ScismMapper() {

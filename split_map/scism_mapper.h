@@ -29,6 +29,7 @@
 
 #include <condition_variable>
 #include <cstddef>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -73,8 +74,12 @@ class ScismMapper {
  public:
   // The mapper adjusts `map` in place. In threaded mode callers must hold *map_mutex while they
   // touch the map (the mapper takes it for its hand-overs), and must not hold it when they call
-  // the mapper. map_mutex may be null in sequential mode. CHECK-fails on invalid options.
+  // the mapper. map_mutex may be null in sequential mode. CHECK-fails on invalid options; Create
+  // returns null with the reason instead.
   ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptions& options);
+  static std::unique_ptr<ScismMapper> Create(Map* map, std::mutex* map_mutex,
+                                             const ScismMapperOptions& options,
+                                             std::string* error);
   ~ScismMapper();  // Stops the threads (a running Adjust completes first).
 
   ScismMapper(const ScismMapper&) = delete;

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -219,6 +220,9 @@ int Run() {
   options.threaded_mapping = FLAGS_threaded_mapping;
   options.wait_for_mapper = FLAGS_wait_for_mapper;
   if (!options.Check(&error)) return Fail(error);
+  if (!(FLAGS_max_dt >= 0.0) || !std::isfinite(FLAGS_max_dt)) {
+    return Fail("--max_dt must be finite and >= 0, got " + std::to_string(FLAGS_max_dt));
+  }
   if (FLAGS_checkpoint_every < 0) {
     return Fail("--checkpoint_every must be >= 0, got " + std::to_string(FLAGS_checkpoint_every));
   }

@@ -237,6 +237,37 @@ TEST_F(DatasetFilesTest, MissingImageIsReportedByName) {
   EXPECT_EQ(error, "image " + root + "/rgb/0.png (frame 0) does not exist");
 }
 
+// A JPEG cut short decodes with only a libjpeg warning that names no file: it is refused by
+// name instead, so that the caller skips it; a whole JPEG, with or without bytes after its end
+// marker, is read.
+TEST_F(DatasetFilesTest, TruncatedJpegIsRefusedByName) {
+  const std::string root = MakeTum("seq", 3);
+  cv::Mat textured(48, 64, CV_8UC1);
+  cv::randu(textured, 0, 255);
+  std::vector<uchar> jpeg;
+  ASSERT_TRUE(cv::imencode(".jpg", textured, jpeg));
+  auto write = [&](const std::string& name, size_t size, const std::string& tail) {
+    std::string bytes(reinterpret_cast<const char*>(jpeg.data()), size);
+    WriteText("seq/rgb/" + name, bytes + tail);
+  };
+  write("0.jpg", jpeg.size(), "");
+  write("1.jpg", jpeg.size() / 2, "");
+  write("2.jpg", jpeg.size(), "trailer bytes a camera appended");
+  WriteText("seq/rgb.txt", "100.5 rgb/0.jpg\n101.5 rgb/1.jpg\n102.5 rgb/2.jpg\n");
+  std::unique_ptr<Dataset> dataset;
+  std::string error;
+  ASSERT_TRUE(OpenDataset(Options("tum", root), &dataset, &error)) << error;
+  cv::Mat image;
+  EXPECT_FALSE(dataset->LoadImage(1, &image, &error));
+  EXPECT_EQ(error, "image " + root +
+                       "/rgb/1.jpg (frame 1) is a truncated JPEG (no end-of-image marker after "
+                       "its last scan)");
+  ASSERT_TRUE(dataset->LoadImage(2, &image, &error)) << error;
+  EXPECT_EQ(image.cols, 64);
+  ASSERT_TRUE(dataset->LoadImage(0, &image, &error)) << error;
+  EXPECT_EQ(image.rows, 48);
+}
+
 TEST_F(DatasetFilesTest, TruncatedListLineHasItsLineNumber) {
   const std::string root = MakeTum("seq", 3);
   WriteText("seq/rgb.txt", "# header\n100.5 rgb/0.png\n\n101.5\n102.5 rgb/2.png\n");
@@ -276,6 +307,19 @@ TEST_F(DatasetFilesTest, BadCalibrationNamesFileAndKey) {
   EXPECT_EQ(error, yaml +
                        ":10: key 'k3' is not zero, but the pinhole radial-tangential model has "
                        "only k1, k2, p1, p2");
+
+  // A distortion that stretches the image a hundredfold, and one that folds it, at line 8 (k1).
+  std::string stretched = Calibration("100");
+  stretched.replace(stretched.find("k1: -0.1"), 8, "k1: 1e6");
+  WriteText("seq/calibration.yaml", stretched);
+  EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
+  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) stretches the image ", 0), 0u)
+      << error;
+  std::string folded = Calibration("30");
+  folded.replace(folded.find("k1: -0.1\nk2: 0.01"), 17, "k1: -0.5\nk2: 0.0");
+  WriteText("seq/calibration.yaml", folded);
+  EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
+  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) folds the image", 0), 0u) << error;
 
   WriteText("seq/calibration.yaml", Calibration("100", 640, 480));
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));

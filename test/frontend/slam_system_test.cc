@@ -78,6 +78,30 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
 
 // EuRoC V1_01 first 95 frames: the camera stands still (2 mm in all). A monocular system must
 // not initialise, and must say why.
+// An embedding program gets an error for bad options or a camera the frontend cannot use.
+TEST(SlamSystemTest, CreateReturnsAnErrorForBadOptionsOrCamera) {
+  const Camera camera = Camera::PinholeRadTan(420, 420, 376, 240, -0.3, 0.08);
+  std::string error;
+  SlamOptions options;
+  options.lost_fraction = 2.0;
+  EXPECT_EQ(SlamSystem::Create(camera, options, nullptr, &error), nullptr);
+  EXPECT_EQ(error, "need 0 <= lost_fraction < good_fraction <= 1");
+  EXPECT_EQ(SlamSystem::Create(Camera::Bal(500, 0, 0), SlamOptions(), nullptr, &error), nullptr);
+  EXPECT_EQ(error, "the SLAM frontend needs a pinhole radial-tangential camera");
+  EXPECT_EQ(SlamSystem::Create(Camera::PinholeRadTan(-420, 420, 376, 240), SlamOptions(), nullptr,
+                               &error),
+            nullptr);
+  EXPECT_EQ(error, "the focal length fx must be positive, got -420.000000");
+  PtamAdjusterOptions ptam;
+  ptam.full_ba_interval = -1;
+  Map map;
+  EXPECT_EQ(CreateAdjuster<PtamMapAdjuster>(&map, nullptr, ptam, &error), nullptr);
+  EXPECT_FALSE(error.empty());
+  const std::unique_ptr<SlamSystem> slam = SlamSystem::Create(camera, SlamOptions(), nullptr, &error);
+  ASSERT_NE(slam, nullptr) << error;
+  EXPECT_FALSE(slam->initialised());
+}
+
 TEST(SlamSystemTest, StillCameraDoesNotInitialise) {
   const std::string path = test::DataPath("euroc/V1_01_easy_95f");
   RBA_REQUIRE_DATA_FILE(path + "/mav0/cam0/data.csv");

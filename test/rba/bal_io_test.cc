@@ -390,11 +390,14 @@ TEST_F(BalIoTest, BrokenCopiesOfShrunkLadybug) {
   // line 10865, is read as observation 10864.
   ExpectError(WriteLines("more_obs.txt", with(1, "49 1800 10864")), 10865,
               "observation 10864 of 10864: expected 4 fields");
-  // Fewer observations: four numbers are left over after the last point, from line 16702.
-  ExpectError(WriteLines("fewer_obs.txt", with(1, "49 1800 10862")), 16702, "after the last point");
-  // More cameras than present: the points run out at the end of the file.
-  ExpectError(WriteLines("more_cams.txt", with(1, "50 1800 10863")), 16706,
-              "unexpected end of file");
+  // Fewer observations: the last observation's four numbers are read as camera 0's first
+  // four, so its focal length is its rotation[2], negative, on line 10867.
+  ExpectError(WriteLines("fewer_obs.txt", with(1, "49 1800 10862")), 10867,
+              "camera 0 (of 49) parameter f: the focal length must be positive");
+  // More cameras than present: camera 49 is read from the points, its focal length from the
+  // seventh coordinate (line 11312), negative.
+  ExpectError(WriteLines("more_cams.txt", with(1, "50 1800 10863")), 11312,
+              "camera 49 (of 50) parameter f: the focal length must be positive");
   ExpectError(WriteLines("more_pts.txt", with(1, "49 1801 10863")), 16706, "point 1800");
   ExpectError(WriteLines("two_counts.txt", with(1, "49 1800")), 1, "header has 2 field(s)");
   ExpectError(WriteLines("four_counts.txt", with(1, "49 1800 10863 7")), 1, "extra field '7'");
@@ -461,6 +464,34 @@ TEST_F(BalIoTest, BrokenSmallFiles) {
     text += '\0';
     text += "\n1\n1\n500\n0\n0\n1\n2\n-3\n";
     ExpectError(WriteText("nul.txt", text), 6, "is not a number");
+  }
+  // A camera with f <= 0 (parameter 6 of 9, here on line 9) is refused.
+  {
+    std::string text = "1 1 1\n0 0 5 6\n";
+    for (int i = 0; i < 9; ++i) text += i == 6 ? "-500\n" : "0.1\n";
+    text += "1\n2\n-3\n";
+    ExpectError(WriteText("negative_focal.txt", text), 9,
+                "camera 0 (of 1) parameter f: the focal length must be positive, got -500");
+  }
+  // A file longer than its header's counts can take is refused once past the bound, whatever
+  // follows (here 3 MB of numbers after a header that announces one camera and one point).
+  {
+    std::string text = "1 1 1\n0 0 5 6\n";
+    text.reserve(3 << 20);
+    while (text.size() < (3u << 20)) text += "0.125\n";
+    BalScene scene;
+    std::string error;
+    EXPECT_FALSE(ReadBal(WriteText("long.txt", text), &scene, &error));
+    EXPECT_NE(error.find("more than the counts of its header (line 1) can take"),
+              std::string::npos)
+        << error;
+  }
+  // A device that never ends: the header is looked for in its first 4 KiB only.
+  {
+    BalScene scene;
+    std::string error;
+    EXPECT_FALSE(ReadBal("/dev/zero", &scene, &error));
+    EXPECT_EQ(error.rfind("/dev/zero:1: header: num_cameras", 0), 0u) << error;
   }
   // A failed read leaves the scene as it was.
   {

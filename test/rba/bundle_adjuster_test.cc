@@ -169,10 +169,29 @@ TEST(BundleAdjusterTest, BadInputIsReportedNotCrashed) {
   selection.measurements = {0, 1000};
   EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
   EXPECT_EQ(error, "selection: measurement index 1000 out of range [0, 160)");
+  // A list filled while all_measurements keeps its default is refused, not widened to all.
+  selection = ProblemSelection();
+  selection.measurements = {0, 1};
+  EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
+  EXPECT_EQ(error,
+            "selection: 2 measurements listed but all_measurements is true (set it false to "
+            "adjust only the listed ones)");
+  selection = ProblemSelection();
+  selection.scale_anchor = 7;
+  EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
+  EXPECT_EQ(error, "selection: scale_anchor keyframe 7 out of range [0, 2)");
+  selection = ProblemSelection();
+  selection.constant_keyframes = {2};
+  EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
+  EXPECT_EQ(error, "selection: constant keyframe 2 out of range [0, 2)");
+  selection = ProblemSelection();
+  selection.constant_landmarks = {80};
+  EXPECT_FALSE(Adjust(TightOptions(), selection, &map, &summary, &error));
+  EXPECT_EQ(error, "selection: constant landmark 80 out of range [0, 80)");
   BundleAdjusterOptions bad = TightOptions();
   bad.loss_scale = -1.0;
   EXPECT_FALSE(Adjust(bad, ProblemSelection(), &map, &summary, &error));
-  EXPECT_EQ(error, "loss_scale must be > 0, got -1.000000");
+  EXPECT_EQ(error, "loss_scale must be finite and > 0, got -1.000000");
   bad = TightOptions();
   bad.solver.max_num_iterations = -3;
   EXPECT_FALSE(bad.Check(&error));

@@ -1,6 +1,8 @@
 #include "rba/camera.h"
 
+#include <cmath>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -20,6 +22,45 @@ TEST(CameraTest, UnprojectInvertsProjectOverTheImage) {
       EXPECT_LT((back - Eigen::Vector2d(u, v)).norm(), 1e-8) << u << " " << v;
     }
   }
+}
+
+TEST(CameraTest, CheckRefusesParametersThatDoNotFitTheModel) {
+  std::string error;
+  EXPECT_TRUE(Camera::PinholeRadTan(500, 500, 320, 240).Check(&error)) << error;
+  EXPECT_TRUE(Camera::Bal(500, -0.1, 0.01).Check(&error)) << error;
+  EXPECT_FALSE(Camera::Bal(-500, 0, 0).Check(&error));
+  EXPECT_EQ(error, "the focal length f must be positive, got -500.000000");
+  EXPECT_FALSE(Camera::PinholeRadTan(500, 0, 320, 240).Check(&error));
+  EXPECT_EQ(error, "the focal length fy must be positive, got 0.000000");
+  EXPECT_FALSE(Camera::PinholeRadTan(500, 500, NAN, 240).Check(&error));
+  EXPECT_EQ(error, "camera parameter 2 is not finite");
+  Camera short_camera{CameraModel::kBal, {500, 0}};
+  EXPECT_FALSE(short_camera.Check(&error));
+  EXPECT_EQ(error, "a bal camera has 3 parameters, got 2");
+}
+
+TEST(CameraTest, DistortionOverTheImageIsCheckedForFoldsAndStretch) {
+  std::string error;
+  // Real calibrations pass: the desk's strong barrel distortion and EuRoC's cam0.
+  EXPECT_TRUE(Camera::PinholeRadTan(420.506712, 420.610940, 355.208298, 250.336787, -0.296681,
+                                    0.080857)
+                  .CheckDistortionOverImage(752, 480, &error))
+      << error;
+  EXPECT_TRUE(Camera::PinholeRadTan(458.654, 457.296, 367.215, 248.375, -0.28340811,
+                                    0.07395907, 0.00019359, 1.76187114e-05)
+                  .CheckDistortionOverImage(752, 480, &error))
+      << error;
+  EXPECT_TRUE(Camera::PinholeRadTan(718.856, 718.856, 607.1928, 185.2157)
+                  .CheckDistortionOverImage(1241, 376, &error))
+      << error;
+  // k1 = 1e6: the image is a fraction of a degree, stretched about 190 times at its corners.
+  EXPECT_FALSE(Camera::PinholeRadTan(420, 420, 355, 250, 1e6).CheckDistortionOverImage(752, 480,
+                                                                                       &error));
+  EXPECT_NE(error.find("stretches the image"), std::string::npos) << error;
+  // A barrel distortion that turns back before the image's corners: they have no ray.
+  EXPECT_FALSE(
+      Camera::PinholeRadTan(300, 300, 376, 240, -0.5).CheckDistortionOverImage(752, 480, &error));
+  EXPECT_NE(error.find("cannot be undone at pixel (0, 0)"), std::string::npos) << error;
 }
 
 TEST(CameraTest, ProjectionJacobiansMatchCentralDifferences) {

@@ -10,6 +10,7 @@
 #include "rba/map_adjuster.h"
 #include "rba/synthetic_scene.h"
 #include "split_map/scism_mapper.h"
+#include "split_map/submap_adjuster.h"
 #include "test/support/growing_scene.h"
 
 namespace rba {
@@ -136,6 +137,41 @@ TEST(ScismMapAdjusterTest, KeyframesBehindCountsTheBurstUntilFlush) {
   test::GrowingScene other(SceneOptions(), /*perturb_seed=*/21);
   ScismMapAdjuster sequential(&other.map(), nullptr, MapperOptions());
   EXPECT_EQ(sequential.KeyframesBehind(), 0);
+}
+
+// Options from outside (a host program, a user's flags) give an error, not an abort.
+TEST(CreateAdjusterTest, InvalidOptionsAreAnErrorNotAnAbort) {
+  Map map;
+  std::mutex mutex;
+  std::string error;
+  BundleAdjusterOptions ba;
+  ba.loss_scale = -1.0;
+  EXPECT_EQ(CreateAdjuster<FullMapAdjuster>(&map, nullptr, ba, &error), nullptr);
+  EXPECT_EQ(error, "loss_scale must be finite and > 0, got -1.000000");
+  EXPECT_EQ(CreateAdjuster<FullMapAdjuster>(nullptr, nullptr, BundleAdjusterOptions(), &error),
+            nullptr);
+  EXPECT_EQ(error, "no map given to the adjuster");
+
+  ScismMapperOptions scism = MapperOptions();
+  scism.schedule.max_local_keyframes = 2;  // Below min_local_keyframes.
+  EXPECT_EQ(CreateAdjuster<ScismMapAdjuster>(&map, &mutex, scism, &error), nullptr);
+  EXPECT_EQ(error, "max_local_keyframes must be >= partition.min_local_keyframes (6), got 2");
+  EXPECT_EQ(ScismMapper::Create(&map, &mutex, scism, &error), nullptr);
+  scism = MapperOptions();
+  scism.threaded = true;
+  EXPECT_EQ(ScismMapper::Create(&map, nullptr, scism, &error), nullptr);
+  EXPECT_EQ(error, "threaded SCISM mapping needs a map mutex");
+
+  SubmapOptions submap;
+  submap.seed_keyframes = 1;
+  EXPECT_EQ(CreateAdjuster<SubmapAdjuster>(&map, nullptr, submap, &error), nullptr);
+  EXPECT_EQ(error, "seed_keyframes must be >= 2, got 1");
+
+  // Valid options build the adjuster.
+  EXPECT_NE(CreateAdjuster<FullMapAdjuster>(&map, nullptr, BundleAdjusterOptions(), &error),
+            nullptr);
+  EXPECT_NE(CreateAdjuster<ScismMapAdjuster>(&map, &mutex, MapperOptions(), &error), nullptr);
+  EXPECT_NE(CreateAdjuster<SubmapAdjuster>(&map, nullptr, SubmapOptions(), &error), nullptr);
 }
 
 }  // namespace

@@ -160,7 +160,7 @@ TEST(SubmapAdjusterTest, OptionsCheck) {
   options = SubmapOptions();
   options.ba.loss_scale = -1.0;
   EXPECT_FALSE(options.Check(&error));
-  EXPECT_EQ(error, "loss_scale must be > 0, got -1.000000");
+  EXPECT_EQ(error, "loss_scale must be finite and > 0, got -1.000000");
   Map map;
   EXPECT_DEATH(SubmapAdjuster(&map, nullptr, options), "loss_scale");
 }

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 
 #include "test/support/data_dir.h"
 #include "test/support/temp_dir_test.h"
@@ -95,6 +96,29 @@ TEST_F(RbaReconstructTest, BadMappingFlagsFailBeforeAnythingIsWritten) {
   EXPECT_EQ(result.output,
             "rba_reconstruct: --local_max_keyframes must be >= --local_min_keyframes (14), got "
             "3\n");
+  EXPECT_FALSE(std::filesystem::exists(TempPath("out")));
+}
+
+// Each flag that issue 12 found accepted without a check is refused before the dataset is
+// opened, with exit status 1, a message naming the value, and no output folder.
+TEST_F(RbaReconstructTest, OutOfRangeFlagValuesAreRefused) {
+  const std::string arguments =
+      "--path=" + TempPath("no_such_dataset") + " --progress=false --out=" + TempPath("out");
+  const std::pair<const char*, const char*> cases[] = {
+      {"--fine_radius=-5 --coarse_radius=-5",
+       "coarse_radius_px and fine_radius_px must be >= 0 (0: adaptive) and finite"},
+      {"--keyframe_search_budget=-5",
+       "keyframe_search_budget must be >= 0 (0: only the landmarks tracked), got -5"},
+      {"--keyframe_translation=inf", "keyframe_translation_ratio must be finite and > 0"},
+      {"--max_dt=-1", "--max_dt must be finite and >= 0, got -1.000000"},
+      {"--loss_scale=inf", "loss_scale must be finite and > 0, got inf"},
+      {"--lost_fraction=nan", "need 0 <= lost_fraction < good_fraction <= 1"},
+  };
+  for (const auto& [flags, message] : cases) {
+    const Result result = RunReconstruct(arguments + " " + flags);
+    EXPECT_EQ(result.exit_status, 1) << flags;
+    EXPECT_EQ(result.output, std::string("rba_reconstruct: ") + message + "\n") << flags;
+  }
   EXPECT_FALSE(std::filesystem::exists(TempPath("out")));
 }
 
