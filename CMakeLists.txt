@@ -17,15 +17,25 @@ endif()
 option(RBA_BUILD_TESTS "Build the tests" ON)
 option(RBA_BUILD_TOOLS "Build the command-line tools" ON)
 option(RBA_BUILD_BENCHMARKS "Build the benchmarks" ON)
-# scripts/tsan.sh builds the threaded modules' tests with RBA_SANITIZER=thread.
+# scripts/fuzz.sh builds the parsers' libFuzzer targets (clang only) with RBA_BUILD_FUZZERS=ON.
+option(RBA_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
+# scripts/tsan.sh builds the threaded tests with RBA_SANITIZER=thread, scripts/asan.sh every test
+# with RBA_SANITIZER=address (AddressSanitizer and UndefinedBehaviorSanitizer together).
 set(RBA_SANITIZER "" CACHE STRING "Instrument with a sanitizer: empty, thread or address")
+set(RBA_SANITIZER_FLAGS "")
 if(RBA_SANITIZER)
-  if(NOT RBA_SANITIZER MATCHES "^(thread|address)$")
+  if(RBA_SANITIZER STREQUAL "address")
+    set(RBA_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined)
+  elseif(RBA_SANITIZER STREQUAL "thread")
+    set(RBA_SANITIZER_FLAGS -fsanitize=thread)
+  else()
     message(FATAL_ERROR "RBA_SANITIZER must be empty, thread or address, got '${RBA_SANITIZER}'")
   endif()
-  add_compile_options(-fsanitize=${RBA_SANITIZER} -fno-omit-frame-pointer -g)
-  add_link_options(-fsanitize=${RBA_SANITIZER})
+  add_compile_options(${RBA_SANITIZER_FLAGS} -fno-omit-frame-pointer -g)
+  add_link_options(${RBA_SANITIZER_FLAGS})
 endif()
+# CI builds with RBA_WERROR=ON: a warning fails the build.
+option(RBA_WERROR "Treat warnings as errors" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres 2.1 REQUIRED)
@@ -34,6 +44,9 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d cali
 
 # Warnings on; never -march=native (Debian's Ceres is built for the generic x86-64 ABI).
 add_compile_options(-Wall -Wextra)
+if(RBA_WERROR)
+  add_compile_options(-Werror)
+endif()
 
 include(GNUInstallDirs)
 add_subdirectory(rba)
@@ -51,6 +64,12 @@ endif()
 if(RBA_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(benchmarks)
+endif()
+if(RBA_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RBA_BUILD_FUZZERS needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_subdirectory(fuzz)
 endif()
 
 # Installation with an exported package: find_package(rba) then link rba::rba.

@@ -92,14 +92,16 @@ class Dataset {
   // One line: type, path, frames, image size, intrinsics, ground truth count.
   std::string description() const;
 
- protected:
-  // Filled by OpenDataset (the readers in dataset.cc derive from this class).
+  // A frame as the readers in dataset.cc list it.
   struct Frame {
     double timestamp = 0.0;
     std::string name;
     std::string path;   // Image file (image datasets).
     int64_t index = 0;  // Frame number in the whole sequence (video).
   };
+
+ protected:
+  // Filled by OpenDataset (the readers in dataset.cc derive from this class).
 
   std::string type_;
   std::string path_;

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages the project needs, only those that are missing.
+# Installs the Debian 12 packages the project needs, only those that are missing; arguments
+# name more packages (.ci/run adds clang and clang-format for the fuzzers and the format check).
 set -euo pipefail
 packages=(build-essential cmake ccache libceres-dev libeigen3-dev libsuitesparse-dev
-          libgflags-dev libgoogle-glog-dev libgtest-dev libbenchmark-dev libopencv-dev)
+          libgflags-dev libgoogle-glog-dev libgtest-dev libbenchmark-dev libopencv-dev "$@")
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -51,8 +51,11 @@ frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 
 # The installed package works for another CMake project (find_package(rba), rba::rba).
+# A sanitized build's consumer links with the same sanitizer flags.
+string(REPLACE ";" " " RBA_CONSUMER_FLAGS "${RBA_SANITIZER_FLAGS}")
 add_test(NAME package_find_and_link
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/run.sh ${PROJECT_BINARY_DIR})
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/run.sh ${PROJECT_BINARY_DIR}
+                 "${RBA_CONSUMER_FLAGS}")
 
 rba_test(partition_test split_map/partition_test.cc)
 target_link_libraries(partition_test PRIVATE rba_split_map)

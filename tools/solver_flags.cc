@@ -1,7 +1,10 @@
 #include "tools/solver_flags.h"
 
 DEFINE_string(linear_solver, "sparse_schur", "sparse_schur, dense_schur or iterative_schur.");
-DEFINE_int32(num_threads, 1, "Threads for Ceres (Jacobian evaluation and linear solver).");
+DEFINE_int32(num_threads, 1,
+             "Threads for Ceres (Jacobian evaluation and linear solver). 1 gives the same bytes "
+             "run to run; more threads sum in a varying order, so results differ between runs in "
+             "the last digits (see RELIABILITY.md).");
 DEFINE_int32(max_iterations, 50, "Maximum Levenberg-Marquardt iterations.");
 DEFINE_string(loss, "huber", "Robust loss: none, huber or cauchy.");
 DEFINE_double(loss_scale, 1.0, "Scale of the robust loss, in units of the measurement sigma.");
