@@ -2,6 +2,7 @@ add_library(rba
   bal_io.cc
   bundle_adjuster.cc
   camera.cc
+  colmap_io.cc
   keyframe_tree.cc
   scale_anchor_manifold.cc
   map.cc
