@@ -40,7 +40,7 @@ option(RBA_WERROR "Treat warnings as errors" OFF)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres 2.1 REQUIRED)
 find_package(glog REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d video videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d video videoio)
 
 # Warnings on; never -march=native (Debian's Ceres is built for the generic x86-64 ABI).
 add_compile_options(-Wall -Wextra)

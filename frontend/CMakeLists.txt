@@ -13,6 +13,7 @@ add_library(rba_frontend
   patch_search.cc
   pose_optimizer.cc
   ptam_adjuster.cc
+  relocaliser.cc
   slam_options.cc
   slam_system.cc
   synthetic_renderer.cc

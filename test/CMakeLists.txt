@@ -48,6 +48,7 @@ frontend_test(keyframe_inserter_test frontend/keyframe_inserter_test.cc)
 frontend_test(slam_system_test frontend/slam_system_test.cc)
 frontend_test(slam_drive_test frontend/slam_drive_test.cc)
 frontend_test(tracker_test frontend/tracker_test.cc)
+frontend_test(relocaliser_test frontend/relocaliser_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 

@@ -1,0 +1,203 @@
+#include "frontend/relocaliser.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <unordered_map>
+#include <utility>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/flann.hpp>
+
+#include "frontend/pose_optimizer.h"
+
+namespace rba {
+
+bool RelocaliserOptions::Check(std::string* error) const {
+  if (max_distance < 0 || max_distance > kOrbDescriptorBits) {
+    *error = "relocaliser max_distance must be in [0, 256], got " + std::to_string(max_distance);
+  } else if (!(ratio > 0.0 && ratio <= 1.0)) {
+    *error = "relocaliser ratio must be in (0, 1]";
+  } else if (candidate_keyframes < 1 || covisible_keyframes < 0) {
+    *error = "relocaliser candidate_keyframes must be >= 1 and covisible_keyframes >= 0";
+  } else if (!(ransac_threshold_px > 0.0) || ransac_iterations < 1) {
+    *error = "relocaliser ransac_threshold_px must be > 0 and ransac_iterations >= 1";
+  } else if (min_inliers < 6) {
+    *error = "relocaliser min_inliers must be >= 6, got " + std::to_string(min_inliers);
+  } else {
+    return true;
+  }
+  return false;
+}
+
+Relocaliser::Relocaliser(const RelocaliserOptions& options) : options_(options) {}
+
+Relocaliser::~Relocaliser() = default;
+
+namespace {
+
+void CopyDescriptor(const OrbDescriptor& descriptor, uchar* row) {
+  std::memcpy(row, descriptor.bits.data(), sizeof(descriptor.bits));
+}
+
+}  // namespace
+
+void Relocaliser::UpdateIndex(const FrontendMap& map) {
+  const size_t n = map.map().num_landmarks();
+  // Landmarks are only appended between rebuilds; a smaller map (culled) renumbers them.
+  if (index_ != nullptr && n >= landmarks_at_build_ && n < landmarks_at_build_ + n / 10 + 1) {
+    return;
+  }
+  indexed_landmarks_.clear();
+  for (LandmarkId i = 0; i < n; ++i) {
+    if (map.appearance(i).valid) indexed_landmarks_.push_back(i);
+  }
+  landmarks_at_build_ = n;
+  index_.reset();
+  if (indexed_landmarks_.empty()) return;
+  indexed_descriptors_.create(static_cast<int>(indexed_landmarks_.size()), 32, CV_8U);
+  for (size_t j = 0; j < indexed_landmarks_.size(); ++j) {
+    CopyDescriptor(map.appearance(indexed_landmarks_[j]).descriptor,
+                   indexed_descriptors_.ptr<uchar>(static_cast<int>(j)));
+  }
+  // 12 tables of 20-bit keys, probing neighbouring buckets (OpenCV's suggested start for ORB).
+  index_ = std::make_unique<cv::flann::Index>(indexed_descriptors_,
+                                              cv::flann::LshIndexParams(12, 20, 2),
+                                              cvflann::FLANN_DIST_HAMMING);
+}
+
+std::vector<Relocaliser::Match> Relocaliser::MatchCorners(const FrontendMap& map,
+                                                          const CornerDescriptors& descriptors) {
+  std::vector<int> corners;
+  for (size_t c = 0; c < descriptors.valid.size(); ++c) {
+    if (descriptors.valid[c]) corners.push_back(static_cast<int>(c));
+  }
+  std::vector<Match> matches;
+  if (corners.empty()) return matches;
+  cv::Mat queries(static_cast<int>(corners.size()), 32, CV_8U);
+  for (size_t q = 0; q < corners.size(); ++q) {
+    CopyDescriptor(descriptors.descriptors[corners[q]], queries.ptr<uchar>(static_cast<int>(q)));
+  }
+  cv::Mat indices, distances;
+  if (index_ != nullptr) {
+    index_->knnSearch(queries, indices, distances, 2, cv::flann::SearchParams(32));
+  }
+  const size_t n = map.map().num_landmarks();
+  for (size_t q = 0; q < corners.size(); ++q) {
+    const OrbDescriptor& d = descriptors.descriptors[corners[q]];
+    // The two nearest landmarks: from the index, then those added since it was built.
+    int best = kOrbDescriptorBits + 1, second = kOrbDescriptorBits + 1;
+    LandmarkId best_landmark = kInvalidLandmark;
+    auto consider = [&](LandmarkId landmark, int distance) {
+      if (distance < best) {
+        second = best;
+        best = distance;
+        best_landmark = landmark;
+      } else if (distance < second) {
+        second = distance;
+      }
+    };
+    if (index_ != nullptr) {
+      for (int k = 0; k < 2; ++k) {
+        const int j = indices.at<int>(static_cast<int>(q), k);
+        if (j < 0 || static_cast<size_t>(j) >= indexed_landmarks_.size()) continue;
+        const LandmarkId landmark = indexed_landmarks_[j];
+        consider(landmark, HammingDistance(d, map.appearance(landmark).descriptor));
+      }
+    }
+    for (LandmarkId i = static_cast<LandmarkId>(landmarks_at_build_); i < n; ++i) {
+      if (map.appearance(i).valid) consider(i, HammingDistance(d, map.appearance(i).descriptor));
+    }
+    if (best_landmark != kInvalidLandmark && best <= options_.max_distance &&
+        best < options_.ratio * second) {
+      matches.push_back({best_landmark, corners[q]});
+    }
+  }
+  return matches;
+}
+
+bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
+                               const std::vector<Corner>& corners,
+                               const std::vector<Match>& matches, Relocalisation* result) const {
+  const Map& m = map.map();
+  std::vector<char> nearby(m.num_keyframes(), 0);
+  nearby[candidate] = 1;
+  for (KeyframeId k : map.CovisibleKeyframes(candidate, options_.covisible_keyframes)) {
+    nearby[k] = 1;
+  }
+  const Camera& camera = map.camera();
+  std::vector<cv::Point3d> points;
+  std::vector<cv::Point2d> normalized;
+  std::vector<PoseObservation> observations;
+  for (const Match& match : matches) {
+    const std::vector<KeyframeId>& observers = map.observers(match.landmark);
+    if (std::none_of(observers.begin(), observers.end(),
+                     [&nearby](KeyframeId k) { return nearby[k] != 0; })) {
+      continue;
+    }
+    const Corner& corner = corners[match.corner];
+    const Eigen::Vector2d pixel = corner.Level0();
+    Eigen::Vector2d x;
+    if (!camera.Unproject(pixel, &x)) continue;
+    const Eigen::Vector3d p = m.PositionInRoot(match.landmark);
+    points.emplace_back(p.x(), p.y(), p.z());
+    normalized.emplace_back(x.x(), x.y());
+    observations.push_back({p, pixel, ImagePyramid::Scale(corner.level)});
+  }
+  if (static_cast<int>(points.size()) < options_.min_inliers) return false;
+  cv::Mat rvec, tvec;
+  std::vector<int> ransac_inliers;
+  const double focal = 0.5 * (camera.params[0] + camera.params[1]);
+  if (!cv::solvePnPRansac(points, normalized, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rvec,
+                          tvec, /*useExtrinsicGuess=*/false, options_.ransac_iterations,
+                          static_cast<float>(options_.ransac_threshold_px / focal), 0.999,
+                          ransac_inliers, cv::SOLVEPNP_EPNP) ||
+      static_cast<int>(ransac_inliers.size()) < options_.min_inliers) {
+    return false;
+  }
+  cv::Mat R_cv;
+  cv::Rodrigues(rvec, R_cv);
+  Rigid3d T_camera_root;
+  cv::cv2eigen(R_cv, T_camera_root.R);
+  T_camera_root.t = Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  // Refined on every nearby match (the robust loss weighs the RANSAC outliers down again).
+  PoseOptimizerOptions pose;
+  pose.loss = PoseRobustLoss::kTukey;
+  pose.min_inliers = options_.min_inliers;
+  const PoseResult refined = OptimizePose(camera, observations, T_camera_root, pose);
+  if (!refined.success || refined.num_inliers < options_.min_inliers) return false;
+  result->success = true;
+  result->T_root_camera = refined.T_camera_reference.Inverse();
+  result->keyframe = candidate;
+  result->inliers = refined.num_inliers;
+  return true;
+}
+
+Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector<Corner>& corners,
+                                       const CornerDescriptors& descriptors) {
+  const auto start = std::chrono::steady_clock::now();
+  Relocalisation result;
+  UpdateIndex(map);
+  const std::vector<Match> matches = MatchCorners(map, descriptors);
+  result.matches = static_cast<int>(matches.size());
+  // Votes: each matched landmark for every keyframe that measures it.
+  std::unordered_map<KeyframeId, int> votes;
+  for (const Match& match : matches) {
+    for (KeyframeId k : map.observers(match.landmark)) ++votes[k];
+  }
+  std::vector<std::pair<int, KeyframeId>> ranked;
+  for (const auto& [k, count] : votes) ranked.emplace_back(-count, k);
+  std::sort(ranked.begin(), ranked.end());
+  for (const auto& [negative_votes, candidate] : ranked) {
+    if (result.candidates_tried >= options_.candidate_keyframes) break;
+    if (-negative_votes < options_.min_inliers / 2) break;  // Too few to hold a pose.
+    ++result.candidates_tried;
+    if (TryCandidate(map, candidate, corners, matches, &result)) break;
+  }
+  result.milliseconds =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+}  // namespace rba

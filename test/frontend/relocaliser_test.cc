@@ -1,0 +1,135 @@
+#include "frontend/relocaliser.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "frontend/slam_options.h"
+#include "frontend/synthetic_renderer.h"
+
+namespace rba {
+namespace {
+
+constexpr int kWidth = 640, kHeight = 480;
+
+double AngleDeg(const Eigen::Matrix3d& R) {
+  return std::acos(std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// Keyframes of the rendered exploration every `spacing` frames, each with landmarks at its
+// strongest corners' exact depths (no adjustment, no measurement between keyframes): a map
+// whose only error is the corners' own, so that a relocalised pose can be held to millimetres.
+class RelocaliserTest : public ::testing::Test {
+ protected:
+  static constexpr int kSpacing = 25;
+  static constexpr int kKeyframes = 8;
+
+  RelocaliserTest() {
+    render_ = DefaultRenderOptions(kWidth, kHeight);
+    render_.noise_sigma = 1.0;
+    room_ = std::make_unique<SyntheticRoom>(render_);
+    truth_ = MakeTrajectory(RenderScenario::kExplore, 300);
+    map_ = std::make_unique<FrontendMap>(render_.camera, /*global_frame=*/false, options_.orb);
+    map_->Reset();
+    for (int k = 0; k < kKeyframes; ++k) AddKeyframe(k * kSpacing);
+  }
+
+  const Rigid3d& truth(int i) const { return truth_[i].T_world_camera; }
+  Rigid3d Expected(int i) const { return truth(0).Inverse() * truth(i); }  // In keyframe 0.
+
+  void AddKeyframe(int frame) {
+    Map& map = map_->map();
+    const KeyframeId id = static_cast<KeyframeId>(map.num_keyframes());
+    if (id == 0) {
+      map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+    } else {
+      map.AddKeyframe(0, LogSE3(Expected(frame)));
+    }
+    const cv::Mat image = room_->Render(truth(frame), frame);
+    map_->AddKeyframeImage(image, options_.detector);
+    std::vector<Corner> corners = map_->image(id).corners;
+    std::sort(corners.begin(), corners.end(),
+              [](const Corner& a, const Corner& b) { return a.score > b.score; });
+    int added = 0;
+    for (const Corner& c : corners) {
+      if (added >= 500) break;
+      const Eigen::Vector2d pixel = c.Level0();
+      double depth;
+      Eigen::Vector2d x;
+      if (!room_->Depth(truth(frame), pixel, &depth) || !render_.camera.Unproject(pixel, &x)) {
+        continue;
+      }
+      const LandmarkId landmark =
+          map_->AddLandmark(id, depth * Eigen::Vector3d(x.x(), x.y(), 1.0), pixel, c.level);
+      map_->AddMeasurement(landmark, id, pixel, c.level);
+      ++added;
+    }
+  }
+
+  Relocalisation RelocaliseFrame(Relocaliser* relocaliser, const cv::Mat& image) const {
+    const ImagePyramid pyramid = ImagePyramid::Build(image, options_.detector.num_levels);
+    const std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
+    const CornerDescriptors descriptors = ComputeDescriptors(pyramid, corners, options_.orb);
+    return relocaliser->Relocalise(*map_, corners, descriptors);
+  }
+
+  SlamOptions options_;
+  RenderOptions render_;
+  std::unique_ptr<SyntheticRoom> room_;
+  Trajectory truth_;
+  std::unique_ptr<FrontendMap> map_;
+};
+
+// Frames between the keyframes, with no pose to start from, are placed within a centimetre
+// and half a degree (the keyframes are 25 frames, about 35 cm, apart).
+TEST_F(RelocaliserTest, PlacesFramesBetweenKeyframesFromTheirImageAlone) {
+  Relocaliser relocaliser{RelocaliserOptions()};
+  int placed = 0;
+  double worst_position = 0.0, worst_angle = 0.0, worst_ms = 0.0;
+  for (int i = 12; i < (kKeyframes - 1) * kSpacing; i += kSpacing) {
+    const Relocalisation r = RelocaliseFrame(&relocaliser, room_->Render(truth(i), 1000 + i));
+    if (!r.success) {
+      ADD_FAILURE() << "frame " << i << ": " << r.matches << " matches, " << r.candidates_tried
+                    << " candidates tried";
+      continue;
+    }
+    ++placed;
+    worst_ms = std::max(worst_ms, r.milliseconds);
+    const Rigid3d expected = Expected(i);
+    worst_position = std::max(worst_position, (r.T_root_camera.t - expected.t).norm());
+    worst_angle = std::max(worst_angle, AngleDeg(r.T_root_camera.R.transpose() * expected.R));
+    EXPECT_GE(r.inliers, RelocaliserOptions().min_inliers);
+  }
+  EXPECT_EQ(placed, kKeyframes - 1);
+  EXPECT_LT(worst_position, 0.01);
+  EXPECT_LT(worst_angle, 0.5);
+  std::printf("placed %d frames, worst %.2f mm, %.3f deg, slowest %.1f ms\n", placed,
+              1e3 * worst_position, worst_angle, worst_ms);
+}
+
+// An image of nothing the map holds (pure noise) is not placed.
+TEST_F(RelocaliserTest, AnUnknownViewIsNotPlaced) {
+  Relocaliser relocaliser{RelocaliserOptions()};
+  cv::Mat noise(kHeight, kWidth, CV_8UC1);
+  cv::randu(noise, 0, 255);
+  cv::GaussianBlur(noise, noise, cv::Size(3, 3), 0.8);
+  const Relocalisation r = RelocaliseFrame(&relocaliser, noise);
+  EXPECT_FALSE(r.success) << r.inliers << " inliers";
+}
+
+TEST(RelocaliserOptionsTest, BadOptionsAreRefused) {
+  std::string error;
+  EXPECT_TRUE(RelocaliserOptions().Check(&error)) << error;
+  RelocaliserOptions options;
+  options.min_inliers = 3;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "relocaliser min_inliers must be >= 6, got 3");
+}
+
+}  // namespace
+}  // namespace rba
