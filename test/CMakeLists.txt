@@ -35,6 +35,7 @@ if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
 endif()
 rba_test(camera_test rba/camera_test.cc)
 rba_test(colmap_io_test rba/colmap_io_test.cc)
+rba_test(bal_export_test rba/bal_export_test.cc)
 frontend_test(two_view_initializer_test frontend/two_view_initializer_test.cc)
 frontend_test(feature_detector_test frontend/feature_detector_test.cc)
 frontend_test(patch_search_test frontend/patch_search_test.cc)
