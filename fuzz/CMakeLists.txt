@@ -9,6 +9,7 @@ add_library(rba_fuzz_parsers STATIC
   ${PROJECT_SOURCE_DIR}/rba/bal_io.cc
   ${PROJECT_SOURCE_DIR}/rba/camera.cc
   ${PROJECT_SOURCE_DIR}/rba/map.cc
+  ${PROJECT_SOURCE_DIR}/rba/map_file.cc
   ${PROJECT_SOURCE_DIR}/rba/se3.cc
   ${PROJECT_SOURCE_DIR}/rba/text_io.cc
   ${PROJECT_SOURCE_DIR}/rba/trajectory_io.cc)
@@ -19,7 +20,7 @@ target_compile_options(rba_fuzz_parsers PRIVATE ${RBA_FUZZ_FLAGS})
 target_compile_features(rba_fuzz_parsers PUBLIC cxx_std_17)
 
 foreach(parser bal calibration_yaml tum_list tum_trajectory euroc_csv euroc_sensor_yaml
-               euroc_groundtruth kitti_calib kitti_times kitti_poses)
+               euroc_groundtruth kitti_calib kitti_times kitti_poses map_file map_file_body)
   add_executable(fuzz_${parser} parser_fuzzer.cc)
   target_compile_definitions(fuzz_${parser} PRIVATE RBA_FUZZ_PARSER="${parser}")
   target_compile_options(fuzz_${parser} PRIVATE ${RBA_FUZZ_FLAGS})

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 
 #include <opencv2/core.hpp>
@@ -11,6 +12,7 @@
 
 #include "frontend/dataset.h"
 #include "rba/bal_io.h"
+#include "rba/map_file.h"
 
 namespace rba {
 namespace fuzz {
@@ -55,6 +57,35 @@ bool ReadBalFile(const std::string& path) {
   std::string error;
   return ReadBal(path, &scene, &error);
 }
+// A map file whose body is the input: the header and the checksum are made to fit (the
+// format in rba/map_file.h), so that the fuzzer reaches the sections, not only the checksum.
+bool ReadMapFileBody(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string body((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string bytes = "RBAMAP\r\n";
+  auto append = [&bytes](uint64_t v, int n) {
+    for (int i = 0; i < n; ++i) bytes.push_back(static_cast<char>(v >> (8 * i)));
+  };
+  append(kMapFileVersion, 4);
+  append(body.size(), 8);
+  bytes += body;
+  uint64_t hash = 14695981039346656037ull;  // FNV-1a 64 of everything before it.
+  for (char c : bytes) {
+    hash ^= static_cast<uint8_t>(c);
+    hash *= 1099511628211ull;
+  }
+  append(hash, 8);
+  MapFileContents contents;
+  std::string error;
+  return DecodeMapFile(bytes, path, &contents, &error);
+}
+
+bool ReadMapFileRaw(const std::string& path) {
+  MapFileContents contents;
+  std::string error;
+  return ReadMapFile(path, &contents, &error);
+}
+
 bool OpenTum(const std::string& path) { return OpenLayout("tum", Folder(path, "tum")); }
 bool OpenEuroc(const std::string& path) { return OpenLayout("euroc", Folder(path, "euroc")); }
 bool OpenKitti(const std::string& path) {
@@ -72,6 +103,8 @@ const Parser kParsers[] = {
     {"kitti_calib", OpenKitti, "kitti/sequences/00/calib.txt"},
     {"kitti_times", OpenKitti, "kitti/sequences/00/times.txt"},
     {"kitti_poses", OpenKitti, "kitti/poses/00.txt"},
+    {"map_file", ReadMapFileRaw, "map/map.rbamap"},
+    {"map_file_body", ReadMapFileBody, "map/body.bin"},
 };
 
 }  // namespace

@@ -8,6 +8,7 @@ add_library(rba
   scale_anchor_manifold.cc
   map.cc
   map_adjuster.cc
+  map_file.cc
   pose_cache.cc
   se3.cc
   text_io.cc

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Fuzzes every parser (fuzz/parsers.cc) with libFuzzer, AddressSanitizer and
 # UndefinedBehaviorSanitizer, for FUZZ_SECONDS each (default 30), starting from a seed corpus
-# of the shared data's files of that kind (../shared/data, when present). Builds build-fuzz/
+# of the shared data's files of that kind (../shared/data, when present) and of fuzz/seeds/
+# (a small map file: the map file's fuzzers; map_file_body's inputs get their header and
+# checksum made to fit, so that it reaches the sections). Builds build-fuzz/
 # with clang; skips with a message when clang is not installed. A crash stops the run with
 # the reproducing input kept in build-fuzz/crashes/ (make it a regression test).
 set -euo pipefail
@@ -30,9 +32,11 @@ declare -A seeds=(
   [kitti_calib]="kitti/odometry_06_first51/sequences/*/calib.txt kitti/odometry_07_first160/sequences/*/calib.txt"
   [kitti_times]="kitti/odometry_06_first51/sequences/*/times.txt"
   [kitti_poses]="kitti/odometry_06_first51/poses/*.txt"
+  [map_file]=""
+  [map_file_body]=""
 )
 parsers=(bal calibration_yaml tum_list tum_trajectory euroc_csv euroc_sensor_yaml
-         euroc_groundtruth kitti_calib kitti_times kitti_poses)
+         euroc_groundtruth kitti_calib kitti_times kitti_poses map_file map_file_body)
 targets=()
 for parser in "${parsers[@]}"; do targets+=("fuzz_$parser"); done
 cmake --build "$build" -j "$(nproc)" --target "${targets[@]}"
@@ -43,6 +47,7 @@ summary=()
 for parser in "${parsers[@]}"; do
   corpus="$build/corpus/$parser"
   mkdir -p "$corpus"
+  if [ -d "$root/fuzz/seeds/$parser" ]; then cp "$root/fuzz/seeds/$parser/"* "$corpus/"; fi
   if [ -d "$data" ]; then
     for pattern in ${seeds[$parser]}; do
       for file in $data/$pattern; do

@@ -1,0 +1,46 @@
+// A map saved to a file and loaded again (`map.rbamap`): cameras, keyframes with their tree,
+// timestamps and names, landmarks, measurements, and the landmarks' binary descriptors where a
+// frontend keeps them, in a versioned little-endian binary format.
+//
+// Layout: the 8 bytes "RBAMAP\r\n", a uint32 format version (kMapFileVersion), a uint64 count
+// of the bytes that follow up to the checksum, the sections (cameras, keyframes, landmarks,
+// measurements, descriptors) as counts and fixed-width records, then an FNV-1a 64-bit checksum
+// of everything before it. Doubles are stored bit for bit, so save, load, save gives the same
+// bytes. A file from a newer version, a truncated or corrupt one, or one whose contents break
+// the map's rules (a parent after its child, an index out of range, a non-finite value) is
+// refused with a message naming the file and what is wrong; nothing is loaded then.
+#ifndef RBA_MAP_FILE_H_
+#define RBA_MAP_FILE_H_
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rba/map.h"
+
+namespace rba {
+
+inline constexpr uint32_t kMapFileVersion = 1;
+
+struct MapFileContents {
+  Map map;
+  std::vector<std::string> keyframe_names;  // Empty, or one per keyframe (its image).
+  // Empty, or one 256-bit descriptor per landmark with descriptor_valid[i] saying whether
+  // landmark i has one (ORB's 32 bytes in memory order).
+  std::vector<std::array<uint8_t, 32>> descriptors;
+  std::vector<uint8_t> descriptor_valid;
+};
+
+// The file's bytes; false with a message when the names or descriptors do not match the map.
+bool EncodeMapFile(const MapFileContents& contents, std::string* bytes, std::string* error);
+// Decodes bytes read from `name` (used in messages).
+bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileContents* contents,
+                   std::string* error);
+
+// Reads and decodes a map file; *contents is changed only on success.
+bool ReadMapFile(const std::string& path, MapFileContents* contents, std::string* error);
+
+}  // namespace rba
+
+#endif  // RBA_MAP_FILE_H_
