@@ -18,6 +18,8 @@
 #include <opencv2/imgproc.hpp>
 #include <utility>
 
+#include "rba/atomic_file.h"
+
 namespace rba {
 namespace {
 
@@ -1032,33 +1034,6 @@ struct TileCandidates {
 // ---------------------------------------------------------------------------------------------
 // Output helpers.
 
-bool WriteBytesAtomically(const std::string& path, const void* data, size_t size,
-                          std::string* error) {
-  const std::string temporary = path + ".tmp";
-  FILE* file = std::fopen(temporary.c_str(), "wb");
-  if (file == nullptr) {
-    *error = "cannot open '" + temporary + "' for writing";
-    return false;
-  }
-  const bool written = std::fwrite(data, 1, size, file) == size;
-  const bool closed = std::fclose(file) == 0;
-  if (!written || !closed) {
-    std::remove(temporary.c_str());
-    *error = "cannot write '" + temporary + "'";
-    return false;
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    std::remove(temporary.c_str());
-    *error = "cannot rename '" + temporary + "' to '" + path + "'";
-    return false;
-  }
-  return true;
-}
-
-bool WriteTextAtomically(const std::string& path, const std::string& text, std::string* error) {
-  return WriteBytesAtomically(path, text.data(), text.size(), error);
-}
-
 // The shortest decimal that reads back to the same double, with a decimal point: fixed
 // notation where it is exact within 17 digits after the point, else exponent notation.
 std::string FormatDouble(double value) {
@@ -1837,7 +1812,6 @@ Trajectory MakeTrajectory(RenderScenario scenario, int num_frames) {
 bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
                    const RenderOptions& options, const std::string& dir, std::string* error,
                    WriteSequenceStats* stats) {
-  using Clock = std::chrono::steady_clock;
   if (!options.Check(error)) return false;
   std::error_code ec;
   std::filesystem::create_directories(dir + "/rgb", ec);
@@ -1845,6 +1819,18 @@ bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
     *error = "cannot create directory '" + dir + "/rgb': " + ec.message();
     return false;
   }
+  const SequenceFileSink sink = [&dir](const std::string& name, const std::string& contents,
+                                       std::string* sink_error) {
+    return WriteFileAtomically(dir + "/" + name, contents, sink_error);
+  };
+  return WriteSequence(room, trajectory, options, sink, error, stats);
+}
+
+bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
+                   const RenderOptions& options, const SequenceFileSink& sink, std::string* error,
+                   WriteSequenceStats* stats) {
+  using Clock = std::chrono::steady_clock;
+  if (!options.Check(error)) return false;
   WriteSequenceStats local_stats;
   std::string rgb_txt = "# timestamp filename\n";
   std::string groundtruth_txt = "# timestamp tx ty tz qx qy qz qw\n";
@@ -1856,12 +1842,11 @@ bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
     const Clock::time_point rendered = Clock::now();
     char name[32];
     std::snprintf(name, sizeof(name), "rgb/%06zu.png", i);
-    const std::string path = dir + "/" + name;
     if (!cv::imencode(".png", image, png)) {
-      *error = "cannot encode '" + path + "' as PNG";
+      *error = std::string("cannot encode '") + name + "' as PNG";
       return false;
     }
-    if (!WriteBytesAtomically(path, png.data(), png.size(), error)) return false;
+    if (!sink(name, std::string(png.begin(), png.end()), error)) return false;
     local_stats.render_seconds += std::chrono::duration<double>(rendered - start).count();
     local_stats.write_seconds += std::chrono::duration<double>(Clock::now() - rendered).count();
     ++local_stats.frames;
@@ -1885,9 +1870,8 @@ bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
   for (int j = 0; j < PinholeRadTanModel::kNumParams; ++j) {
     calibration += std::string(kNames[j]) + ": " + FormatDouble(k[j]) + "\n";
   }
-  if (!WriteTextAtomically(dir + "/rgb.txt", rgb_txt, error) ||
-      !WriteTextAtomically(dir + "/groundtruth.txt", groundtruth_txt, error) ||
-      !WriteTextAtomically(dir + "/calibration.yaml", calibration, error)) {
+  if (!sink("rgb.txt", rgb_txt, error) || !sink("groundtruth.txt", groundtruth_txt, error) ||
+      !sink("calibration.yaml", calibration, error)) {
     return false;
   }
   if (stats != nullptr) *stats = local_stats;

@@ -57,6 +57,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
@@ -224,9 +225,19 @@ struct WriteSequenceStats {
 //   calibration.yaml   "%YAML:1.0" then key: value lines width, height, fx, fy, cx, cy, k1,
 //                      k2, p1, p2 (readable by cv::FileStorage).
 // Timestamps are written with %.6f. Each file is written to a temporary name and renamed into
-// place. False with a message naming the path on the first failure.
+// place (rba/atomic_file.h). False with a message naming the path on the first failure.
 bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
                    const RenderOptions& options, const std::string& dir, std::string* error,
+                   WriteSequenceStats* stats = nullptr);
+
+// Takes each file of a sequence, by its name in the sequence's folder ("rgb/000000.png",
+// "rgb.txt", ...); false with a message in *error stops the writing.
+using SequenceFileSink =
+    std::function<bool(const std::string& name, const std::string& contents, std::string* error)>;
+// The same files, handed to `sink` in the order above (the images, then the three lists), for
+// a caller that writes them as a set (rba_render, through tools/output_set.h).
+bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
+                   const RenderOptions& options, const SequenceFileSink& sink, std::string* error,
                    WriteSequenceStats* stats = nullptr);
 
 }  // namespace rba

@@ -1,4 +1,5 @@
 add_library(rba
+  atomic_file.cc
   bal_io.cc
   bundle_adjuster.cc
   camera.cc

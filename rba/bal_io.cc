@@ -1,9 +1,6 @@
 #include "rba/bal_io.h"
 
-#include <fcntl.h>
 #include <glog/logging.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -14,8 +11,10 @@
 #include <cstdlib>
 #include <cstring>
 #include <string_view>
+#include <utility>
 #include <vector>
 
+#include "rba/atomic_file.h"
 #include "rba/camera.h"
 #include "rba/text_io.h"
 
@@ -377,15 +376,15 @@ bool ReadBal(const std::string& path, BalScene* scene, std::string* error) {
   return true;
 }
 
-bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
-              std::string* error) {
+bool FormatBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
+               std::string* text_out, std::string* error) {
   if (map.num_keyframes() == 0) {
     return SetError(error, path + ": cannot write a map with no keyframes as a BAL file");
   }
   if (!T_world_root.R.allFinite() || !T_world_root.t.allFinite()) {
     return SetError(error, path + ": T_world_root is not finite");
   }
-  // Everything is computed and checked before the file is created.
+  // Everything is computed and checked before the text is made.
   std::vector<Rigid3d> T_camera_world(map.num_keyframes());
   std::vector<Rigid3d> T_world_keyframe(map.num_keyframes());
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
@@ -420,25 +419,15 @@ bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_ro
     }
   }
 
-  std::string temp_path = path + ".tmp.XXXXXX";
-  const int fd = mkstemp(temp_path.data());
-  if (fd < 0) {
-    return SetError(error, path + ": cannot create the temporary file '" + temp_path +
-                               "': " + std::strerror(errno));
-  }
-  fchmod(fd, 0644);  // mkstemp creates 0600; a BAL file is not secret.
-  std::FILE* file = fdopen(fd, "w");
-  if (file == nullptr) {
-    const int saved = errno;
-    close(fd);
-    unlink(temp_path.c_str());
-    return SetError(error, path + ": cannot open the temporary file '" + temp_path +
-                               "': " + std::strerror(saved));
-  }
-  std::fprintf(file, "%zu %zu %zu\n", map.num_keyframes(), map.num_landmarks(),
-               map.num_measurements());
+  std::string text;
+  char line[160];
+  std::snprintf(line, sizeof(line), "%zu %zu %zu\n", map.num_keyframes(), map.num_landmarks(),
+                map.num_measurements());
+  text += line;
   for (const Measurement& m : map.measurements()) {
-    std::fprintf(file, "%u %u %.17g %.17g\n", m.keyframe, m.landmark, m.pixel.x(), m.pixel.y());
+    std::snprintf(line, sizeof(line), "%u %u %.17g %.17g\n", m.keyframe, m.landmark, m.pixel.x(),
+                  m.pixel.y());
+    text += line;
   }
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
     const Eigen::Vector3d rotation = LogSO3(T_camera_world[k].R);
@@ -446,33 +435,23 @@ bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_ro
     const std::vector<double>& params = map.camera(map.keyframe(k).camera).params;
     const double values[9] = {rotation.x(), rotation.y(), rotation.z(), t.x(),    t.y(),
                               t.z(),        params[0],    params[1],    params[2]};
-    for (double v : values) std::fprintf(file, "%.17g\n", v);
+    for (double v : values) {
+      std::snprintf(line, sizeof(line), "%.17g\n", v);
+      text += line;
+    }
   }
   for (const Eigen::Vector3d& x : points) {
-    std::fprintf(file, "%.17g\n%.17g\n%.17g\n", x.x(), x.y(), x.z());
+    std::snprintf(line, sizeof(line), "%.17g\n%.17g\n%.17g\n", x.x(), x.y(), x.z());
+    text += line;
   }
-  bool ok = std::fflush(file) == 0 && std::ferror(file) == 0;
-  int saved = errno;
-  if (ok && fsync(fileno(file)) != 0) {
-    ok = false;
-    saved = errno;
-  }
-  if (std::fclose(file) != 0 && ok) {
-    ok = false;
-    saved = errno;
-  }
-  if (!ok) {
-    unlink(temp_path.c_str());
-    return SetError(error, path + ": write error on the temporary file '" + temp_path +
-                               "': " + std::strerror(saved));
-  }
-  if (std::rename(temp_path.c_str(), path.c_str()) != 0) {
-    saved = errno;
-    unlink(temp_path.c_str());
-    return SetError(error, path + ": cannot rename the temporary file '" + temp_path +
-                               "' to it: " + std::strerror(saved));
-  }
+  *text_out = std::move(text);
   return true;
+}
+
+bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
+              std::string* error) {
+  std::string text;
+  return FormatBal(path, map, T_world_root, &text, error) && WriteFileAtomically(path, text, error);
 }
 
 }  // namespace rba

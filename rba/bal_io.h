@@ -43,10 +43,15 @@ bool ReadBal(const std::string& path, BalScene* scene, std::string* error);
 // point per landmark, one observation per measurement (outliers included, in map order).
 // Numbers are written with 17 significant digits, so that reading the file back gives the same
 // doubles up to the rounding of the frame changes. The file is written to a temporary file
-// beside `path` and renamed over it, so that a failure leaves no partial file behind. Returns
-// false and sets *error (if not null) to a message naming the path on failure.
+// beside `path` and renamed over it (rba/atomic_file.h), so that a failure leaves no partial
+// file behind. Returns false and sets *error (if not null) to a message naming the path on
+// failure.
 bool WriteBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
               std::string* error);
+// The text WriteBal writes, for a caller that writes it itself (`path` only names the file in
+// messages); the same checks.
+bool FormatBal(const std::string& path, const Map& map, const Rigid3d& T_world_root,
+               std::string* text, std::string* error);
 
 }  // namespace rba
 

@@ -1,12 +1,10 @@
 #include "rba/trajectory_io.h"
 
 #include <glog/logging.h>
-#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -18,6 +16,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "rba/atomic_file.h"
 #include "rba/se3.h"
 #include "rba/text_io.h"
 
@@ -125,23 +124,6 @@ bool ProjectToRotation(const Eigen::Matrix3d& M, const std::string& where, Eigen
   return true;
 }
 
-bool WriteTextAtomically(const std::string& path, const std::string& contents, std::string* error) {
-  const std::string temporary = path + ".tmp." + std::to_string(::getpid());
-  FILE* file = std::fopen(temporary.c_str(), "wb");
-  if (file == nullptr) {
-    SetError(error, "cannot write " + path + ": " + std::strerror(errno));
-    return false;
-  }
-  const bool written = std::fwrite(contents.data(), 1, contents.size(), file) == contents.size();
-  const bool closed = std::fclose(file) == 0;
-  if (!written || !closed || std::rename(temporary.c_str(), path.c_str()) != 0) {
-    SetError(error, "cannot write " + path + ": " + std::strerror(errno));
-    std::remove(temporary.c_str());
-    return false;
-  }
-  return true;
-}
-
 void AppendNumber(double value, std::string* out) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.17g", value);
@@ -194,7 +176,7 @@ bool ReadTumTrajectory(const std::string& path, Trajectory* trajectory, std::str
   return true;
 }
 
-bool WriteTumTrajectory(const std::string& path, const Trajectory& trajectory, std::string* error) {
+std::string TumTrajectoryToString(const Trajectory& trajectory) {
   std::string text = "# timestamp tx ty tz qx qy qz qw\n";
   for (const StampedPose& pose : trajectory) {
     Eigen::Quaterniond q(pose.T_world_camera.R);
@@ -214,7 +196,11 @@ bool WriteTumTrajectory(const std::string& path, const Trajectory& trajectory, s
     }
     text += '\n';
   }
-  return WriteTextAtomically(path, text, error);
+  return text;
+}
+
+bool WriteTumTrajectory(const std::string& path, const Trajectory& trajectory, std::string* error) {
+  return WriteFileAtomically(path, TumTrajectoryToString(trajectory), error);
 }
 
 bool ReadKittiTimes(const std::string& path, std::vector<double>* times, std::string* error) {
@@ -288,7 +274,7 @@ bool WriteKittiPoses(const std::string& path, const Trajectory& trajectory, std:
     }
     text += '\n';
   }
-  return WriteTextAtomically(path, text, error);
+  return WriteFileAtomically(path, text, error);
 }
 
 bool ReadEurocGroundTruth(const std::string& path, Trajectory* T_world_body, std::string* error) {

@@ -37,8 +37,11 @@ bool ReadTumTrajectory(const std::string& path, Trajectory* trajectory, std::str
 
 // Writes "timestamp tx ty tz qx qy qz qw" lines (17 significant digits, so that reading the
 // file back gives the same doubles up to the quaternion round trip) under a '#' header, through
-// a temporary file beside `path` renamed over it, so that a failure leaves no partial file.
+// a temporary file beside `path` renamed over it, so that a failure leaves no partial file
+// (rba/atomic_file.h).
 bool WriteTumTrajectory(const std::string& path, const Trajectory& trajectory, std::string* error);
+// The text WriteTumTrajectory writes.
+std::string TumTrajectoryToString(const Trajectory& trajectory);
 
 // KITTI poses; the timestamps come from `times_path` (which must have as many lines as there
 // are poses), or are the frame numbers 0, 1, 2, ... when `times_path` is empty.

@@ -16,6 +16,7 @@ endfunction()
 rba_test(se3_test rba/se3_test.cc)
 rba_test(chain_reprojection_error_test rba/chain_reprojection_error_test.cc)
 rba_test(keyframe_tree_test rba/keyframe_tree_test.cc)
+rba_test(atomic_file_test rba/atomic_file_test.cc)
 rba_test(bal_io_test rba/bal_io_test.cc)
 rba_test(bundle_adjuster_test rba/bundle_adjuster_test.cc)
 rba_test(synthetic_scene_test rba/synthetic_scene_test.cc)
@@ -26,12 +27,20 @@ if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   target_link_libraries(svg_plot_test PRIVATE rba_tools_common)
   rba_test(csv_table_test tools/csv_table_test.cc)
   target_link_libraries(csv_table_test PRIVATE rba_tools_common)
+  rba_test(output_set_test tools/output_set_test.cc)
+  target_link_libraries(output_set_test PRIVATE rba_tools_common)
 endif()
 if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
   rba_test(rba_reconstruct_test tools/rba_reconstruct_test.cc)
   add_dependencies(rba_reconstruct_test rba_reconstruct)
   target_compile_definitions(rba_reconstruct_test PRIVATE
                              RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>")
+  rba_test(tool_outputs_test tools/tool_outputs_test.cc)
+  add_dependencies(tool_outputs_test rba_solve rba_render rba_bench)
+  target_compile_definitions(tool_outputs_test PRIVATE
+                             RBA_SOLVE_PATH="$<TARGET_FILE:rba_solve>"
+                             RBA_RENDER_PATH="$<TARGET_FILE:rba_render>"
+                             RBA_BENCH_PATH="$<TARGET_FILE:rba_bench>")
 endif()
 rba_test(camera_test rba/camera_test.cc)
 frontend_test(two_view_initializer_test frontend/two_view_initializer_test.cc)

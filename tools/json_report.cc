@@ -1,10 +1,10 @@
 #include "tools/json_report.h"
 
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <sstream>
+
+#include "rba/atomic_file.h"
 
 namespace rba {
 namespace {
@@ -94,24 +94,6 @@ std::string JsonReport::ToString() const {
 
 bool JsonReport::Write(const std::string& path, std::string* error) const {
   return WriteFileAtomically(path, ToString(), error);
-}
-
-bool WriteFileAtomically(const std::string& path, const std::string& contents,
-                         std::string* error) {
-  const std::string temporary = path + ".tmp";
-  FILE* file = std::fopen(temporary.c_str(), "wb");
-  if (file == nullptr) {
-    *error = "cannot write " + path + ": " + std::strerror(errno);
-    return false;
-  }
-  const bool written = std::fwrite(contents.data(), 1, contents.size(), file) == contents.size();
-  const bool closed = std::fclose(file) == 0;
-  if (!written || !closed || std::rename(temporary.c_str(), path.c_str()) != 0) {
-    *error = "cannot write " + path + ": " + std::strerror(errno);
-    std::remove(temporary.c_str());
-    return false;
-  }
-  return true;
 }
 
 }  // namespace rba

@@ -1,6 +1,6 @@
 // A flat JSON report (ordered keys, numbers, strings, booleans) that every tool writes through,
-// so that reports share one format. Written to a temporary file and renamed into place, so a
-// failed run never leaves a half-written report.
+// so that reports share one format. Written to a temporary file and renamed into place
+// (rba/atomic_file.h), so a failed run never leaves a half-written report.
 #ifndef TOOLS_JSON_REPORT_H_
 #define TOOLS_JSON_REPORT_H_
 
@@ -30,10 +30,6 @@ class JsonReport {
   void SetRaw(const std::string& key, std::string json_value);
   std::vector<std::pair<std::string, std::string>> entries_;
 };
-
-// Writes `contents` to `path` through a temporary file in the same directory and a rename.
-bool WriteFileAtomically(const std::string& path, const std::string& contents,
-                         std::string* error);
 
 }  // namespace rba
 

@@ -19,7 +19,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <sstream>
@@ -34,6 +33,7 @@
 #include "rba/synthetic_scene.h"
 #include "tools/input_flags.h"
 #include "tools/json_report.h"
+#include "tools/output_set.h"
 #include "tools/solver_flags.h"
 #include "tools/svg_plot.h"
 
@@ -329,9 +329,9 @@ void PrintRow(const Row& r) {
 const char* const kGlobalColor = "#d62728";  // As in the paper: global red, relative blue.
 const char* const kRelativeColor = "#1f77b4";
 
-// Writes the four plots; x is the number of keyframes.
-bool WritePlots(const std::vector<Row>& rows, const std::string& dir, const std::string& input,
-                std::string* error) {
+// Adds the four plots to the run's outputs; x is the number of keyframes.
+bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet* set,
+              std::string* error) {
   std::vector<double> x, g_cost, r_cost, diff, dist, g_time, r_time, g_it, r_it;
   for (const Row& r : rows) {
     x.push_back(static_cast<double>(r.keyframes));
@@ -377,8 +377,7 @@ bool WritePlots(const std::vector<Row>& rows, const std::string& dir, const std:
   outputs.push_back({"iterations.svg", iteration_plot});
 
   for (const Output& output : outputs) {
-    const std::string path = (std::filesystem::path(dir) / output.name).string();
-    if (!WriteFileAtomically(path, output.plot.ToSvg(), error)) return false;
+    if (!set->Add(output.name, output.plot.ToSvg(), error)) return false;
   }
   return true;
 }
@@ -421,12 +420,10 @@ int Run() {
     return Fail("--start_keyframes=" + std::to_string(FLAGS_start_keyframes) +
                 " exceeds the input's " + std::to_string(num_keyframes) + " keyframes");
   }
-  std::error_code ec;
-  std::filesystem::create_directories(FLAGS_out, ec);
-  if (ec || !std::filesystem::is_directory(FLAGS_out)) {
-    return Fail("cannot create output directory '" + FLAGS_out + "'" +
-                (ec ? ": " + ec.message() : ""));
-  }
+  // Every file the tool writes into --out, summary.json (its report) last.
+  OutputSet outputs(FLAGS_out, {"bench.csv", "reprojection_error.svg", "keyframe_distance.svg",
+                                "time.svg", "iterations.svg", "summary.json"});
+  if (!outputs.CheckWritable(&error)) return Fail("--out: " + error);
   if (tree.max_children > 0) input_name += ", max_children " + std::to_string(tree.max_children);
 
   std::vector<Row> rows;
@@ -464,9 +461,8 @@ int Run() {
   }
   const double total_seconds = SecondsSince(run_start);
 
-  const std::string csv_path = (std::filesystem::path(FLAGS_out) / "bench.csv").string();
-  if (!WriteFileAtomically(csv_path, Csv(rows, input_name, mode), &error)) return Fail(error);
-  if (!WritePlots(rows, FLAGS_out, input_name, &error)) return Fail(error);
+  if (!outputs.Add("bench.csv", Csv(rows, input_name, mode), &error)) return Fail(error);
+  if (!AddPlots(rows, input_name, &outputs, &error)) return Fail(error);
 
   const Row& last = rows.back();
   JsonReport report;
@@ -514,8 +510,7 @@ int Run() {
   report.Set("max_children", tree.max_children);
   report.Set("min_shared_landmarks", tree.min_shared_landmarks);
   report.Set("total_seconds", total_seconds);
-  const std::string json_path = (std::filesystem::path(FLAGS_out) / "summary.json").string();
-  if (!report.Write(json_path, &error)) return Fail(error);
+  if (!outputs.Commit("summary.json", report, &error)) return Fail(error);
   std::printf(
       "%zu steps in %.2f s; wrote %s/{bench.csv,summary.json,reprojection_error.svg,"
       "keyframe_distance.svg,time.svg,iterations.svg}\n",

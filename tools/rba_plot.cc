@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "rba/atomic_file.h"
 #include "tools/csv_table.h"
 #include "tools/json_report.h"
 #include "tools/svg_plot.h"

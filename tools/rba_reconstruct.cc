@@ -3,14 +3,19 @@
 //   rba_reconstruct --dataset=tum --path=../shared/data/vamr/desk_checkerboard_736 --out=out/desk
 //
 // Writes to --out: trajectory.txt (every tracked frame, TUM format, camera in world),
-// keyframes.txt (same format), map.ply (landmarks and keyframe centres) and report.json.
+// keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
+// checkpoints.csv (with --checkpoint_every) and report.json, as one set (tools/output_set.h):
+// report.json last, with "complete": true, and the files of an earlier run that this one does
+// not write removed. The first SIGINT or SIGTERM stops reading frames; the outputs for the
+// frames processed are written ("interrupted": true) and the exit status is 130 or 143. A second
+// one exits at once, the earlier outputs left as they were (tools/interrupt.h).
 // --mapping chooses the strategy that adjusts the map behind the frontend (rba/map_adjuster.h).
 #include <gflags/gflags.h>
 #include <glog/logging.h>
-#include <sys/stat.h>
 
 #include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -24,7 +29,9 @@
 #include "rba/trajectory_io.h"
 #include "split_map/scism_adjuster.h"
 #include "split_map/submap_adjuster.h"
+#include "tools/interrupt.h"
 #include "tools/json_report.h"
+#include "tools/output_set.h"
 #include "tools/run_outputs.h"
 #include "tools/solver_flags.h"
 
@@ -116,6 +123,15 @@ namespace {
 int Fail(const std::string& message) {
   std::cerr << "rba_reconstruct: " << message << "\n";
   return 1;
+}
+
+const char* SignalName(int signal) { return signal == SIGINT ? "SIGINT" : "SIGTERM"; }
+
+// Every name this tool writes into --out (and removes when a run does not write it).
+std::vector<std::string> OutputNames() {
+  std::vector<std::string> names = RunOutputNames();
+  names.insert(names.end(), {"adjustments.csv", "checkpoints.csv", "report.json"});
+  return names;
 }
 
 double Percentile(std::vector<double> v, double q) {
@@ -234,7 +250,8 @@ int Run() {
   dataset_options.step = FLAGS_step;
   std::unique_ptr<Dataset> dataset;
   if (!OpenDataset(dataset_options, &dataset, &error)) return Fail(error);
-  if (!MakeDirectories(FLAGS_out, &error)) return Fail(error);
+  OutputSet output_set(FLAGS_out, OutputNames());
+  if (!output_set.CheckWritable(&error)) return Fail("--out: " + error);
 
   if (FLAGS_progress) std::printf("%s\n", dataset->description().c_str());
   const auto wall_start = std::chrono::steady_clock::now();
@@ -242,6 +259,7 @@ int Run() {
   Trajectory trajectory;
   std::vector<double> tracking_ms, decode_ms;
   int tracked = 0, skipped = 0, lost = 0;
+  size_t frames_processed = 0;  // Read or skipped, before an interrupt.
   int frames_after_init = 0, tracked_after_init = 0;  // Frames after the initialising one.
   std::string last_message;
   cv::Mat image;
@@ -251,6 +269,14 @@ int Run() {
       "keyframes,inlier_measurements,excluded_measurements,total_cost,complete_cost,gap_percent,"
       "complete_ms\n";
   for (size_t i = 0; i < dataset->size(); ++i) {
+    if (InterruptSignal() != 0) {
+      std::fprintf(stderr,
+                   "rba_reconstruct: %s: stopping after %zu of %zu frames; finishing the mapping "
+                   "and writing the outputs for them (a second signal exits at once)\n",
+                   SignalName(InterruptSignal()), i, dataset->size());
+      break;
+    }
+    frames_processed = i + 1;
     const auto decode_start = std::chrono::steady_clock::now();
     if (!dataset->LoadImage(i, &image, &error)) {
       if (FLAGS_stop_on_missing_image) return Fail(error);
@@ -319,6 +345,9 @@ int Run() {
   report.Set("mapping", mapping.mapping);
   report.Set("matcher", FLAGS_matcher);
   report.Set("frames", dataset->size());
+  report.Set("frames_processed", frames_processed);
+  const int interrupt_signal = InterruptSignal();
+  report.Set("interrupted", interrupt_signal != 0);
   report.Set("frames_skipped", skipped);
   report.Set("frames_tracked", tracked);
   report.Set("frames_lost", lost);
@@ -383,8 +412,7 @@ int Run() {
     outputs.keyframes = slam.KeyframeTrajectory();
     outputs.map = &slam.map();
   }
-  outputs.report = &report;
-  if (!WriteRunOutputs(FLAGS_out, outputs, &error)) return Fail(error);
+  if (!AddRunOutputs(outputs, &output_set, &error)) return Fail(error);
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
   std::string adjustments = "index,map_keyframes,local_ms,problem_keyframes\n";
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
@@ -396,16 +424,25 @@ int Run() {
         a < mapping.local_problem_keyframes.size() ? mapping.local_problem_keyframes[a] : -1);
     adjustments += row;
   }
-  if (!WriteFileAtomically(FLAGS_out + "/adjustments.csv", adjustments, &error)) {
+  if (!output_set.Add("adjustments.csv", adjustments, &error)) return Fail(error);
+  if (FLAGS_checkpoint_every > 0 && !output_set.Add("checkpoints.csv", checkpoints, &error)) {
     return Fail(error);
   }
-  if (FLAGS_checkpoint_every > 0 &&
-      !WriteFileAtomically(FLAGS_out + "/checkpoints.csv", checkpoints, &error)) {
-    return Fail(error);
+  {
+    const InterruptCommitGuard guard;
+    if (!output_set.Commit("report.json", report, &error)) return Fail(error);
   }
   std::printf("%s", report.ToString().c_str());
   if (!slam.initialised()) {
     std::printf("not initialised: %s\n", slam.init_message().c_str());
+  }
+  if (interrupt_signal != 0) {
+    std::fprintf(stderr,
+                 "rba_reconstruct: interrupted by %s: wrote the outputs for %zu of %zu frames "
+                 "to %s (\"interrupted\": true)\n",
+                 SignalName(interrupt_signal), frames_processed, dataset->size(),
+                 FLAGS_out.c_str());
+    return 128 + interrupt_signal;
   }
   return 0;
 }
@@ -418,5 +455,6 @@ int main(int argc, char** argv) {
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
+  rba::InstallInterruptHandlers("rba_reconstruct");
   return rba::Run();
 }

@@ -1,7 +1,9 @@
 // rba_render: renders a synthetic image sequence of the textured room, or of the street for
 // --scenario=drive (frontend/synthetic_renderer.h), with exact ground truth, in the TUM layout
-// (rgb/, rgb.txt, groundtruth.txt, calibration.yaml), and prints what it wrote and the render
-// time per frame.
+// (rgb/, rgb.txt, groundtruth.txt, calibration.yaml) and report.json, and prints what it wrote
+// and the render time per frame. The files are written as one set (tools/output_set.h):
+// report.json last with "complete": true, and the images of an earlier, longer render into the
+// same folder removed.
 //
 //   rba_render --scenario=explore --frames=300 --out=/tmp/explore
 //   rba_render --scenario=long --out=/tmp/long --noise=1 --width=320 --height=240
@@ -16,6 +18,8 @@
 #include <string>
 
 #include "frontend/synthetic_renderer.h"
+#include "tools/json_report.h"
+#include "tools/output_set.h"
 
 DEFINE_string(scenario, "explore",
               "Trajectory: explore, loops, turn90 or long (the room, 30 Hz), or drive (the "
@@ -51,6 +55,9 @@ int Run() {
   options.scene = ScenarioScene(scenario);
   std::string error;
   if (!options.Check(&error)) return Fail(error);
+  OutputSet outputs(FLAGS_out, {"rgb/[0-9][0-9][0-9][0-9][0-9][0-9].png", "rgb.txt",
+                                "groundtruth.txt", "calibration.yaml", "report.json"});
+  if (!outputs.CheckWritable(&error)) return Fail("--out: " + error);
 
   using Clock = std::chrono::steady_clock;
   const Clock::time_point start = Clock::now();
@@ -58,7 +65,22 @@ int Run() {
   const double build_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   const Trajectory trajectory = MakeTrajectory(scenario, FLAGS_frames);
   WriteSequenceStats stats;
-  if (!WriteSequence(room, trajectory, options, FLAGS_out, &error, &stats)) return Fail(error);
+  const SequenceFileSink sink = [&outputs](const std::string& name, const std::string& contents,
+                                           std::string* sink_error) {
+    return outputs.Add(name, contents, sink_error);
+  };
+  if (!WriteSequence(room, trajectory, options, sink, &error, &stats)) return Fail(error);
+  JsonReport report;
+  report.Set("scenario", RenderScenarioName(scenario));
+  report.Set("scene", RenderSceneName(options.scene));
+  report.Set("frames", stats.frames);
+  report.Set("width", options.width);
+  report.Set("height", options.height);
+  report.Set("frame_rate", ScenarioFrameRate(scenario));
+  report.Set("seed", static_cast<long long>(options.seed));
+  report.Set("noise", options.noise_sigma);
+  report.Set("supersample", options.supersample);
+  if (!outputs.Commit("report.json", report, &error)) return Fail(error);
 
   const int n = std::max(stats.frames, 1);
   std::printf(
@@ -66,8 +88,10 @@ int Run() {
       RenderScenarioName(scenario), RenderSceneName(options.scene), stats.frames, options.width,
       options.height, ScenarioFrameRate(scenario), static_cast<unsigned long long>(options.seed),
       options.noise_sigma, options.supersample);
-  std::printf("wrote %s/rgb/000000.png .. %06d.png, rgb.txt, groundtruth.txt, calibration.yaml\n",
-              FLAGS_out.c_str(), std::max(stats.frames - 1, 0));
+  std::printf(
+      "wrote %s/rgb/000000.png .. %06d.png, rgb.txt, groundtruth.txt, calibration.yaml, "
+      "report.json\n",
+      FLAGS_out.c_str(), std::max(stats.frames - 1, 0));
   std::printf("scene build %.3f s; render %.2f ms per frame; encode and write %.2f ms per frame\n",
               build_seconds, 1e3 * stats.render_seconds / n, 1e3 * stats.write_seconds / n);
   return 0;

@@ -1,14 +1,17 @@
 // rba_solve: bundle adjusts a BAL file or a generated synthetic scene in the global or the
-// relative frame, prints the solver summary and writes a JSON report.
+// relative frame, prints the solver summary and writes a JSON report. The outputs (--output,
+// --iterations_csv, --report) are written as one set (tools/output_set.h), the report last with
+// "complete": true; their folders are checked writable before the solve.
 //
 //   rba_solve --bal=problem.txt --frame=relative --report=out.json
 //   rba_solve --synthetic=loop --keyframes=100 --frame=global
+#include <gflags/gflags.h>
+#include <glog/logging.h>
+
 #include <cstdio>
 #include <iostream>
 #include <string>
-
-#include <gflags/gflags.h>
-#include <glog/logging.h>
+#include <vector>
 
 #include "rba/bal_io.h"
 #include "rba/bundle_adjuster.h"
@@ -16,6 +19,7 @@
 #include "rba/synthetic_scene.h"
 #include "tools/input_flags.h"
 #include "tools/json_report.h"
+#include "tools/output_set.h"
 #include "tools/solver_flags.h"
 
 DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.");
@@ -44,6 +48,12 @@ int Run() {
     return Fail("--frame must be global or relative, got '" + FLAGS_frame + "'");
   }
   if (!FLAGS_output.empty() && FLAGS_bal.empty()) return Fail("--output needs --bal");
+  std::vector<std::string> output_paths;
+  for (const std::string& path : {FLAGS_output, FLAGS_iterations_csv, FLAGS_report}) {
+    if (!path.empty()) output_paths.push_back(path);
+  }
+  OutputSet outputs("", output_paths);
+  if (!outputs.CheckWritable(&error)) return Fail(error);
 
   AdjustmentInput loaded;
   if (!LoadAdjustmentInput(tree, &options, &loaded, &error)) return Fail(error);
@@ -105,7 +115,6 @@ int Run() {
                 std::sqrt(sum / map.num_keyframes()), inlier_rms,
                 synthetic.outlier.size() - inliers.size());
   }
-  if (!FLAGS_report.empty() && !report.Write(FLAGS_report, &error)) return Fail(error);
   if (!FLAGS_iterations_csv.empty()) {
     std::string csv = "iteration,cost,cumulative_seconds\n";
     char line[96];
@@ -114,11 +123,16 @@ int Run() {
                     it.cumulative_time_in_seconds);
       csv += line;
     }
-    if (!WriteFileAtomically(FLAGS_iterations_csv, csv, &error)) return Fail(error);
+    if (!outputs.Add(FLAGS_iterations_csv, csv, &error)) return Fail(error);
   }
-  if (!FLAGS_output.empty() && !WriteBal(FLAGS_output, map, T_world_root, &error)) {
-    return Fail(error);
+  if (!FLAGS_output.empty()) {
+    std::string bal;
+    if (!FormatBal(FLAGS_output, map, T_world_root, &bal, &error) ||
+        !outputs.Add(FLAGS_output, bal, &error)) {
+      return Fail(error);
+    }
   }
+  if (!outputs.Commit(FLAGS_report, report, &error)) return Fail(error);
   return 0;
 }
 

@@ -1,35 +1,10 @@
 #include "tools/run_outputs.h"
 
-#include <sys/stat.h>
-
-#include <cerrno>
-#include <cstring>
 #include <sstream>
 
 #include "rba/trajectory_io.h"
 
 namespace rba {
-
-bool MakeDirectories(const std::string& path, std::string* error) {
-  std::string partial;
-  std::stringstream parts(path);
-  std::string part;
-  if (!path.empty() && path[0] == '/') partial = "/";
-  while (std::getline(parts, part, '/')) {
-    if (part.empty()) continue;
-    partial += part + "/";
-    if (mkdir(partial.c_str(), 0755) != 0 && errno != EEXIST) {
-      *error = "cannot create directory " + partial + ": " + std::strerror(errno);
-      return false;
-    }
-  }
-  struct stat info;
-  if (stat(path.c_str(), &info) != 0 || !S_ISDIR(info.st_mode)) {
-    *error = path + " is not a directory";
-    return false;
-  }
-  return true;
-}
 
 std::string MapToPly(const Map& map) {
   size_t landmarks = 0;
@@ -52,16 +27,13 @@ std::string MapToPly(const Map& map) {
   return out.str();
 }
 
-bool WriteRunOutputs(const std::string& directory, const RunOutputs& outputs, std::string* error) {
-  if (!MakeDirectories(directory, error)) return false;
-  const std::string dir = directory + "/";
-  if (!WriteTumTrajectory(dir + "trajectory.txt", outputs.trajectory, error)) return false;
+std::vector<std::string> RunOutputNames() { return {"trajectory.txt", "keyframes.txt", "map.ply"}; }
+
+bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error) {
+  if (!set->Add("trajectory.txt", TumTrajectoryToString(outputs.trajectory), error)) return false;
   if (outputs.map != nullptr) {
-    if (!WriteTumTrajectory(dir + "keyframes.txt", outputs.keyframes, error)) return false;
-    if (!WriteFileAtomically(dir + "map.ply", MapToPly(*outputs.map), error)) return false;
-  }
-  if (outputs.report != nullptr && !outputs.report->Write(dir + "report.json", error)) {
-    return false;
+    if (!set->Add("keyframes.txt", TumTrajectoryToString(outputs.keyframes), error)) return false;
+    if (!set->Add("map.ply", MapToPly(*outputs.map), error)) return false;
   }
   return true;
 }

@@ -1,14 +1,15 @@
-// The outputs of a run, written by one writer that every tool uses: trajectory.txt and
-// keyframes.txt (TUM format, camera in world), map.ply (landmarks and keyframe centres) and
-// report.json. Every file is written to a temporary name and renamed into place.
+// The outputs of a reconstruction: trajectory.txt and keyframes.txt (TUM format, camera in
+// world) and map.ply (landmarks and keyframe centres), added to the run's OutputSet
+// (tools/output_set.h), which writes them with the report as one set.
 #ifndef TOOLS_RUN_OUTPUTS_H_
 #define TOOLS_RUN_OUTPUTS_H_
 
 #include <string>
+#include <vector>
 
 #include "rba/map.h"
 #include "rba/stamped_pose.h"
-#include "tools/json_report.h"
+#include "tools/output_set.h"
 
 namespace rba {
 
@@ -16,17 +17,18 @@ struct RunOutputs {
   Trajectory trajectory;               // trajectory.txt (always written, possibly empty).
   Trajectory keyframes;                // keyframes.txt, when a map exists.
   const Map* map = nullptr;            // map.ply, when not null.
-  const JsonReport* report = nullptr;  // report.json, when not null.
 };
 
-// mkdir -p; false with the path in *error.
-bool MakeDirectories(const std::string& path, std::string* error);
+// The names AddRunOutputs may add.
+std::vector<std::string> RunOutputNames();
 
 // A binary-free ASCII PLY of the non-removed landmarks (white) and keyframe centres (red), in
 // the map's root frame.
 std::string MapToPly(const Map& map);
 
-bool WriteRunOutputs(const std::string& directory, const RunOutputs& outputs, std::string* error);
+// Adds trajectory.txt, and keyframes.txt and map.ply when there is a map; false with the path
+// at fault in *error.
+bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error);
 
 }  // namespace rba
 

@@ -67,7 +67,10 @@ TEST_F(TrajectoryIoTest, TumRoundTripIsExactInTimeAndPosition) {
   const std::string path = TempPath("trajectory.txt");
   std::string error;
   ASSERT_TRUE(WriteTumTrajectory(path, trajectory, &error)) << error;
-  EXPECT_FALSE(std::filesystem::exists(path + ".tmp." + std::to_string(getpid())));
+  // Only the target is in the directory: the temporary was renamed.
+  for (const auto& entry : std::filesystem::directory_iterator(dir_)) {
+    EXPECT_EQ(entry.path().string(), path);
+  }
   Trajectory read;
   ASSERT_TRUE(ReadTumTrajectory(path, &read, &error)) << error;
   ExpectSamePoses(trajectory, read, 1e-15);

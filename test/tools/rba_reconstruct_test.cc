@@ -1,14 +1,19 @@
 // End-to-end checks of the rba_reconstruct command line: the program is run as a user runs it
 // (its path comes from the build, RBA_RECONSTRUCT_PATH) and its exit status, messages and
 // report are read back.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "test/support/data_dir.h"
 #include "test/support/temp_dir_test.h"
@@ -41,13 +46,227 @@ std::string ReadFile(const std::string& path) {
   return text.str();
 }
 
+// The program in a child process, its stdout line-buffered (stdbuf) into a pipe that the test
+// reads line by line and its stderr into a file, so that a test can signal it at a known point.
+class ReconstructProcess {
+ public:
+  ReconstructProcess(const std::string& arguments, const std::string& stderr_path) {
+    int fds[2];
+    if (pipe(fds) != 0) return;
+    const std::string command =
+        "exec stdbuf -oL " + std::string(RBA_RECONSTRUCT_PATH) + " " + arguments;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(fds[1], STDOUT_FILENO);
+      close(fds[0]);
+      close(fds[1]);
+      const int err = open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(err, STDERR_FILENO);
+      execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    close(fds[1]);
+    out_ = fdopen(fds[0], "r");
+  }
+  ~ReconstructProcess() {
+    if (out_ != nullptr) std::fclose(out_);
+    if (pid_ > 0 && !waited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+
+  // Reads stdout up to a line that starts with `prefix`; false at its end.
+  bool WaitForLine(const std::string& prefix) {
+    char line[4096];
+    while (out_ != nullptr && std::fgets(line, sizeof(line), out_) != nullptr) {
+      if (std::string(line).rfind(prefix, 0) == 0) return true;
+    }
+    return false;
+  }
+  void Signal(int signal) const { kill(pid_, signal); }
+  // Reads the rest of stdout and returns the exit status (-1 if killed by a signal).
+  int Wait() {
+    while (WaitForLine("\n")) {
+    }
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    waited_ = true;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  FILE* out_ = nullptr;
+  bool waited_ = false;
+};
+
+// The value of a key in a report.json ("" if absent).
+std::string ReportValue(const std::string& report, const std::string& key) {
+  const std::string quoted = "\"" + key + "\": ";
+  const size_t start = report.find(quoted);
+  if (start == std::string::npos) return "";
+  const size_t begin = start + quoted.size();
+  const size_t end = report.find_first_of(",\n", begin);
+  return report.substr(begin, end - begin);
+}
+
+int CountLines(const std::string& text) {
+  return static_cast<int>(std::count(text.begin(), text.end(), '\n'));
+}
+
 class RbaReconstructTest : public test::TempDirTest {
  protected:
   std::string DeskArguments() const {
     return "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
            " --last_frame=99 --progress=false --out=" + TempPath("out");
   }
+  // All 736 desk frames, with the progress lines (one every 50 frames).
+  std::string WholeDeskArguments() const {
+    return "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
+           " --progress=true --out=" + TempPath("out");
+  }
+  // Every file in out/, sorted.
+  std::vector<std::string> OutputFiles() const {
+    std::vector<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator(TempPath("out"))) {
+      names.push_back(entry.path().filename().string());
+    }
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+
+  // The first signal after frame 101: the run stops reading frames, writes every output for
+  // the frames it processed, says so on stderr and exits 128 + signal.
+  void ExpectInterruptKeepsTheWork(int signal, const char* name, int exit_status) {
+    RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+    ReconstructProcess run(WholeDeskArguments(), TempPath("stderr.txt"));
+    ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << ReadFile(TempPath("stderr.txt"));
+    run.Signal(signal);
+    EXPECT_EQ(run.Wait(), exit_status);
+    const std::string messages = ReadFile(TempPath("stderr.txt"));
+    EXPECT_NE(messages.find(std::string("rba_reconstruct: ") + name + ": stopping after "),
+              std::string::npos)
+        << messages;
+    EXPECT_NE(messages.find(std::string("rba_reconstruct: interrupted by ") + name +
+                            ": wrote the outputs for "),
+              std::string::npos)
+        << messages;
+    const std::string report = ReadFile(TempPath("out/report.json"));
+    EXPECT_EQ(ReportValue(report, "interrupted"), "true") << report;
+    EXPECT_EQ(ReportValue(report, "complete"), "true") << report;
+    EXPECT_EQ(ReportValue(report, "initialised"), "true") << report;
+    const int processed = std::stoi("0" + ReportValue(report, "frames_processed"));
+    EXPECT_GE(processed, 101);
+    EXPECT_LT(processed, 736);
+    // The trajectory has every tracked frame (and its header line).
+    EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))),
+              std::stoi("0" + ReportValue(report, "frames_tracked")) + 1);
+    EXPECT_EQ(OutputFiles(),
+              (std::vector<std::string>{"adjustments.csv", "keyframes.txt", "map.ply",
+                                        "report.json", "trajectory.txt"}));
+  }
 };
+
+// An --out that cannot be made is refused at the start, by name, before a frame is read (the
+// run used to process every frame first and fail at the end).
+TEST_F(RbaReconstructTest, UnwritableOutIsRefusedAtTheStart) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  const std::string dataset =
+      "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") + " --last_frame=20";
+  Result result = RunReconstruct(dataset + " --out=/proc/rba_reconstruct_test");
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_EQ(result.output,
+            "rba_reconstruct: --out: output directory /proc/rba_reconstruct_test cannot be used: "
+            "cannot create directory /proc/rba_reconstruct_test/: No such file or directory\n");
+  result = RunReconstruct(dataset + " --out=/proc");
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_EQ(
+      result.output.rfind("rba_reconstruct: --out: output directory /proc is not writable", 0), 0u)
+      << result.output;
+  EXPECT_EQ(result.output.find("frame "), std::string::npos) << result.output;
+}
+
+// A run into the folder of an earlier run leaves only its own outputs: the earlier map,
+// keyframes and checkpoints go when this run (not initialised: 3 frames) writes none, the
+// user's other files stay, and the report says "complete": true.
+TEST_F(RbaReconstructTest, RerunRemovesTheEarlierRunsOtherOutputs) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  for (const char* name :
+       {"map.ply", "keyframes.txt", "checkpoints.csv", "trajectory.txt", "report.json"}) {
+    WriteText(std::string("out/") + name, "earlier\n");
+  }
+  WriteText("out/notes.txt", "the user's\n");
+  const Result result =
+      RunReconstruct("--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
+                     " --last_frame=2 --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "notes.txt", "report.json",
+                                                     "trajectory.txt"}));
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "initialised"), "false") << report;
+  EXPECT_EQ(ReportValue(report, "interrupted"), "false") << report;
+  EXPECT_EQ(ReportValue(report, "complete"), "true") << report;
+  EXPECT_EQ(ReadFile(TempPath("out/notes.txt")), "the user's\n");
+}
+
+// When one output cannot be written (map.ply is a folder), the run exits 1 naming it and the
+// folder keeps the earlier set as it was: no new trajectory beside the old report.
+TEST_F(RbaReconstructTest, AnOutputThatCannotBeWrittenLeavesTheEarlierSet) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  WriteText("out/report.json", "earlier\n");
+  WriteText("out/trajectory.txt", "earlier\n");
+  std::filesystem::create_directories(TempPath("out/map.ply"));
+  const Result result = RunReconstruct(DeskArguments());
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_NE(result.output.find("rba_reconstruct: cannot write " + TempPath("out/map.ply") +
+                               ": Is a directory\n"),
+            std::string::npos)
+      << result.output;
+  EXPECT_EQ(ReadFile(TempPath("out/report.json")), "earlier\n");
+  EXPECT_EQ(ReadFile(TempPath("out/trajectory.txt")), "earlier\n");
+  EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"map.ply", "report.json", "trajectory.txt"}));
+}
+
+TEST_F(RbaReconstructTest, SigintWritesTheOutputsOfTheFramesProcessed) {
+  ExpectInterruptKeepsTheWork(SIGINT, "SIGINT", 130);
+}
+
+TEST_F(RbaReconstructTest, SigtermWritesTheOutputsOfTheFramesProcessed) {
+  ExpectInterruptKeepsTheWork(SIGTERM, "SIGTERM", 143);
+}
+
+// A second signal exits at once (128 + that signal), saying so, and the folder keeps the earlier
+// run's complete set: the same report and trajectory, nothing of the interrupted run but, at most,
+// temporaries.
+TEST_F(RbaReconstructTest, ASecondSignalExitsAtOnceAndLeavesTheEarlierSet) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  ASSERT_EQ(RunReconstruct("--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
+                           " --last_frame=2 --progress=false --out=" + TempPath("out"))
+                .exit_status,
+            0);
+  const std::vector<std::string> earlier_files = OutputFiles();
+  const std::string earlier_report = ReadFile(TempPath("out/report.json"));
+  const std::string earlier_trajectory = ReadFile(TempPath("out/trajectory.txt"));
+  ReconstructProcess run(WholeDeskArguments(), TempPath("stderr.txt"));
+  ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << ReadFile(TempPath("stderr.txt"));
+  // Two different signals, so that both are delivered (a second SIGINT sent before the first
+  // is delivered would merge with it); the exit status is the second one's.
+  run.Signal(SIGTERM);
+  run.Signal(SIGINT);
+  const int status = run.Wait();
+  EXPECT_TRUE(status == 130 || status == 143) << status;
+  const std::string messages = ReadFile(TempPath("stderr.txt"));
+  EXPECT_NE(messages.find("rba_reconstruct: second signal, exiting at once"), std::string::npos)
+      << messages;
+  EXPECT_EQ(ReadFile(TempPath("out/report.json")), earlier_report);
+  EXPECT_EQ(ReadFile(TempPath("out/trajectory.txt")), earlier_trajectory);
+  for (const std::string& name : OutputFiles()) {
+    if (std::find(earlier_files.begin(), earlier_files.end(), name) == earlier_files.end()) {
+      EXPECT_NE(name.find(".tmp."), std::string::npos) << name;
+    }
+  }
+}
 
 // SCISM on the first 100 desk frames, sequential (small local maps and a deep tree, so that
 // bulk adjustments run): the report names the strategy and has its statistics beside the cost
