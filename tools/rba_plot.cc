@@ -1,7 +1,8 @@
 // rba_plot: line plots (SVG) of columns of CSV tables, for the figures of BENCHMARKS.md.
 //
-//   rba_plot --out=fig12a.svg --title="Local adjustment time" --x=keyframes \
+//   rba_plot --out=fig12a.svg --title="Local adjustment time" --x=keyframes
 //     --series=scism:scism/adjustments.csv,full:full/adjustments.csv --panels=local_ms
+//   (one command line)
 //
 // Every series (name:path) is one CSV table (tools/csv_table.h). --panels lists the panels,
 // separated by ';', each a '+'-separated list of columns drawn in it (one line per series and
@@ -73,13 +74,11 @@ int Main() {
     return Fail("--y_labels has " + std::to_string(labels.size()) + " labels for " +
                 std::to_string(panels.size()) + " panels");
   }
-  static const char* kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e",
-                                  "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
   SvgPlot plot(FLAGS_title, FLAGS_x_label.empty() ? FLAGS_x : FLAGS_x_label);
   for (size_t p = 0; p < panels.size(); ++p) {
     const std::vector<std::string> columns = Split(panels[p], '+');
     SvgPanel& panel = plot.AddPanel(labels.empty() ? panels[p] : labels[p]);
-    int color = 0;
+    size_t color = 0;
     for (const std::string& column : columns) {
       bool found = false;
       for (const Series& s : series) {
@@ -88,7 +87,7 @@ int Main() {
         found = true;
         const std::string name = columns.size() > 1 ? s.name + " " + column : s.name;
         panel.AddSeries(name, s.table.columns[s.table.Find(FLAGS_x)], s.table.columns[c],
-                        kColors[color++ % 8], FLAGS_markers);
+                        SeriesColor(color++), FLAGS_markers);
       }
       if (!found) return Fail("no series has the column '" + column + "' (--panels)");
     }

@@ -197,7 +197,7 @@ std::string SvgPlot::ToSvg() const {
   const double plot_width = std::max(10.0, width_ - margin_left - kMarginRight);
   const double plot_height = std::max(10, panel_height_ - kPanelTop - kPanelBottom);
   for (size_t p = 0; p < panels_.size(); ++p) {
-    const Frame frame{
+    Frame frame{
         margin_left,
         static_cast<double>(kTitleHeight + static_cast<int>(p) * panel_height_ + kPanelTop),
         plot_width,
@@ -206,7 +206,28 @@ std::string SvgPlot::ToSvg() const {
         x_ticks.back(),
         y_ticks[p].front(),
         y_ticks[p].back()};
-    DrawPanel(panels_[p], frame, x_ticks, y_ticks[p], out);
+    std::vector<double> panel_x_ticks = x_ticks;
+    if (equal_aspect_) {
+      // The same units per pixel on both axes: the tighter axis is widened about its centre,
+      // and the ticks are those of the widened ranges that fall inside them.
+      const double per_pixel = std::max((frame.x1 - frame.x0) / frame.width,
+                                        (frame.y1 - frame.y0) / frame.height);
+      const double cx = 0.5 * (frame.x0 + frame.x1), cy = 0.5 * (frame.y0 + frame.y1);
+      frame.x0 = cx - 0.5 * per_pixel * frame.width;
+      frame.x1 = cx + 0.5 * per_pixel * frame.width;
+      frame.y0 = cy - 0.5 * per_pixel * frame.height;
+      frame.y1 = cy + 0.5 * per_pixel * frame.height;
+      auto inside = [](std::vector<double> ticks, double lo, double hi) {
+        std::vector<double> kept;
+        for (double t : ticks) {
+          if (t >= lo - 1e-9 * (hi - lo) && t <= hi + 1e-9 * (hi - lo)) kept.push_back(t);
+        }
+        return kept.size() >= 2 ? kept : ticks;
+      };
+      panel_x_ticks = inside(NiceTicks(frame.x0, frame.x1, 8), frame.x0, frame.x1);
+      y_ticks[p] = inside(NiceTicks(frame.y0, frame.y1, 5), frame.y0, frame.y1);
+    }
+    DrawPanel(panels_[p], frame, panel_x_ticks, y_ticks[p], out);
   }
   Text(out, margin_left + plot_width / 2, height - 10, "middle", x_label_);
   out << "</svg>\n";
@@ -265,6 +286,31 @@ std::string FormatTick(double value, double step) {
   std::string text = buffer;
   if (text.find_first_not_of("-0.") == std::string::npos && text[0] == '-') text.erase(0, 1);
   return text;
+}
+
+std::string SeriesColor(size_t index) {
+  static const char* kTableau[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
+                                   "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+  if (index < 10) return kTableau[index];
+  // HSL to RGB with the hue stepped by the golden angle, lightness alternating.
+  const double h = std::fmod(137.50776 * static_cast<double>(index - 10), 360.0) / 60.0;
+  const double l = (index % 2 == 0) ? 0.38 : 0.55;
+  const double s = 0.75;
+  const double c = (1.0 - std::abs(2.0 * l - 1.0)) * s;
+  const double x = c * (1.0 - std::abs(std::fmod(h, 2.0) - 1.0));
+  double r = 0, g = 0, b = 0;
+  if (h < 1) r = c, g = x;
+  else if (h < 2) r = x, g = c;
+  else if (h < 3) g = c, b = x;
+  else if (h < 4) g = x, b = c;
+  else if (h < 5) r = x, b = c;
+  else r = c, b = x;
+  const double m = l - c / 2.0;
+  char buffer[8];
+  std::snprintf(buffer, sizeof(buffer), "#%02x%02x%02x", static_cast<int>(std::lround(255 * (r + m))),
+                static_cast<int>(std::lround(255 * (g + m))),
+                static_cast<int>(std::lround(255 * (b + m))));
+  return buffer;
 }
 
 std::string EscapeXml(const std::string& text) {

@@ -44,6 +44,9 @@ class SvgPlot {
 
   void set_width(int pixels) { width_ = pixels; }
   void set_panel_height(int pixels) { panel_height_ = pixels; }
+  // One unit is as long on the x axis as on the y axis (a trajectory seen from above); each
+  // panel's ranges are widened around their centre to fit. Ticks then need not meet the frame.
+  void set_equal_aspect(bool equal) { equal_aspect_ = equal; }
 
   std::string ToSvg() const;
 
@@ -53,7 +56,12 @@ class SvgPlot {
   std::vector<SvgPanel> panels_;
   int width_ = 760;
   int panel_height_ = 280;
+  bool equal_aspect_ = false;
 };
+
+// Colour `index` of a palette whose colours all differ: ten well-separated ones (Tableau's),
+// then hues around the colour wheel by the golden angle, lighter and darker in turn.
+std::string SeriesColor(size_t index);
 
 // Tick values covering [lo, hi]: multiples of a step of 1, 2 or 5 times a power of ten, chosen
 // so that there are about target_count intervals, from the largest multiple <= lo to the

@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <limits>
+#include <set>
+#include <sstream>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -151,6 +154,53 @@ TEST(SvgPlotTest, EscapesLabels) {
   EXPECT_NE(svg.find("a&amp;b"), std::string::npos);
   EXPECT_NE(svg.find("x&lt;y"), std::string::npos);
   EXPECT_EQ(svg.find("x<y"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace rba
+
+namespace rba {
+namespace {
+
+// The polyline's points, in pixels.
+std::vector<std::pair<double, double>> PolylinePoints(const std::string& svg) {
+  std::vector<std::pair<double, double>> points;
+  const size_t at = svg.find("<polyline");
+  const size_t begin = svg.find("points=\"", at) + 8;
+  std::istringstream in(svg.substr(begin, svg.find('"', begin) - begin));
+  std::string pair;
+  while (in >> pair) {
+    const size_t comma = pair.find(',');
+    points.emplace_back(std::stod(pair.substr(0, comma)), std::stod(pair.substr(comma + 1)));
+  }
+  return points;
+}
+
+TEST(SvgPlotTest, EqualAspectGivesBothAxesTheSameScale) {
+  SvgPlot plot("path from above", "x (m)");
+  plot.set_equal_aspect(true);
+  plot.AddPanel("z (m)").AddSeries("path", {0, 10, 10}, {0, 0, 1}, SeriesColor(0));
+  const auto points = PolylinePoints(plot.ToSvg());
+  ASSERT_EQ(points.size(), 3u);
+  const double x_scale = (points[1].first - points[0].first) / 10.0;  // Pixels per unit.
+  const double y_scale = (points[1].second - points[2].second) / 1.0;
+  EXPECT_GT(x_scale, 0.0);
+  EXPECT_NEAR(y_scale, x_scale, 0.01 * x_scale);
+  // Without it, the one-unit rise fills the panel's height.
+  SvgPlot free("path", "x");
+  free.AddPanel("z").AddSeries("path", {0, 10, 10}, {0, 0, 1}, SeriesColor(0));
+  const auto stretched = PolylinePoints(free.ToSvg());
+  EXPECT_GT(stretched[1].second - stretched[2].second,
+            2 * (stretched[1].first - stretched[0].first) / 10.0);
+}
+
+TEST(SvgPlotTest, SeriesColorsAreAllDifferent) {
+  std::set<std::string> seen;
+  for (size_t i = 0; i < 200; ++i) {
+    const std::string color = SeriesColor(i);
+    EXPECT_EQ(color.size(), 7u) << color;
+    EXPECT_TRUE(seen.insert(color).second) << "colour " << i << " repeats: " << color;
+  }
 }
 
 }  // namespace
