@@ -91,6 +91,8 @@ class SlamSystem {
 
   bool initialised() const { return initialised_; }
   const Map& map() const { return map_; }
+  // The map with the frontend's side data (keyframe images, landmark descriptors).
+  const FrontendMap& frontend_map() const { return frontend_map_; }
   // Keyframe poses in the world (root) frame, with their frames' timestamps.
   Trajectory KeyframeTrajectory() const;
   // Wall time of each adjuster call (OnKeyframeAdded; with threaded_mapping, in the mapping

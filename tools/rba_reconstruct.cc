@@ -18,7 +18,10 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <iostream>
+#include <map>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -117,6 +120,10 @@ DEFINE_string(matcher, "both",
               "How landmarks are found: patch (PTAM's warped patches), descriptor (ORB) or both "
               "(patches verified by descriptors, descriptors where patches find nothing).");
 DEFINE_double(max_dt, 0.02, "Ground-truth association tolerance, seconds.");
+DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
+DEFINE_bool(colmap_all_frames, false,
+            "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
+            "not only the keyframes.");
 
 namespace rba {
 namespace {
@@ -261,6 +268,8 @@ int Run() {
   const auto wall_start = std::chrono::steady_clock::now();
   SlamSystem slam(dataset->camera(), options, adjuster_factory);
   Trajectory trajectory;
+  std::vector<std::string> trajectory_names;  // The dataset's name of each tracked frame.
+  std::map<double, std::string> name_at;      // Every frame's name by its timestamp.
   std::vector<double> tracking_ms, decode_ms;
   int tracked = 0, skipped = 0, lost = 0;
   size_t frames_processed = 0;  // Read or skipped, before an interrupt.
@@ -291,6 +300,7 @@ int Run() {
     decode_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decode_start)
             .count());
+    name_at[dataset->timestamp(i)] = dataset->name(i);
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
     if (slam.initialised()) tracking_ms.push_back(r.tracking_ms);
     if (slam.initialised() && !r.initialised_here) {
@@ -300,6 +310,7 @@ int Run() {
     if (r.tracked) {
       ++tracked;
       trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
+      trajectory_names.push_back(dataset->name(i));
     } else if (r.state == TrackingState::kLost) {
       ++lost;
     }
@@ -413,8 +424,33 @@ int Run() {
   RunOutputs outputs;
   outputs.trajectory = trajectory;
   if (slam.initialised()) {
+    const Map& map = slam.map();
     outputs.keyframes = slam.KeyframeTrajectory();
-    outputs.map = &slam.map();
+    outputs.map = &map;
+    outputs.image_width = dataset->width();
+    outputs.image_height = dataset->height();
+    for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+      const auto it = name_at.find(map.keyframe(k).timestamp);
+      outputs.keyframe_names.push_back(it != name_at.end() ? it->second
+                                                           : "keyframe_" + std::to_string(k));
+    }
+    if (FLAGS_colmap_all_frames) {
+      std::set<double> keyframe_times;
+      for (const Keyframe& kf : map.keyframes()) keyframe_times.insert(kf.timestamp);
+      for (size_t f = 0; f < trajectory.size(); ++f) {
+        if (keyframe_times.count(trajectory[f].timestamp)) continue;
+        outputs.colmap_frames.push_back({trajectory_names[f], trajectory[f].T_world_camera, 0});
+      }
+    }
+    const FrontendMap& frontend = slam.frontend_map();
+    outputs.descriptors.resize(map.num_landmarks());
+    outputs.descriptor_valid.resize(map.num_landmarks());
+    for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
+      const LandmarkAppearance& appearance = frontend.appearance(i);
+      outputs.descriptor_valid[i] = appearance.valid ? 1 : 0;
+      std::memcpy(outputs.descriptors[i].data(), appearance.descriptor.bits.data(), 32);
+    }
+    outputs.export_bal = FLAGS_export_bal;
   }
   if (!AddRunOutputs(outputs, &output_set, &error)) return Fail(error);
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).

@@ -17,6 +17,7 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
+#include "rba/colmap_io.h"
 #include "tools/input_flags.h"
 #include "tools/json_report.h"
 #include "tools/output_set.h"
@@ -26,6 +27,9 @@ DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.")
 DEFINE_string(output, "", "BAL input only: write the solved problem here (BAL format).");
 DEFINE_string(report, "", "Write a JSON report of the solve to this file.");
 DEFINE_bool(full_report, false, "Print Ceres' full report.");
+DEFINE_string(colmap, "",
+              "Write the solved problem as a COLMAP text model (cameras.txt, images.txt, "
+              "points3D.txt) into this folder.");
 DEFINE_string(iterations_csv, "",
               "Write iteration,cost,cumulative_seconds per solver iteration to this file.");
 
@@ -54,6 +58,11 @@ int Run() {
   }
   OutputSet outputs("", output_paths);
   if (!outputs.CheckWritable(&error)) return Fail(error);
+  const char* kColmapFiles[] = {"cameras.txt", "images.txt", "points3D.txt"};
+  OutputSet colmap_outputs(FLAGS_colmap, {"cameras.txt", "images.txt", "points3D.txt"});
+  if (!FLAGS_colmap.empty() && !colmap_outputs.CheckWritable(&error)) {
+    return Fail("--colmap: " + error);
+  }
 
   AdjustmentInput loaded;
   if (!LoadAdjustmentInput(tree, &options, &loaded, &error)) return Fail(error);
@@ -131,6 +140,27 @@ int Run() {
         !outputs.Add(FLAGS_output, bal, &error)) {
       return Fail(error);
     }
+  }
+  if (!FLAGS_colmap.empty()) {
+    // Images named after the BAL cameras (or the synthetic keyframes); a synthetic camera's
+    // image is SyntheticSceneOptions' default size, BAL's derived from its measurements.
+    std::vector<ColmapImageInfo> images;
+    for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+      images.push_back({"camera_" + std::to_string(k)});
+    }
+    const SyntheticSceneOptions synthetic_options;
+    const std::vector<ColmapCameraSize> sizes(
+        map.num_cameras(), is_bal ? ColmapCameraSize{}
+                                  : ColmapCameraSize{synthetic_options.image_width,
+                                                     synthetic_options.image_height});
+    ColmapModelText model;
+    if (!MapToColmapText(map, images, sizes, {}, &model, &error)) return Fail(error);
+    const std::string* texts[] = {&model.cameras, &model.images, &model.points3D};
+    for (int f = 0; f < 3; ++f) {
+      if (!colmap_outputs.Add(kColmapFiles[f], *texts[f], &error)) return Fail(error);
+    }
+    // The model goes in before the report that names the run.
+    if (!colmap_outputs.Commit("", JsonReport(), &error)) return Fail(error);
   }
   if (!outputs.Commit(FLAGS_report, report, &error)) return Fail(error);
   return 0;

@@ -2,6 +2,9 @@
 
 #include <sstream>
 
+#include "rba/bal_export.h"
+#include "rba/bal_io.h"
+#include "rba/map_file.h"
 #include "rba/trajectory_io.h"
 
 namespace rba {
@@ -27,13 +30,47 @@ std::string MapToPly(const Map& map) {
   return out.str();
 }
 
-std::vector<std::string> RunOutputNames() { return {"trajectory.txt", "keyframes.txt", "map.ply"}; }
+std::vector<std::string> RunOutputNames() {
+  return {"trajectory.txt",    "keyframes.txt",    "map.ply",
+          "colmap/cameras.txt", "colmap/images.txt", "colmap/points3D.txt",
+          "map.rbamap",        "map_bal.txt"};
+}
 
 bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error) {
   if (!set->Add("trajectory.txt", TumTrajectoryToString(outputs.trajectory), error)) return false;
   if (outputs.map != nullptr) {
     if (!set->Add("keyframes.txt", TumTrajectoryToString(outputs.keyframes), error)) return false;
     if (!set->Add("map.ply", MapToPly(*outputs.map), error)) return false;
+    const Map& map = *outputs.map;
+    std::vector<ColmapImageInfo> images;
+    for (const std::string& name : outputs.keyframe_names) images.push_back({name});
+    const std::vector<ColmapCameraSize> sizes(map.num_cameras(),
+                                              {outputs.image_width, outputs.image_height});
+    ColmapModelText colmap;
+    if (!MapToColmapText(map, images, sizes, outputs.colmap_frames, &colmap, error) ||
+        !set->Add("colmap/cameras.txt", colmap.cameras, error) ||
+        !set->Add("colmap/images.txt", colmap.images, error) ||
+        !set->Add("colmap/points3D.txt", colmap.points3D, error)) {
+      return false;
+    }
+    MapFileContents contents;
+    contents.map = map;
+    contents.keyframe_names = outputs.keyframe_names;
+    contents.descriptors = outputs.descriptors;
+    contents.descriptor_valid = outputs.descriptor_valid;
+    std::string bytes;
+    if (!EncodeMapFile(contents, &bytes, error) || !set->Add("map.rbamap", bytes, error)) {
+      return false;
+    }
+    if (outputs.export_bal) {
+      BalScene bal;
+      std::string text;
+      if (!PinholeMapToBal(map, &bal, error) ||
+          !FormatBal(set->PathOf("map_bal.txt"), bal.map, bal.T_world_root, &text, error) ||
+          !set->Add("map_bal.txt", text, error)) {
+        return false;
+      }
+    }
   }
   return true;
 }

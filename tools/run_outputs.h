@@ -1,12 +1,17 @@
 // The outputs of a reconstruction: trajectory.txt and keyframes.txt (TUM format, camera in
-// world) and map.ply (landmarks and keyframe centres), added to the run's OutputSet
-// (tools/output_set.h), which writes them with the report as one set.
+// world), map.ply (landmarks and keyframe centres), the map as a COLMAP text model in colmap/
+// (rba/colmap_io.h), as a binary map file map.rbamap (rba/map_file.h) and, when asked, as a BAL
+// problem map_bal.txt (rba/bal_export.h), added to the run's OutputSet (tools/output_set.h),
+// which writes them with the report as one set.
 #ifndef TOOLS_RUN_OUTPUTS_H_
 #define TOOLS_RUN_OUTPUTS_H_
 
+#include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
+#include "rba/colmap_io.h"
 #include "rba/map.h"
 #include "rba/stamped_pose.h"
 #include "tools/output_set.h"
@@ -14,9 +19,20 @@
 namespace rba {
 
 struct RunOutputs {
-  Trajectory trajectory;               // trajectory.txt (always written, possibly empty).
-  Trajectory keyframes;                // keyframes.txt, when a map exists.
-  const Map* map = nullptr;            // map.ply, when not null.
+  Trajectory trajectory;     // trajectory.txt (always written, possibly empty).
+  Trajectory keyframes;      // keyframes.txt, when a map exists.
+  const Map* map = nullptr;  // map.ply, colmap/ and map.rbamap, when not null.
+  // Per keyframe of the map, its image's name in the dataset (COLMAP's NAME, the map file's).
+  std::vector<std::string> keyframe_names;
+  int image_width = 0;  // The camera's image size (COLMAP's cameras.txt).
+  int image_height = 0;
+  // Tracked frames that are not keyframes, as COLMAP images without points (empty: keyframes
+  // only).
+  std::vector<ColmapFrame> colmap_frames;
+  // Per landmark, its descriptor (empty, or one per landmark with descriptor_valid).
+  std::vector<std::array<uint8_t, 32>> descriptors;
+  std::vector<uint8_t> descriptor_valid;
+  bool export_bal = false;  // map_bal.txt.
 };
 
 // The names AddRunOutputs may add.
@@ -26,8 +42,8 @@ std::vector<std::string> RunOutputNames();
 // the map's root frame.
 std::string MapToPly(const Map& map);
 
-// Adds trajectory.txt, and keyframes.txt and map.ply when there is a map; false with the path
-// at fault in *error.
+// Adds trajectory.txt, and with a map keyframes.txt, map.ply, colmap/*.txt, map.rbamap and
+// (export_bal) map_bal.txt; false with the output at fault in *error.
 bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error);
 
 }  // namespace rba

@@ -16,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "rba/bal_io.h"
+#include "rba/map_file.h"
 #include "test/support/data_dir.h"
 #include "test/support/temp_dir_test.h"
 
@@ -289,6 +291,35 @@ TEST_F(RbaReconstructTest, ScismRunReportsTheMappingStatistics) {
   }
   EXPECT_EQ(report.find("\"bulk_ba_count\": 0,"), std::string::npos) << "no bulk adjustment ran:\n"
                                                                      << report;
+}
+
+// The map comes out as a COLMAP model, a map file that loads with as many keyframes as
+// keyframes.txt lists, and with --export_bal a BAL problem that the BAL reader takes.
+TEST_F(RbaReconstructTest, MapIsWrittenForColmapAsAMapFileAndAsBal) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  const Result result = RunReconstruct(DeskArguments() + " --export_bal --colmap_all_frames");
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  MapFileContents contents;
+  std::string error;
+  ASSERT_TRUE(ReadMapFile(TempPath("out/map.rbamap"), &contents, &error)) << error;
+  std::ifstream keyframes(TempPath("out/keyframes.txt"));
+  size_t listed = 0;
+  for (std::string line; std::getline(keyframes, line);) listed += !line.empty() && line[0] != '#';
+  EXPECT_EQ(contents.map.num_keyframes(), listed);
+  ASSERT_EQ(contents.keyframe_names.size(), listed);
+  EXPECT_EQ(contents.keyframe_names[0].rfind("images/", 0), 0u) << contents.keyframe_names[0];
+  EXPECT_EQ(contents.descriptors.size(), contents.map.num_landmarks());
+  BalScene bal;
+  ASSERT_TRUE(ReadBal(TempPath("out/map_bal.txt"), &bal, &error)) << error;
+  EXPECT_EQ(bal.map.num_keyframes(), listed);
+  const std::string images = ReadFile(TempPath("out/colmap/images.txt"));
+  // Every tracked frame is an image: 100 frames, the first few before initialisation.
+  const size_t at = images.find("# Number of images: ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_GT(std::stoi(images.substr(at + 20)), 90);
+  EXPECT_NE(ReadFile(TempPath("out/colmap/cameras.txt")).find("1 OPENCV 752 480 "),
+            std::string::npos);
+  EXPECT_FALSE(ReadFile(TempPath("out/colmap/points3D.txt")).empty());
 }
 
 // A complete adjustment after every keyframe: "full", and no bulk adjustments.
