@@ -244,6 +244,11 @@ void SlamSystem::WaitForMapping() {
   }
 }
 
+SlamSystem::MapCounts SlamSystem::map_counts() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return {map_.num_keyframes(), map_.num_landmarks()};
+}
+
 MapAdjusterStats SlamSystem::mapping_stats() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return adjuster_->stats();

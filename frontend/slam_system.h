@@ -86,6 +86,14 @@ class SlamSystem {
 
   bool initialised() const { return initialised_; }
   const Map& map() const { return map_; }
+  // The map's keyframe and landmark counts (removed landmarks included), read under the map's
+  // mutex: unlike map(), safe between two frames while the mapping thread appends (a tool's
+  // progress line).
+  struct MapCounts {
+    size_t keyframes = 0;
+    size_t landmarks = 0;
+  };
+  MapCounts map_counts() const;
   // Keyframe poses in the world (root) frame, with their frames' timestamps.
   Trajectory KeyframeTrajectory() const;
   // Wall time of each adjuster call (OnKeyframeAdded; with threaded_mapping, in the mapping

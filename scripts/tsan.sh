@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# Builds the tests of the threaded modules (the split mappers and the MapAdjuster seam) with
-# ThreadSanitizer in build-tsan/ and runs them; fails on any report that test/tsan.supp does
-# not suppress. Run by .ci/run after the tests; assumes scripts/setup_debian.sh has run.
+# Builds the tests of the threaded modules (the split mappers, the MapAdjuster seam and
+# SlamSystem's mapping thread) with ThreadSanitizer in build-tsan/ and runs them; fails on any
+# report that test/tsan.supp does not suppress. Run by .ci/run after the tests; assumes scripts/setup_debian.sh has run.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build-tsan"
 # Each entry: test binary and the gtest filter of its tests that start threads (the others run
 # single-threaded, where ThreadSanitizer has nothing to check).
 runs=("scism_mapper_test:*Threaded*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
-      "map_adjuster_test:*Mutex*")
+      "map_adjuster_test:*Mutex*" "slam_system_test:*MappingThread*:*MapCounts*")
 tests=()
 for run in "${runs[@]}"; do tests+=("${run%%:*}"); done
 mkdir -p "$build"

@@ -301,14 +301,14 @@ int Run() {
     }
     if (!r.message.empty()) last_message = r.message;
     if (FLAGS_checkpoint_every > 0 && r.new_keyframe &&
-        slam.map().num_keyframes() % FLAGS_checkpoint_every == 0) {
+        slam.map_counts().keyframes % FLAGS_checkpoint_every == 0) {
       AdjustmentSummary summary;
       if (!slam.CheckpointAdjustment(&summary, &error, !FLAGS_checkpoint_live)) {
         return Fail("checkpoint: " + error);
       }
       char row[256];
       std::snprintf(row, sizeof(row), "%zu,%d,%zu,%.9g,%.9g,%.6g,%.3f\n",
-                    slam.map().num_keyframes(), summary.num_residuals,
+                    slam.map_counts().keyframes, summary.num_residuals,
                     slam.mapping_stats().excluded_measurements, summary.initial_cost,
                     summary.final_cost,
                     100.0 * (summary.initial_cost - summary.final_cost) /
@@ -318,13 +318,14 @@ int Run() {
     }
     if (FLAGS_verbose ||
         (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
+      // Under the map's lock: with --threaded_mapping the mapping thread appends meanwhile.
+      const SlamSystem::MapCounts counts = slam.map_counts();
       std::printf(
           "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
           "%zu keyframes, %zu landmarks%s%s\n",
           i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
-          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms,
-          slam.map().num_keyframes(), slam.map().num_landmarks(), r.message.empty() ? "" : ": ",
-          r.message.c_str());
+          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms, counts.keyframes,
+          counts.landmarks, r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
   // The mapping's own account, once it has finished and before the final adjustment.
@@ -451,10 +452,10 @@ int Run() {
 }  // namespace rba
 
 int main(int argc, char** argv) {
+  rba::InstallInterruptHandlers("rba_reconstruct");  // First, so that start-up is covered too.
   gflags::SetUsageMessage("Reconstructs a monocular sequence (see --helpshort).");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
-  rba::InstallInterruptHandlers("rba_reconstruct");
   return rba::Run();
 }

@@ -394,6 +394,31 @@ RenderedRun RunRendered(const SlamOptions& options, MapAdjusterFactory factory) 
   return run;
 }
 
+// With the mapping thread, the map's counts are read between frames through map_counts(), under
+// the map's lock, as rba_reconstruct's progress line does (reading map() there races with the
+// mapping thread's appends; scripts/tsan.sh runs this test under ThreadSanitizer): they never
+// decrease and end at the map's own once the mapping is idle.
+TEST(SlamSystemTest, MapCountsAreReadUnderTheLockBesideTheMappingThread) {
+  const RenderedSequence& sequence = RenderedExplore();
+  SlamOptions options;
+  options.threaded_mapping = true;
+  SlamSystem slam(sequence.render.camera, options);
+  SlamSystem::MapCounts last;
+  for (size_t i = 0; i < sequence.images.size(); ++i) {
+    slam.ProcessFrame(sequence.images[i], sequence.truth[i].timestamp);
+    const SlamSystem::MapCounts counts = slam.map_counts();
+    EXPECT_GE(counts.keyframes, last.keyframes) << i;
+    EXPECT_GE(counts.landmarks, last.landmarks) << i;
+    last = counts;
+  }
+  slam.WaitForMapping();
+  ASSERT_TRUE(slam.initialised());
+  const SlamSystem::MapCounts counts = slam.map_counts();
+  EXPECT_EQ(counts.keyframes, slam.map().num_keyframes());
+  EXPECT_EQ(counts.landmarks, slam.map().num_landmarks());
+  EXPECT_GE(counts.keyframes, 4u);
+}
+
 // The frontend with a complete adjustment after every keyframe (FullMapAdjuster) instead of
 // PTAM's: it tracks every frame after initialisation, and the trajectory error is below 2 cm
 // (measured: 0.6 cm, with 6 keyframes).
