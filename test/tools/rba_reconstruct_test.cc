@@ -166,8 +166,8 @@ class RbaReconstructTest : public test::TempDirTest {
     EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))),
               std::stoi("0" + ReportValue(report, "frames_tracked")) + 1);
     EXPECT_EQ(OutputFiles(),
-              (std::vector<std::string>{"adjustments.csv", "keyframes.txt", "map.ply",
-                                        "report.json", "trajectory.txt"}));
+              (std::vector<std::string>{"adjustments.csv", "colmap", "keyframes.txt", "map.ply",
+                                        "map.rbamap", "report.json", "trajectory.txt"}));
   }
 };
 
