@@ -10,6 +10,7 @@
 #include "frontend/patch_search.h"
 #include "frontend/pose_optimizer.h"
 #include "frontend/ptam_adjuster.h"
+#include "frontend/relocaliser.h"
 #include "frontend/two_view_initializer.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -28,6 +29,10 @@ bool ParseLandmarkMatcher(const std::string& name, LandmarkMatcher* out);
 struct SlamOptions {
   FeatureDetectorOptions detector;
   OrbDescriptorOptions orb;
+  // A lost camera is placed by its descriptors (after PTAM's small-blurry-image try) when
+  // descriptor_relocalisation is set.
+  bool descriptor_relocalisation = true;
+  RelocaliserOptions relocaliser;
   LandmarkMatcher matcher = LandmarkMatcher::kBoth;
   // With kBoth, a patch match is rejected when its corner's descriptor is farther than this
   // (Hamming bits of 256) from the landmark's.
@@ -115,6 +120,11 @@ struct FrameResult {
   double fine_radius_px = 0.0;
   double reference_share = 0.0;  // Found now / the most found since the last keyframe.
   int tracking_attempts = 0;     // Predictions tried (motion models, then none).
+  // Lost before this frame and tracked in it: placed by the small blurry image's keyframe
+  // (PTAM's relocaliser) or by the descriptors (frontend/relocaliser.h).
+  bool relocalised = false;
+  bool relocalised_by_descriptors = false;
+  double relocalisation_ms = 0.0;  // The descriptor relocaliser's time, when it ran.
   std::string message;           // Why not initialised, lost, etc.
 };
 

@@ -308,6 +308,11 @@ bool SlamSystem::CompleteAdjustment(bool write_back, bool wait_for_mapping,
   return ok;
 }
 
+void SlamSystem::ForgetPose() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (initialised_) tracker_.ForgetPose();
+}
+
 Trajectory SlamSystem::KeyframeTrajectory() const {
   Trajectory out;
   for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {

@@ -90,6 +90,9 @@ class SlamSystem {
   void WaitForMapping();
 
   bool initialised() const { return initialised_; }
+  // The tracker forgets its pose: the next frame is relocalised as after a loss (a test hook,
+  // and how relocalisation is measured).
+  void ForgetPose();
   const Map& map() const { return map_; }
   // The map with the frontend's side data (keyframe images, landmark descriptors).
   const FrontendMap& frontend_map() const { return frontend_map_; }

@@ -10,7 +10,8 @@
 
 namespace rba {
 
-Tracker::Tracker(const SlamOptions& options) : options_(options), searcher_(options) {}
+Tracker::Tracker(const SlamOptions& options)
+    : options_(options), searcher_(options), relocaliser_(options.relocaliser) {}
 
 void Tracker::SetImageWidth(double width) {
   camera_width_ = width;
@@ -55,11 +56,39 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
   const Rigid3d T_latest_root = T_root_keyframe_[latest_].Inverse();
   for (KeyframeId k = 0; k < n; ++k) T_latest_keyframe_[k] = T_latest_root * T_root_keyframe_[k];
 
-  if (state_ == TrackingState::kLost && !Relocalise(map, *image.pyramid)) {
+  const bool was_lost = state_ == TrackingState::kLost;
+  if (was_lost && !Relocalise(map, *image.pyramid)) {
     result->state = TrackingState::kLost;
     result->message = "lost: relocalisation found no matching keyframe view";
     return tracked;
   }
+  ImageFeatures current = image;
+  bool ok = TrackAttempts(map, &current, keyframes_queued, result, &tracked);
+  if (!ok && was_lost && options_.descriptor_relocalisation &&
+      RelocaliseByDescriptors(map, &current, result)) {
+    const double relocalisation_ms = result->relocalisation_ms;
+    ok = TrackAttempts(map, &current, keyframes_queued, result, &tracked);
+    result->relocalised_by_descriptors = ok;
+    result->relocalisation_ms = relocalisation_ms;
+  }
+  result->relocalised = ok && was_lost;
+  tracked.descriptors = current.descriptors;
+  if (!ok) {
+    UpdateSearchRadii(/*tracked=*/false, 0.0, 0.0, 0.0);
+    state_ = TrackingState::kLost;
+    result->state = state_;
+    ResetMotionModels(Rigid3d::Identity());
+    return tracked;
+  }
+  state_ = TrackingState::kTracking;
+  result->state = state_;
+  result->tracked = true;
+  ++frames_since_keyframe_;
+  return tracked;
+}
+
+bool Tracker::TrackAttempts(const FrontendMap& map, ImageFeatures* features,
+                            size_t keyframes_queued, FrameResult* result, TrackedFrame* tracked) {
   // Only the landmarks near the tracking seed are searched (see LocalLandmarks).
   RefreshLocalMap(map, tracking_seed_ < map.map().num_keyframes() ? tracking_seed_ : latest_);
   // The motion model whose recent predictions were better, then, if the frame cannot be
@@ -73,7 +102,7 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
   // With the matcher kBoth, the image's descriptors are computed only when the patches alone
   // track the frame poorly (a blurred frame, a changed view): the same prediction is then tried
   // again with descriptors, and so are the retries.
-  ImageFeatures current = image;
+  ImageFeatures& current = *features;
   const bool lazy = current.descriptors == nullptr && current.lazy_descriptors != nullptr;
   bool ok = false;
   int tries = 0;
@@ -104,24 +133,31 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
                      &attempt_result, &attempt_tracked);
       if (ok || tries == 0) {
         *result = attempt_result;
-        tracked = std::move(attempt_tracked);
+        *tracked = std::move(attempt_tracked);
       }
       result->tracking_attempts = ++tries;
     }
   }
-  tracked.descriptors = current.descriptors;
-  if (!ok) {
-    UpdateSearchRadii(/*tracked=*/false, 0.0, 0.0, 0.0);
-    state_ = TrackingState::kLost;
-    result->state = state_;
-    ResetMotionModels(Rigid3d::Identity());
-    return tracked;
+  return ok;
+}
+
+bool Tracker::RelocaliseByDescriptors(const FrontendMap& map, ImageFeatures* current,
+                                      FrameResult* result) {
+  if (current->descriptors == nullptr) {
+    if (current->lazy_descriptors == nullptr) return false;
+    *current->lazy_descriptors =
+        ComputeDescriptors(*current->pyramid, *current->corners, options_.orb);
+    current->descriptors = current->lazy_descriptors;
   }
-  state_ = TrackingState::kTracking;
-  result->state = state_;
-  result->tracked = true;
-  ++frames_since_keyframe_;
-  return tracked;
+  const Relocalisation r = relocaliser_.Relocalise(map, *current->corners, *current->descriptors);
+  result->relocalisation_ms = r.milliseconds;
+  if (!r.success) return false;
+  // The camera relative to the latest keyframe: T_camera_latest = T_camera_root T_root_latest.
+  T_camera_latest_ = r.T_root_camera.Inverse() * T_root_keyframe_[latest_];
+  ResetMotionModels(Rigid3d::Identity());
+  peak_found_ = 0;
+  tracking_seed_ = r.keyframe;
+  return true;
 }
 
 void Tracker::OnKeyframeAdded(KeyframeId id) {

@@ -2,7 +2,8 @@
 // predict the pose (the one with the smaller recent error first, then the other and no motion,
 // with the widest windows), the landmarks of a covisibility-local map are searched in two
 // stages (coarse, then fine) with adaptive radii and the pose optimised robustly; a lost camera
-// is relocalised from the keyframe with the closest small blurry image. The tracker decides when
+// is relocalised from the keyframe with the closest small blurry image, and when that fails from
+// its corners' descriptors matched to the whole map (frontend/relocaliser.h). The tracker decides when
 // a frame should become a keyframe; the keyframe inserter adds it and tells the tracker.
 //
 // It reads the frontend map and never writes it; the caller holds the map's lock (SlamSystem's
@@ -49,6 +50,9 @@ class Tracker {
   void OnKeyframeAdded(KeyframeId id);
 
   TrackingState state() const { return state_; }
+  // Forgets the pose: the next frame is relocalised as after a loss (a test hook, and how
+  // relocalisation is measured).
+  void ForgetPose() { state_ = TrackingState::kLost; }
   KeyframeId latest() const { return latest_; }
   // The camera relative to the latest keyframe, and every keyframe's pose in the latest one (as
   // of the last frame).
@@ -65,6 +69,15 @@ class Tracker {
   bool OptimizeCameraPose(const FrontendMap& map, const std::vector<FoundLandmark>& found,
                           Rigid3d* T_camera_latest, std::vector<bool>* inlier) const;
   bool Relocalise(const FrontendMap& map, const ImagePyramid& pyramid);
+  // The predictions from the motion models and no motion, each with patches then (kBoth,
+  // lazily) descriptors, until one tracks; fills *result and *tracked from the successful or
+  // the first attempt. `current`'s descriptors may be computed on the way.
+  bool TrackAttempts(const FrontendMap& map, ImageFeatures* current, size_t keyframes_queued,
+                     FrameResult* result, TrackedFrame* tracked);
+  // The descriptor relocaliser: on success the pose relative to the latest keyframe is set,
+  // the motion models at rest and the tracking seed the keyframe that placed it.
+  bool RelocaliseByDescriptors(const FrontendMap& map, ImageFeatures* current,
+                               FrameResult* result);
   void RefreshLocalMap(const FrontendMap& map, KeyframeId seed);
   bool ShouldAddKeyframe(const Map& map, const Rigid3d& T_camera_latest, double median_depth,
                          double reference_share, size_t keyframes_queued) const;
@@ -84,6 +97,7 @@ class Tracker {
 
   SlamOptions options_;
   LandmarkSearcher searcher_;
+  Relocaliser relocaliser_;
   TrackingState state_ = TrackingState::kNotInitialised;
   KeyframeId latest_ = kInvalidKeyframe;
   Rigid3d T_camera_latest_;  // Current camera pose relative to the latest keyframe.

@@ -8,6 +8,8 @@
 #include <memory>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "frontend/geometry.h"
 #include "frontend/synthetic_renderer.h"
 
@@ -174,6 +176,36 @@ TEST_F(TrackerTest, LostThenRelocalisesNearTheSeededView) {
     EXPECT_LT((estimate.t - expected.t).norm(), 0.004) << i;
     EXPECT_LT(AngleDeg(estimate.R.transpose() * expected.R), 0.1) << i;
   }
+}
+
+// A camera that has turned 50 degrees about its optical axis since the seeded view: PTAM's
+// small-blurry-image relocaliser cannot place it (its patches do not rotate), the descriptors
+// (ORB's oriented BRIEF) do, and tracking goes on from there.
+TEST_F(TrackerTest, RelocalisesATurnedViewByItsDescriptors) {
+  for (int i = 1; i <= 3; ++i) {
+    FrameResult r;
+    ASSERT_TRUE(Track(Render(i), &r).tracked) << i << ": " << r.message;
+  }
+  tracker_->ForgetPose();
+  Rigid3d roll;
+  roll.R = Eigen::AngleAxisd(50.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Rigid3d T_world_turned = truth(6) * roll;
+  FrameResult r;
+  ASSERT_TRUE(Track(scene_.room->Render(T_world_turned, 6), &r).tracked) << r.message;
+  EXPECT_TRUE(r.relocalised);
+  EXPECT_TRUE(r.relocalised_by_descriptors);
+  EXPECT_GT(r.relocalisation_ms, 0.0);
+  const Rigid3d expected = truth(0).Inverse() * T_world_turned;
+  const Rigid3d estimate = Estimate();
+  EXPECT_LT((estimate.t - expected.t).norm(), 0.005);
+  EXPECT_LT(AngleDeg(estimate.R.transpose() * expected.R), 0.2);
+  // Without the descriptor relocaliser the same view stays lost.
+  SlamOptions options;
+  options.descriptor_relocalisation = false;
+  Restart(options);
+  tracker_->ForgetPose();
+  FrameResult without;
+  EXPECT_FALSE(Track(scene_.room->Render(T_world_turned, 6), &without).tracked);
 }
 
 // What the keyframe decision saw in a frame: the camera's true distance from the keyframe
