@@ -124,7 +124,9 @@ struct FrameResult {
   // (PTAM's relocaliser) or by the descriptors (frontend/relocaliser.h).
   bool relocalised = false;
   bool relocalised_by_descriptors = false;
-  double relocalisation_ms = 0.0;  // The descriptor relocaliser's time, when it ran.
+  double relocalisation_ms = 0.0;  // The descriptor relocaliser's time, when it ran,
+  int relocalisation_matches = 0;  // its descriptor matches over the map
+  int relocalisation_inliers = 0;  // and the inliers of its pose (0: none found).
   std::string message;           // Why not initialised, lost, etc.
 };
 

@@ -66,10 +66,12 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
   bool ok = TrackAttempts(map, &current, keyframes_queued, result, &tracked);
   if (!ok && was_lost && options_.descriptor_relocalisation &&
       RelocaliseByDescriptors(map, &current, result)) {
-    const double relocalisation_ms = result->relocalisation_ms;
+    const FrameResult relocalisation = *result;
     ok = TrackAttempts(map, &current, keyframes_queued, result, &tracked);
     result->relocalised_by_descriptors = ok;
-    result->relocalisation_ms = relocalisation_ms;
+    result->relocalisation_ms = relocalisation.relocalisation_ms;
+    result->relocalisation_matches = relocalisation.relocalisation_matches;
+    result->relocalisation_inliers = relocalisation.relocalisation_inliers;
   }
   result->relocalised = ok && was_lost;
   tracked.descriptors = current.descriptors;
@@ -151,6 +153,8 @@ bool Tracker::RelocaliseByDescriptors(const FrontendMap& map, ImageFeatures* cur
   }
   const Relocalisation r = relocaliser_.Relocalise(map, *current->corners, *current->descriptors);
   result->relocalisation_ms = r.milliseconds;
+  result->relocalisation_matches = r.matches;
+  result->relocalisation_inliers = r.inliers;
   if (!r.success) return false;
   // The camera relative to the latest keyframe: T_camera_latest = T_camera_root T_root_latest.
   T_camera_latest_ = r.T_root_camera.Inverse() * T_root_keyframe_[latest_];

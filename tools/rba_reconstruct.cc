@@ -120,6 +120,10 @@ DEFINE_string(matcher, "both",
               "How landmarks are found: patch (PTAM's warped patches), descriptor (ORB) or both "
               "(patches verified by descriptors, descriptors where patches find nothing).");
 DEFINE_double(max_dt, 0.02, "Ground-truth association tolerance, seconds.");
+DEFINE_int32(forget_pose_frames, 0,
+             "Measures relocalisation: at this many frames spread evenly over the sequence (from "
+             "a tenth in), the tracker forgets its pose first; relocalisations.csv lists how each "
+             "was placed.");
 DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
 DEFINE_bool(colmap_all_frames, false,
             "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
@@ -138,7 +142,8 @@ const char* SignalName(int signal) { return signal == SIGINT ? "SIGINT" : "SIGTE
 // Every name this tool writes into --out (and removes when a run does not write it).
 std::vector<std::string> OutputNames() {
   std::vector<std::string> names = RunOutputNames();
-  names.insert(names.end(), {"adjustments.csv", "checkpoints.csv", "report.json"});
+  names.insert(names.end(),
+               {"adjustments.csv", "checkpoints.csv", "relocalisations.csv", "report.json"});
   return names;
 }
 
@@ -246,6 +251,9 @@ int Run() {
   if (!(FLAGS_max_dt >= 0.0) || !std::isfinite(FLAGS_max_dt)) {
     return Fail("--max_dt must be finite and >= 0, got " + std::to_string(FLAGS_max_dt));
   }
+  if (FLAGS_forget_pose_frames < 0) {
+    return Fail("--forget_pose_frames must be >= 0, got " + std::to_string(FLAGS_forget_pose_frames));
+  }
   if (FLAGS_checkpoint_every < 0) {
     return Fail("--checkpoint_every must be >= 0, got " + std::to_string(FLAGS_checkpoint_every));
   }
@@ -271,6 +279,16 @@ int Run() {
   std::vector<std::string> trajectory_names;  // The dataset's name of each tracked frame.
   std::map<double, std::string> name_at;      // Every frame's name by its timestamp.
   std::vector<double> tracking_ms, decode_ms;
+  // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
+  std::set<size_t> forget_at;
+  for (int k = 0; k < FLAGS_forget_pose_frames; ++k) {
+    const size_t first = dataset->size() / 10;
+    forget_at.insert(first + (dataset->size() - first) * k / FLAGS_forget_pose_frames);
+  }
+  std::string relocalisations =
+      "frame,timestamp,relocalised,by_descriptors,found,attempted,descriptor_ms,"
+      "descriptor_matches,descriptor_inliers\n";
+  int frames_relocalised = 0;
   int tracked = 0, skipped = 0, lost = 0;
   size_t frames_processed = 0;  // Read or skipped, before an interrupt.
   int frames_after_init = 0, tracked_after_init = 0;  // Frames after the initialising one.
@@ -301,7 +319,18 @@ int Run() {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decode_start)
             .count());
     name_at[dataset->timestamp(i)] = dataset->name(i);
+    const bool forgotten = forget_at.count(i) != 0 && slam.initialised();
+    if (forgotten) slam.ForgetPose();
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
+    if (r.relocalised) ++frames_relocalised;
+    if (forgotten) {
+      char row[200];
+      std::snprintf(row, sizeof(row), "%zu,%.9f,%d,%d,%d,%d,%.3f,%d,%d\n", i,
+                    dataset->timestamp(i), r.relocalised ? 1 : 0,
+                    r.relocalised_by_descriptors ? 1 : 0, r.found, r.attempted,
+                    r.relocalisation_ms, r.relocalisation_matches, r.relocalisation_inliers);
+      relocalisations += row;
+    }
     if (slam.initialised()) tracking_ms.push_back(r.tracking_ms);
     if (slam.initialised() && !r.initialised_here) {
       ++frames_after_init;
@@ -367,6 +396,7 @@ int Run() {
   report.Set("frames_skipped", skipped);
   report.Set("frames_tracked", tracked);
   report.Set("frames_lost", lost);
+  report.Set("frames_relocalised", frames_relocalised);
   report.Set("initialised", slam.initialised());
   report.Set("init_frame", slam.init_frame());
   report.Set("init_message", slam.init_message());
@@ -466,6 +496,10 @@ int Run() {
     adjustments += row;
   }
   if (!output_set.Add("adjustments.csv", adjustments, &error)) return Fail(error);
+  if (FLAGS_forget_pose_frames > 0 &&
+      !output_set.Add("relocalisations.csv", relocalisations, &error)) {
+    return Fail(error);
+  }
   if (FLAGS_checkpoint_every > 0 && !output_set.Add("checkpoints.csv", checkpoints, &error)) {
     return Fail(error);
   }
