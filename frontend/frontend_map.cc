@@ -1,7 +1,6 @@
 #include "frontend/frontend_map.h"
 
 #include <algorithm>
-#include <unordered_map>
 #include <utility>
 
 #include "frontend/geometry.h"
@@ -93,37 +92,55 @@ void FrontendMap::AddMeasurement(LandmarkId landmark, KeyframeId keyframe,
   }
 }
 
-std::vector<KeyframeId> FrontendMap::CovisibleKeyframes(KeyframeId keyframe,
-                                                        size_t max_count) const {
-  std::unordered_map<KeyframeId, int> shared;
+std::vector<KeyframeId> FrontendMap::CovisibleKeyframes(KeyframeId keyframe, size_t max_count,
+                                                        CovisibilityScratch* scratch) const {
+  // Counted in a dense per-keyframe array (a hash map cost several times more per observer,
+  // and the observers read grow with the landmarks' revisits).
+  std::vector<int>& shared = scratch->shared;
+  std::vector<KeyframeId>& touched = scratch->touched;
+  if (shared.size() < map_.num_keyframes()) shared.resize(map_.num_keyframes(), 0);
+  touched.clear();
   if (keyframe < keyframe_landmarks_.size()) {
     for (LandmarkId landmark : keyframe_landmarks_[keyframe]) {
       if (map_.landmark(landmark).removed) continue;
       for (KeyframeId k : observers_[landmark]) {
-        if (k != keyframe) ++shared[k];
+        if (k == keyframe) continue;
+        if (shared[k]++ == 0) touched.push_back(k);
       }
     }
   }
   std::vector<std::pair<int, KeyframeId>> ranked;
-  for (const auto& [k, count] : shared) ranked.emplace_back(-count, k);
-  std::sort(ranked.begin(), ranked.end());
-  std::vector<KeyframeId> out;
-  for (size_t i = 0; i < ranked.size() && i < max_count; ++i) out.push_back(ranked[i].second);
+  ranked.reserve(touched.size());
+  for (KeyframeId k : touched) {
+    ranked.emplace_back(-shared[k], k);
+    shared[k] = 0;
+  }
+  const size_t count = std::min(max_count, ranked.size());
+  std::partial_sort(ranked.begin(), ranked.begin() + count, ranked.end());
+  std::vector<KeyframeId> out(count);
+  for (size_t i = 0; i < count; ++i) out[i] = ranked[i].second;
   return out;
 }
 
-void FrontendMap::LocalLandmarks(KeyframeId seed, int covisible, LandmarkMarks* marks,
+std::vector<KeyframeId> FrontendMap::CovisibleKeyframes(KeyframeId keyframe,
+                                                        size_t max_count) const {
+  CovisibilityScratch scratch;
+  return CovisibleKeyframes(keyframe, max_count, &scratch);
+}
+
+void FrontendMap::LocalLandmarks(KeyframeId seed, int covisible, CovisibilityScratch* scratch,
                                  std::vector<LandmarkId>* landmarks) const {
   std::vector<KeyframeId> keyframes = {seed};
-  for (KeyframeId k : CovisibleKeyframes(seed, covisible)) keyframes.push_back(k);
+  for (KeyframeId k : CovisibleKeyframes(seed, covisible, scratch)) keyframes.push_back(k);
   const size_t first_ring = keyframes.size();
   for (size_t i = 1; i < first_ring; ++i) {
-    for (KeyframeId k : CovisibleKeyframes(keyframes[i], covisible / 2)) {
+    for (KeyframeId k : CovisibleKeyframes(keyframes[i], covisible / 2, scratch)) {
       if (std::find(keyframes.begin(), keyframes.end(), k) == keyframes.end()) {
         keyframes.push_back(k);
       }
     }
   }
+  LandmarkMarks* marks = &scratch->marks;
   marks->Start(map_.num_landmarks());
   landmarks->clear();
   for (KeyframeId k : keyframes) {

@@ -56,10 +56,20 @@ class LandmarkMarks {
   }
   bool marked(LandmarkId landmark) const { return stamps_[landmark] == stamp_; }
   void Mark(LandmarkId landmark) { stamps_[landmark] = stamp_; }
+  void Prefetch(LandmarkId landmark) const { __builtin_prefetch(&stamps_[landmark]); }
 
  private:
   std::vector<uint32_t> stamps_;
   uint32_t stamp_ = 0;
+};
+
+// Scratch of the covisibility queries, kept by their caller between calls so that a query
+// costs what it reads (the landmarks of a few keyframes and their observers), not the map's
+// size: marks on landmarks, and per keyframe a count that is 0 between queries.
+struct CovisibilityScratch {
+  LandmarkMarks marks;
+  std::vector<int> shared;          // Per keyframe.
+  std::vector<KeyframeId> touched;  // The keyframes whose count a query made non-zero.
 };
 
 class FrontendMap {
@@ -97,11 +107,14 @@ class FrontendMap {
     return observers_[landmark];
   }
 
-  // The keyframes that share the most landmarks with `keyframe`, most first.
+  // The keyframes that share the most landmarks with `keyframe`, most first (ties: the lower
+  // id first).
+  std::vector<KeyframeId> CovisibleKeyframes(KeyframeId keyframe, size_t max_count,
+                                             CovisibilityScratch* scratch) const;
   std::vector<KeyframeId> CovisibleKeyframes(KeyframeId keyframe, size_t max_count) const;
   // The landmarks of `seed`, of its `covisible` most covisible keyframes and of covisible / 2
   // of each of theirs: what a camera near the seed can see, whatever the size of the map.
-  void LocalLandmarks(KeyframeId seed, int covisible, LandmarkMarks* marks,
+  void LocalLandmarks(KeyframeId seed, int covisible, CovisibilityScratch* scratch,
                       std::vector<LandmarkId>* landmarks) const;
 
  private:

@@ -107,7 +107,7 @@ int KeyframeInserter::SearchKeyframe(FrontendMap* map, KeyframeId id) {
   const size_t known = all.size();
   const KeyframeImage& data = map->image(id);
   std::vector<LandmarkId> keyframe_local;
-  map->LocalLandmarks(id, options_.local_covisible_keyframes, &local_marks_, &keyframe_local);
+  map->LocalLandmarks(id, options_.local_covisible_keyframes, &local_scratch_, &keyframe_local);
   const ImageFeatures image{&data.pyramid, &data.corners, &data.grids, &data.descriptors};
   searcher_.Search(
       *map, image, T_id_keyframe, Rigid3d::Identity(),

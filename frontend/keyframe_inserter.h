@@ -52,7 +52,7 @@ class KeyframeInserter {
  private:
   SlamOptions options_;
   LandmarkSearcher searcher_;
-  LandmarkMarks local_marks_;
+  CovisibilityScratch local_scratch_;
 };
 
 }  // namespace rba

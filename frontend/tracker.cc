@@ -256,7 +256,7 @@ void Tracker::RefreshLocalMap(const FrontendMap& map, KeyframeId seed) {
   local_seed_ = seed;
   local_built_landmarks_ = map.map().num_landmarks();
   local_built_measurements_ = map.map().num_measurements();
-  map.LocalLandmarks(seed, options_.local_covisible_keyframes, &local_marks_, &local_landmarks_);
+  map.LocalLandmarks(seed, options_.local_covisible_keyframes, &local_scratch_, &local_landmarks_);
 }
 
 double Tracker::MaxCoarseRadius() const {

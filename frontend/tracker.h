@@ -106,7 +106,7 @@ class Tracker {
   KeyframeId local_seed_ = kInvalidKeyframe;
   size_t local_built_landmarks_ = 0, local_built_measurements_ = 0;
   std::vector<LandmarkId> local_landmarks_;
-  LandmarkMarks local_marks_;
+  CovisibilityScratch local_scratch_;
   std::vector<Rigid3d> T_latest_keyframe_;  // Per keyframe, refreshed every frame.
   std::vector<Rigid3d> T_root_keyframe_;    // ... from these (scratch of Track).
   std::vector<char> computed_;
