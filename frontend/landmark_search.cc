@@ -17,10 +17,20 @@ std::vector<LandmarkSearcher::Candidate> LandmarkSearcher::Choose(
   const int height = image.pyramid->levels[0].rows;
   const int num_levels = static_cast<int>(image.pyramid->levels.size());
   const size_t num_keyframes = T_reference_keyframe.size();
-  std::vector<Rigid3d> T_camera_keyframe(num_keyframes);
-  for (KeyframeId k = 0; k < num_keyframes; ++k) {
-    T_camera_keyframe[k] = T_camera_reference * T_reference_keyframe[k];
+  // The camera's pose in the keyframes the candidates use, each computed once on first use
+  // (the local map uses a few dozen keyframes, not the map's every one).
+  if (camera_keyframe_stamp_.size() < num_keyframes) {
+    camera_keyframe_stamp_.resize(num_keyframes, 0);
+    T_camera_keyframe_.resize(num_keyframes);
   }
+  ++stamp_;
+  auto T_camera_keyframe = [&](KeyframeId k) -> const Rigid3d& {
+    if (camera_keyframe_stamp_[k] != stamp_) {
+      camera_keyframe_stamp_[k] = stamp_;
+      T_camera_keyframe_[k] = T_camera_reference * T_reference_keyframe[k];
+    }
+    return T_camera_keyframe_[k];
+  };
 
   // Project every candidate (every landmark when none are given) through its keyframe's cached
   // transform; bucket them in a coarse grid so that the budget spreads over the image.
@@ -30,13 +40,22 @@ std::vector<LandmarkSearcher::Candidate> LandmarkSearcher::Choose(
   std::vector<std::vector<Projected>> buckets(cells_x * cells_y);
   const size_t num_candidates =
       candidates != nullptr ? candidates->size() : map.map().num_landmarks();
+  // The candidates' landmarks are scattered over arrays of the map's size, mostly out of the
+  // cache once the map is large: their data is prefetched a few candidates ahead.
+  constexpr size_t kPrefetchAhead = 8;
   for (size_t n = 0; n < num_candidates; ++n) {
     const LandmarkId i = candidates != nullptr ? (*candidates)[n] : static_cast<LandmarkId>(n);
+    if (candidates != nullptr && n + kPrefetchAhead < num_candidates) {
+      const LandmarkId ahead = (*candidates)[n + kPrefetchAhead];
+      __builtin_prefetch(&map.map().landmark(ahead));
+      __builtin_prefetch(&map.source(ahead));
+      marks_.Prefetch(ahead);
+    }
     const Landmark& lm = map.map().landmark(i);
     if (lm.removed || marks_.marked(i)) continue;
     const LandmarkSource& source = map.source(i);
     if (lm.reference >= num_keyframes || source.keyframe >= num_keyframes) continue;
-    const Eigen::Vector3d p = T_camera_keyframe[lm.reference] * lm.position;
+    const Eigen::Vector3d p = T_camera_keyframe(lm.reference) * lm.position;
     if (p.z() < 1e-3) continue;
     Eigen::Vector2d uv;
     if (!map.camera().Project(p, &uv)) continue;
@@ -56,7 +75,7 @@ std::vector<LandmarkSearcher::Candidate> LandmarkSearcher::Choose(
     const Eigen::Vector3d p_source = T_source_reference * lm.position;
     if (p_source.z() < 1e-3) return false;
     const Eigen::Matrix2d warp =
-        PatchWarp(map.camera(), p_source, T_camera_keyframe[source.keyframe]);
+        PatchWarp(map.camera(), p_source, T_camera_keyframe(source.keyframe));
     const double det = warp.determinant();
     if (!(det > 0.1) || det > 10.0) return false;
     const double scale = std::sqrt(det) * ImagePyramid::Scale(source.level);
@@ -110,7 +129,14 @@ int LandmarkSearcher::Search(const FrontendMap& map, const ImageFeatures& image,
       descriptors != nullptr ? options_.matcher : LandmarkMatcher::kPatch;
   int attempted = 0;
   WarpedPatch patch;
-  for (const Candidate& c : chosen) {
+  for (size_t i = 0; i < chosen.size(); ++i) {
+    const Candidate& c = chosen[i];
+    if (i + 1 < chosen.size() && matcher != LandmarkMatcher::kDescriptor) {
+      const Candidate& next = chosen[i + 1];
+      const LandmarkSource& next_source = map.source(next.id);
+      WarpedPatch::Prefetch(map.image(next_source.keyframe).pyramid, next_source.pixel, next.warp,
+                            next.level, options_.patch.patch_size);
+    }
     const LandmarkAppearance& appearance = map.appearance(c.id);
     const bool describe = matcher != LandmarkMatcher::kPatch && appearance.valid;
     if (matcher == LandmarkMatcher::kDescriptor) {

@@ -60,6 +60,10 @@ class LandmarkSearcher {
 
   SlamOptions options_;
   LandmarkMarks marks_;  // Landmarks already found.
+  // Choose's scratch: the camera's pose per keyframe, valid where its stamp is stamp_.
+  std::vector<Rigid3d> T_camera_keyframe_;
+  std::vector<uint32_t> camera_keyframe_stamp_;
+  uint32_t stamp_ = 0;
 };
 
 }  // namespace rba

@@ -69,6 +69,37 @@ bool PatchSearchOptions::Check(std::string* error) const {
   return false;
 }
 
+namespace {
+
+// The source level of WarpedPatch::Build for a warp of determinant det.
+int SourceLevel(double det, int search_level, int num_levels) {
+  return std::clamp(static_cast<int>(std::lround(search_level - 0.5 * std::log2(det))), 0,
+                    num_levels - 1);
+}
+
+}  // namespace
+
+void WarpedPatch::Prefetch(const ImagePyramid& source, const Eigen::Vector2d& source_pixel,
+                           const Eigen::Matrix2d& A, int search_level, int patch_size) {
+  const double det = A.determinant();
+  if (source.levels.empty() || !(det > 1e-12) || !source_pixel.allFinite()) return;
+  const int level = SourceLevel(det, search_level, static_cast<int>(source.levels.size()));
+  const cv::Mat& image = source.levels[level];
+  const Eigen::Vector2d center = LevelFromLevel0(source_pixel, level);
+  // The template pixels have about unit size at the source level: its rows around the centre,
+  // a pixel of margin for the warp's rotation.
+  const int h = patch_size / 2 + 2;
+  const int x0 = std::clamp(static_cast<int>(center.x()) - h, 0, image.cols - 1);
+  const int x1 = std::clamp(static_cast<int>(center.x()) + h, 0, image.cols - 1);
+  const int y0 = std::clamp(static_cast<int>(center.y()) - h, 0, image.rows - 1);
+  const int y1 = std::clamp(static_cast<int>(center.y()) + h, 0, image.rows - 1);
+  for (int y = y0; y <= y1; ++y) {
+    const uint8_t* row = image.ptr<uint8_t>(y);
+    __builtin_prefetch(row + x0);
+    __builtin_prefetch(row + x1);
+  }
+}
+
 bool WarpedPatch::Build(const ImagePyramid& source, const Eigen::Vector2d& source_pixel,
                         const Eigen::Matrix2d& A, int search_level,
                         const PatchSearchOptions& options) {
@@ -82,8 +113,7 @@ bool WarpedPatch::Build(const ImagePyramid& source, const Eigen::Vector2d& sourc
 
   // The source level whose pixels have the footprint of a template pixel.
   const int num_levels = static_cast<int>(source.levels.size());
-  const int level = std::clamp(static_cast<int>(std::lround(search_level - 0.5 * std::log2(det))),
-                               0, num_levels - 1);
+  const int level = SourceLevel(det, search_level, num_levels);
   const cv::Mat& image = source.levels[level];
   CHECK_EQ(image.type(), CV_8UC1);
   // Template offsets (search-level pixels) to source-level pixels.
@@ -132,18 +162,29 @@ bool WarpedPatch::Build(const ImagePyramid& source, const Eigen::Vector2d& sourc
     for (int c = 0; c < m; ++c) values_[r * kStride + c] -= mean;
   }
 
-  // Sum of squares and the Hessian of the inverse-compositional refinement (in double: sums
-  // of up to 256 products of gradients ~100).
+  // Sum of squares, the gradients (central differences, kept for the refinement) and the
+  // Hessian sum [gx gy 1]^T [gx gy 1] of the inverse-compositional refinement: its five
+  // distinct sums, in double (sums of up to 256 products of gradients ~100).
   double squares = 0;
-  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  double gxx = 0, gxy = 0, gyy = 0, sum_gx = 0, sum_gy = 0;
   for (int r = 1; r <= n; ++r) {
+    float* gx_row = gradient_x_ + (r - 1) * kMaxPatchSize;
+    float* gy_row = gradient_y_ + (r - 1) * kMaxPatchSize;
     for (int c = 1; c <= n; ++c) {
       const float* v = values_ + r * kStride + c;
       squares += static_cast<double>(v[0]) * v[0];
-      const Eigen::Vector3d g(0.5 * (v[1] - v[-1]), 0.5 * (v[kStride] - v[-kStride]), 1.0);
-      H.noalias() += g * g.transpose();
+      gx_row[c - 1] = 0.5f * (v[1] - v[-1]);
+      gy_row[c - 1] = 0.5f * (v[kStride] - v[-kStride]);
+      const double gx = 0.5 * (v[1] - v[-1]), gy = 0.5 * (v[kStride] - v[-kStride]);
+      gxx += gx * gx;
+      gxy += gx * gy;
+      gyy += gy * gy;
+      sum_gx += gx;
+      sum_gy += gy;
     }
   }
+  Eigen::Matrix3d H;
+  H << gxx, gxy, sum_gx, gxy, gyy, sum_gy, sum_gx, sum_gy, static_cast<double>(n * n);
   // The weakest eigenvalue of the gradients' covariance (the Schur complement of the offset).
   const double n2 = n * n;
   const double a = H(0, 0) - H(0, 2) * H(0, 2) / n2;
@@ -240,12 +281,14 @@ PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
     float b0 = 0, b1 = 0, b2 = 0, e2 = 0, v1 = 0, v2 = 0;
     for (int r = 0; r < n; ++r) {
       const float* tr = t + r * kStride;
+      const float* gx = patch.gradient_x_ + r * kMaxPatchSize;
+      const float* gy = patch.gradient_y_ + r * kMaxPatchSize;
       for (int c = 0; c < n; ++c) {
         const float value = wy[0] * rows[r][c] + wy[1] * rows[r + 1][c] + wy[2] * rows[r + 2][c] +
                             wy[3] * rows[r + 3][c];
         const float e = value - tr[c];
-        b0 += 0.5f * (tr[c + 1] - tr[c - 1]) * e;
-        b1 += 0.5f * (tr[c + kStride] - tr[c - kStride]) * e;
+        b0 += gx[c] * e;
+        b1 += gy[c] * e;
         b2 += e;
         e2 += e * e;
         v1 += value;

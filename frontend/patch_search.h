@@ -72,8 +72,8 @@ struct PatchMatch {
 
 // A template patch: sampled from a keyframe's pyramid around a landmark's pixel, warped by the
 // affine map from keyframe pixels to current-image pixels so that it looks as the landmark should
-// look in the current image at `search_level`. Holds everything in a fixed array (no allocation;
-// ~1.4 kB), so it can be built on the stack per landmark or cached.
+// look in the current image at `search_level`. Holds everything in fixed arrays (no allocation;
+// ~3.4 kB), so it can be built on the stack per landmark or cached.
 class WarpedPatch {
  public:
   // source: keyframe pyramid; source_pixel: landmark's level-0 pixel in the keyframe; A: 2x2
@@ -90,6 +90,13 @@ class WarpedPatch {
   // matched or refined.
   bool Build(const ImagePyramid& source, const Eigen::Vector2d& source_pixel,
              const Eigen::Matrix2d& A, int search_level, const PatchSearchOptions& options);
+
+  // Asks the memory system for the source pixels that Build with the same arguments will read
+  // (a hint; changes nothing): the patches of a search come from many keyframes' pyramids,
+  // which are mostly out of the cache, so the search prefetches the next patch while it builds
+  // and searches this one.
+  static void Prefetch(const ImagePyramid& source, const Eigen::Vector2d& source_pixel,
+                       const Eigen::Matrix2d& A, int search_level, int patch_size);
 
   int search_level() const { return search_level_; }
   int source_level() const { return source_level_; }
@@ -108,6 +115,10 @@ class WarpedPatch {
   // (n + 2)^2 mean-subtracted samples, row-major with stride kStride; the patch proper is rows
   // and columns 1..n. Left uninitialised until Build (it is large and written in full there).
   float values_[kStride * kStride];
+  // The template's gradients (central differences of values_) over the patch proper, row-major
+  // with stride kMaxPatchSize: constant for the refinement's every iteration.
+  float gradient_x_[kMaxPatchSize * kMaxPatchSize];
+  float gradient_y_[kMaxPatchSize * kMaxPatchSize];
   float sum_squares_ = 0;  // Sum over the patch of values_^2.
   // Inverse of the constant inverse-compositional Hessian sum [gx gy 1]^T [gx gy 1].
   Eigen::Matrix3f h_inverse_ = Eigen::Matrix3f::Zero();

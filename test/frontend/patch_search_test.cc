@@ -223,6 +223,34 @@ TEST(PatchSearchTest, BuildChoosesTheSourceLevelByScaleAndRejectsBadPatches) {
   EXPECT_FALSE(patch.Build(flat, pixel, I, 0, options));  // Textureless.
 }
 
+// Prefetch is only a hint: it stays inside the image wherever the patch is (off the image,
+// on its border, with a degenerate warp), and a patch built after it is the same patch.
+TEST(PatchSearchTest, PrefetchStaysInTheImageAndChangesNoPatch) {
+  const ImagePyramid pyramid = ImagePyramid::Build(Downsample(TexturedImageHighRes(5)), kLevels);
+  const PatchSearchOptions options;
+  const Eigen::Matrix2d I = Eigen::Matrix2d::Identity();
+  for (const Eigen::Vector2d& pixel :
+       {Eigen::Vector2d(-500, -500), Eigen::Vector2d(0, 0), Eigen::Vector2d(639, 479),
+        Eigen::Vector2d(5000, 240), Eigen::Vector2d(320, std::nan(""))}) {
+    for (const Eigen::Matrix2d& A : {Eigen::Matrix2d(I), Eigen::Matrix2d(0.01 * I),
+                                     Eigen::Matrix2d(100 * I), Eigen::Matrix2d::Zero().eval()}) {
+      for (int level = 0; level < kLevels; ++level) {
+        WarpedPatch::Prefetch(pyramid, pixel, A, level, options.patch_size);
+      }
+    }
+  }
+  WarpedPatch plain, prefetched;
+  const Eigen::Vector2d pixel(301.3, 222.8);
+  const Eigen::Matrix2d A = 0.8 * Rotation(30);
+  ASSERT_TRUE(plain.Build(pyramid, pixel, A, 1, options));
+  WarpedPatch::Prefetch(pyramid, pixel, A, 1, options.patch_size);
+  ASSERT_TRUE(prefetched.Build(pyramid, pixel, A, 1, options));
+  EXPECT_EQ(prefetched.source_level(), plain.source_level());
+  for (int dy = -5; dy <= 4; ++dy) {
+    for (int dx = -5; dx <= 4; ++dx) EXPECT_EQ(prefetched.At(dx, dy), plain.At(dx, dy));
+  }
+}
+
 TEST(PatchSearchTest, SubpixelShiftAtEveryLevel) {
   const cv::Mat texture = TexturedImageHighRes(1);
   const Eigen::Vector2d t(3.3, -2.7);
