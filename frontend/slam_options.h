@@ -107,7 +107,10 @@ struct FrameResult {
   Rigid3d T_world_camera;  // When tracked.
   int attempted = 0;       // Fine-stage landmarks searched and found.
   int found = 0;
-  double tracking_ms = 0.0;       // Tracking only (no image decoding, no mapping, no waits).
+  double tracking_ms = 0.0;  // Tracking only (no image decoding, no mapping, no waits).
+  // The same span in the tracking thread's CPU time: what the tracking itself costs, apart from
+  // the time the thread waited for a core (a busy machine, the hypervisor).
+  double tracking_cpu_ms = 0.0;
   double wait_ms = 0.0;           // For the map's lock and a busy mapper (threaded mapping).
   double mapping_ms = 0.0;        // Keyframe insertion and adjustments after this frame.
   double ba_ms = 0.0;             // Of which in the adjuster (sequential mapping only).

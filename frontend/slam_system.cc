@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <chrono>
+#include <ctime>
 #include <utility>
 
 #include "frontend/ptam_adjuster.h"
@@ -13,6 +14,13 @@ namespace {
 double MillisecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
+}
+
+// The calling thread's CPU time.
+double ThreadCpuMilliseconds() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e3 * t.tv_sec + 1e-6 * t.tv_nsec;
 }
 
 }  // namespace
@@ -54,6 +62,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
 
   FrameResult result;
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = ThreadCpuMilliseconds();
   // Detection reads only the image: outside the lock, beside the mapping thread.
   const ImagePyramid pyramid = ImagePyramid::Build(gray, options_.detector.num_levels);
   std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
@@ -67,6 +76,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   // Waiting for the lock (the mapping thread holds it while it searches and triangulates) and
   // for the mapper is not tracking time.
   const auto wait_start = std::chrono::steady_clock::now();
+  const double wait_cpu_start = ThreadCpuMilliseconds();
   lock.lock();
   if (options_.threaded_mapping && options_.wait_for_mapper) {
     // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
@@ -76,19 +86,24 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
     }
   }
   const double wait_ms = MillisecondsSince(wait_start);
+  const double wait_cpu_ms = ThreadCpuMilliseconds() - wait_cpu_start;
   ImageFeatures image{&pyramid, &corners, &grids, nullptr, nullptr};
   if (options_.matcher == LandmarkMatcher::kDescriptor) image.descriptors = &descriptors;
   if (options_.matcher == LandmarkMatcher::kBoth) image.lazy_descriptors = &descriptors;
   const TrackedFrame tracked = tracker_.Track(frontend_map_, image, queue_.size(), &result);
+  double mapping_cpu_ms = 0.0;
   if (tracked.make_keyframe) {
     const auto keyframe_start = std::chrono::steady_clock::now();
+    const double keyframe_cpu_start = ThreadCpuMilliseconds();
     // A keyframe always gets its corners' descriptors (computed now if the tracker did not).
     AddKeyframe(pyramid, std::move(corners), std::move(grids), tracked.descriptors, tracked.inliers,
                 &result);
     result.mapping_ms = MillisecondsSince(keyframe_start);
+    mapping_cpu_ms = ThreadCpuMilliseconds() - keyframe_cpu_start;
   }
   result.wait_ms = wait_ms;
   result.tracking_ms = MillisecondsSince(start) - result.mapping_ms - wait_ms;
+  result.tracking_cpu_ms = ThreadCpuMilliseconds() - cpu_start - mapping_cpu_ms - wait_cpu_ms;
   if (!tracked.tracked) return result;
   // After the keyframe's mapping, which may have adjusted the latest keyframe's pose.
   result.T_world_camera =
@@ -100,9 +115,11 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   FrameResult result;
   result.state = TrackingState::kNotInitialised;
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = ThreadCpuMilliseconds();
   InitialMap initial;
   const bool done = initializer_.ProcessFrame(gray, timestamp, frame_index_, &initial);
   result.tracking_ms = MillisecondsSince(start);
+  result.tracking_cpu_ms = ThreadCpuMilliseconds() - cpu_start;
   if (!done) {
     init_message_ = initializer_.message();
     result.message = init_message_;

@@ -240,7 +240,7 @@ int Run() {
   const auto wall_start = std::chrono::steady_clock::now();
   SlamSystem slam(dataset->camera(), options, adjuster_factory);
   Trajectory trajectory;
-  std::vector<double> tracking_ms, decode_ms;
+  std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
   int tracked = 0, skipped = 0, lost = 0;
   int frames_after_init = 0, tracked_after_init = 0;  // Frames after the initialising one.
   std::string last_message;
@@ -262,7 +262,10 @@ int Run() {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decode_start)
             .count());
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
-    if (slam.initialised()) tracking_ms.push_back(r.tracking_ms);
+    if (slam.initialised()) {
+      tracking_ms.push_back(r.tracking_ms);
+      tracking_cpu_ms.push_back(r.tracking_cpu_ms);
+    }
     if (slam.initialised() && !r.initialised_here) {
       ++frames_after_init;
       if (r.tracked) ++tracked_after_init;
@@ -294,9 +297,9 @@ int Run() {
         (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
       std::printf(
           "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
-          "%zu keyframes, %zu landmarks%s%s\n",
+          "%.1f ms cpu, %zu keyframes, %zu landmarks%s%s\n",
           i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
-          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms,
+          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms, r.tracking_cpu_ms,
           slam.map().num_keyframes(), slam.map().num_landmarks(), r.message.empty() ? "" : ": ",
           r.message.c_str());
     }
@@ -333,6 +336,8 @@ int Run() {
   report.Set("landmarks", slam.initialised() ? landmarks : 0);
   report.Set("tracking_ms_median", Percentile(tracking_ms, 0.5));
   report.Set("tracking_ms_p95", Percentile(tracking_ms, 0.95));
+  report.Set("tracking_cpu_ms_median", Percentile(tracking_cpu_ms, 0.5));
+  report.Set("tracking_cpu_ms_p95", Percentile(tracking_cpu_ms, 0.95));
   report.Set("decode_ms_median", Percentile(decode_ms, 0.5));
   report.Set("ba_ms_median", Percentile(slam.ba_milliseconds(), 0.5));
   report.Set("ba_ms_max", Percentile(slam.ba_milliseconds(), 1.0));

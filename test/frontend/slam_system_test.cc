@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <mutex>
@@ -29,6 +30,8 @@ struct RunStats {
   double path_length = 0.0;  // Of the ground truth over the sequence's frames, metres.
   size_t keyframes = 0;
   std::string message;
+  int frames_without_cpu_time = 0;     // Tracked frames whose tracking_cpu_ms is not positive.
+  double max_cpu_over_wall_ms = -1e9;  // Of tracking_cpu_ms - tracking_ms over the frames.
 };
 
 RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& options) {
@@ -44,6 +47,9 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
     EXPECT_TRUE(dataset->LoadImage(i, &image, &error)) << error;
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
     ++stats.frames;
+    if (r.tracked && !(r.tracking_cpu_ms > 0.0)) ++stats.frames_without_cpu_time;
+    stats.max_cpu_over_wall_ms =
+        std::max(stats.max_cpu_over_wall_ms, r.tracking_cpu_ms - r.tracking_ms);
     if (r.initialised_here) stats.init_frame = static_cast<int>(i);
     if (slam.initialised() && !r.initialised_here) ++stats.frames_after_init;
     if (r.tracked) {
@@ -107,6 +113,10 @@ void ExpectDeskTracked(const SlamOptions& options) {
   EXPECT_GE(stats.tracked_after_init, 0.9 * stats.frames_after_init);
   EXPECT_GT(stats.ate_rmse, 0.0);
   EXPECT_LT(stats.ate_rmse, 0.05);
+  // The tracking thread's CPU time is measured over the tracking's span, so it is positive and
+  // at most the span's wall time (with a little for the clocks' granularity).
+  EXPECT_EQ(stats.frames_without_cpu_time, 0);
+  EXPECT_LE(stats.max_cpu_over_wall_ms, 0.2);
 }
 
 TEST(SlamSystemTest, DeskSequenceInitialisesAndTracks) { ExpectDeskTracked(SlamOptions()); }
