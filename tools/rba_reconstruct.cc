@@ -278,7 +278,7 @@ int Run() {
   Trajectory trajectory;
   std::vector<std::string> trajectory_names;  // The dataset's name of each tracked frame.
   std::map<double, std::string> name_at;      // Every frame's name by its timestamp.
-  std::vector<double> tracking_ms, decode_ms;
+  std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
   // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
   std::set<size_t> forget_at;
   for (int k = 0; k < FLAGS_forget_pose_frames; ++k) {
@@ -331,7 +331,10 @@ int Run() {
                     r.relocalisation_ms, r.relocalisation_matches, r.relocalisation_inliers);
       relocalisations += row;
     }
-    if (slam.initialised()) tracking_ms.push_back(r.tracking_ms);
+    if (slam.initialised()) {
+      tracking_ms.push_back(r.tracking_ms);
+      tracking_cpu_ms.push_back(r.tracking_cpu_ms);
+    }
     if (slam.initialised() && !r.initialised_here) {
       ++frames_after_init;
       if (r.tracked) ++tracked_after_init;
@@ -366,10 +369,10 @@ int Run() {
       const SlamSystem::MapCounts counts = slam.map_counts();
       std::printf(
           "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
-          "%zu keyframes, %zu landmarks%s%s\n",
+          "%.1f ms cpu, %zu keyframes, %zu landmarks%s%s\n",
           i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
-          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms, counts.keyframes,
-          counts.landmarks, r.message.empty() ? "" : ": ", r.message.c_str());
+          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms, r.tracking_cpu_ms,
+          counts.keyframes, counts.landmarks, r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
   // The mapping's own account, once it has finished and before the final adjustment.
@@ -408,6 +411,8 @@ int Run() {
   report.Set("landmarks", slam.initialised() ? landmarks : 0);
   report.Set("tracking_ms_median", Percentile(tracking_ms, 0.5));
   report.Set("tracking_ms_p95", Percentile(tracking_ms, 0.95));
+  report.Set("tracking_cpu_ms_median", Percentile(tracking_cpu_ms, 0.5));
+  report.Set("tracking_cpu_ms_p95", Percentile(tracking_cpu_ms, 0.95));
   report.Set("decode_ms_median", Percentile(decode_ms, 0.5));
   report.Set("ba_ms_median", Percentile(slam.ba_milliseconds(), 0.5));
   report.Set("ba_ms_max", Percentile(slam.ba_milliseconds(), 1.0));
