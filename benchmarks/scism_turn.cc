@@ -91,8 +91,10 @@ int Main() {
   std::string csv = "window,first_keyframe";
   for (const Run& run : runs) csv += "," + run.name + "_spacing";
   csv += "\n";
-  std::printf("keyframe spacing / ground truth, normalised to the first window (turn at keyframes"
-              " %d-%d):\n  first kf", FLAGS_keyframes / 2 - 3, FLAGS_keyframes / 2 + 3);
+  std::printf(
+      "keyframe spacing / ground truth, normalised to the first window (turn at keyframes"
+      " %d-%d):\n  first kf",
+      FLAGS_keyframes / 2 - 3, FLAGS_keyframes / 2 + 3);
   for (const Run& run : runs) std::printf("  %14s", run.name.c_str());
   std::printf("\n");
   for (size_t w = 0; w < runs[0].profile.size(); ++w) {

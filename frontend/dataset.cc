@@ -21,8 +21,8 @@
 #include <utility>
 #include <vector>
 
-#include "rba/trajectory_io.h"
 #include "rba/text_io.h"
+#include "rba/trajectory_io.h"
 
 namespace rba {
 namespace {
@@ -35,16 +35,12 @@ void SetError(std::string* error, const std::string& message) {
 
 std::string At(const std::string& path, int line) { return path + ":" + std::to_string(line); }
 
-
 std::string Trim(const std::string& s) {
   const size_t b = s.find_first_not_of(" \t\r\v\f");
   if (b == std::string::npos) return "";
   const size_t e = s.find_last_not_of(" \t\r\v\f");
   return s.substr(b, e - b + 1);
 }
-
-
-
 
 // The line without a comment: '#' at its start or after a blank.
 std::string StripComment(const std::string& line) {
@@ -115,7 +111,8 @@ class YamlSubset {
       open_block = nullptr;
       const size_t colon = FindKeyColon(content);
       if (colon == std::string::npos) {
-        SetError(error, At(path, line_number) + ": expected 'key: value', found " + QuoteToken(content));
+        SetError(error,
+                 At(path, line_number) + ": expected 'key: value', found " + QuoteToken(content));
         return false;
       }
       while (!stack.empty() && stack.back().first >= indent) stack.pop_back();
@@ -830,8 +827,8 @@ std::string Dataset::description() const {
 
 bool DatasetOptions::Check(std::string* error) const {
   if (type != "tum" && type != "euroc" && type != "kitti" && type != "folder" && type != "video") {
-    SetError(error,
-             "dataset type " + QuoteToken(type) + " is not one of tum, euroc, kitti, folder, video");
+    SetError(error, "dataset type " + QuoteToken(type) +
+                        " is not one of tum, euroc, kitti, folder, video");
     return false;
   }
   if (path.empty()) {
@@ -950,7 +947,8 @@ bool ReadEurocSensorYaml(const std::string& path, bool need_camera, EurocCameraS
     }
     if (distortion_model != "radial-tangential" && distortion_model != "radtan") {
       SetError(error, At(path, yaml.LineOf("distortion_model")) + ": distortion_model " +
-                          QuoteToken(distortion_model) + " is not supported (radial-tangential only)");
+                          QuoteToken(distortion_model) +
+                          " is not supported (radial-tangential only)");
       return false;
     }
     std::vector<double> intrinsics;

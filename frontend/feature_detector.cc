@@ -1,8 +1,8 @@
 #include "frontend/feature_detector.h"
 
-#include <algorithm>
-
 #include <glog/logging.h>
+
+#include <algorithm>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -65,10 +65,9 @@ std::vector<Corner> DetectCorners(const ImagePyramid& pyramid,
     }
     for (auto& bucket : buckets) {
       const size_t keep = std::min<size_t>(options.per_cell, bucket.size());
-      std::partial_sort(bucket.begin(), bucket.begin() + keep, bucket.end(),
-                        [](const cv::KeyPoint* a, const cv::KeyPoint* b) {
-                          return a->response > b->response;
-                        });
+      std::partial_sort(
+          bucket.begin(), bucket.begin() + keep, bucket.end(),
+          [](const cv::KeyPoint* a, const cv::KeyPoint* b) { return a->response > b->response; });
       for (size_t i = 0; i < keep; ++i) {
         Corner c;
         c.position = Eigen::Vector2f(bucket[i]->pt.x, bucket[i]->pt.y);

@@ -3,11 +3,10 @@
 #ifndef FRONTEND_FEATURE_DETECTOR_H_
 #define FRONTEND_FEATURE_DETECTOR_H_
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <string>
+#include <vector>
 
 namespace rba {
 
@@ -33,11 +32,11 @@ struct Corner {
 
 struct FeatureDetectorOptions {
   int num_levels = 4;
-  int threshold = 20;      // FAST threshold.
-  int min_threshold = 7;   // Retry threshold for cells with too few corners.
-  int cell_size = 32;      // Grid cell size at level 0; halves with each level (min 16).
-  int per_cell = 4;        // Corners kept per cell at level 0.
-  int border = 8;          // No corner closer to the border than this (patch half size).
+  int threshold = 20;     // FAST threshold.
+  int min_threshold = 7;  // Retry threshold for cells with too few corners.
+  int cell_size = 32;     // Grid cell size at level 0; halves with each level (min 16).
+  int per_cell = 4;       // Corners kept per cell at level 0.
+  int border = 8;         // No corner closer to the border than this (patch half size).
   bool Check(std::string* error) const;
 };
 

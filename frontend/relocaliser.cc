@@ -3,12 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
-#include <unordered_map>
-#include <utility>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/flann.hpp>
+#include <unordered_map>
+#include <utility>
 
 #include "frontend/pose_optimizer.h"
 
@@ -62,9 +61,8 @@ void Relocaliser::UpdateIndex(const FrontendMap& map) {
                    indexed_descriptors_.ptr<uchar>(static_cast<int>(j)));
   }
   // 12 tables of 20-bit keys, probing neighbouring buckets (OpenCV's suggested start for ORB).
-  index_ = std::make_unique<cv::flann::Index>(indexed_descriptors_,
-                                              cv::flann::LshIndexParams(12, 20, 2),
-                                              cvflann::FLANN_DIST_HAMMING);
+  index_ = std::make_unique<cv::flann::Index>(
+      indexed_descriptors_, cv::flann::LshIndexParams(12, 20, 2), cvflann::FLANN_DIST_HAMMING);
 }
 
 std::vector<Relocaliser::Match> Relocaliser::MatchCorners(const FrontendMap& map,
@@ -149,8 +147,8 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   cv::Mat rvec, tvec;
   std::vector<int> ransac_inliers;
   const double focal = 0.5 * (camera.params[0] + camera.params[1]);
-  if (!cv::solvePnPRansac(points, normalized, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rvec,
-                          tvec, /*useExtrinsicGuess=*/false, options_.ransac_iterations,
+  if (!cv::solvePnPRansac(points, normalized, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rvec, tvec,
+                          /*useExtrinsicGuess=*/false, options_.ransac_iterations,
                           static_cast<float>(options_.ransac_threshold_px / focal), 0.999,
                           ransac_inliers, cv::SOLVEPNP_EPNP) ||
       static_cast<int>(ransac_inliers.size()) < options_.min_inliers) {

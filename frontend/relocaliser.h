@@ -17,10 +17,9 @@
 #define FRONTEND_RELOCALISER_H_
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "frontend/feature_detector.h"
 #include "frontend/frontend_map.h"
@@ -36,10 +35,10 @@ class Index;
 namespace rba {
 
 struct RelocaliserOptions {
-  int max_distance = 64;        // Bits, of 256, for a descriptor match.
-  double ratio = 0.8;           // Best distance under ratio x second best.
-  int candidate_keyframes = 5;  // Keyframes tried, most voted first.
-  int covisible_keyframes = 10; // Of each candidate, whose landmarks join its matches.
+  int max_distance = 64;         // Bits, of 256, for a descriptor match.
+  double ratio = 0.8;            // Best distance under ratio x second best.
+  int candidate_keyframes = 5;   // Keyframes tried, most voted first.
+  int covisible_keyframes = 10;  // Of each candidate, whose landmarks join its matches.
   double ransac_threshold_px = 4.0;
   int ransac_iterations = 300;
   int min_inliers = 30;  // Of the refined pose, for a relocalisation to count.
@@ -48,10 +47,10 @@ struct RelocaliserOptions {
 
 struct Relocalisation {
   bool success = false;
-  Rigid3d T_root_camera;                  // The camera in the map's root frame.
-  KeyframeId keyframe = kInvalidKeyframe; // The candidate that placed it (nearest in view).
-  int matches = 0;                        // Descriptor matches over the whole map.
-  int inliers = 0;                        // Of the refined pose.
+  Rigid3d T_root_camera;                   // The camera in the map's root frame.
+  KeyframeId keyframe = kInvalidKeyframe;  // The candidate that placed it (nearest in view).
+  int matches = 0;                         // Descriptor matches over the whole map.
+  int inliers = 0;                         // Of the refined pose.
   int candidates_tried = 0;
   double milliseconds = 0.0;
 };
@@ -76,14 +75,15 @@ class Relocaliser {
   void UpdateIndex(const FrontendMap& map);
   std::vector<Match> MatchCorners(const FrontendMap& map, const CornerDescriptors& descriptors);
   // The pose from the matches to landmarks seen from `candidate` or its covisible keyframes.
-  bool TryCandidate(const FrontendMap& map, KeyframeId candidate, const std::vector<Corner>& corners,
-                    const std::vector<Match>& matches, Relocalisation* result) const;
+  bool TryCandidate(const FrontendMap& map, KeyframeId candidate,
+                    const std::vector<Corner>& corners, const std::vector<Match>& matches,
+                    Relocalisation* result) const;
 
   RelocaliserOptions options_;
-  cv::Mat indexed_descriptors_;           // One 32-byte row per indexed landmark.
+  cv::Mat indexed_descriptors_;  // One 32-byte row per indexed landmark.
   std::vector<LandmarkId> indexed_landmarks_;
   std::unique_ptr<cv::flann::Index> index_;
-  size_t landmarks_at_build_ = 0;         // map.num_landmarks() when the index was built.
+  size_t landmarks_at_build_ = 0;  // map.num_landmarks() when the index was built.
 };
 
 }  // namespace rba

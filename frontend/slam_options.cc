@@ -51,8 +51,8 @@ const char* TrackingStateName(TrackingState state) {
 
 bool SlamOptions::Check(std::string* error) const {
   if (!detector.Check(error) || !orb.Check(error) || !relocaliser.Check(error) ||
-      !pose.Check(error) || !two_view.Check(error) ||
-      !tree.Check(error) || !ba.Check(error) || !PtamOptionsFrom(*this).Check(error)) {
+      !pose.Check(error) || !two_view.Check(error) || !tree.Check(error) || !ba.Check(error) ||
+      !PtamOptionsFrom(*this).Check(error)) {
     return false;
   }
   if (coarse_features < 6 || fine_features < coarse_features) {

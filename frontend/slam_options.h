@@ -130,7 +130,7 @@ struct FrameResult {
   double relocalisation_ms = 0.0;  // The descriptor relocaliser's time, when it ran,
   int relocalisation_matches = 0;  // its descriptor matches over the map
   int relocalisation_inliers = 0;  // and the inliers of its pose (0: none found).
-  std::string message;           // Why not initialised, lost, etc.
+  std::string message;             // Why not initialised, lost, etc.
 };
 
 // PTAM's adjustments from the fields of SlamOptions that describe them.

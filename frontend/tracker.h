@@ -3,8 +3,8 @@
 // with the widest windows), the landmarks of a covisibility-local map are searched in two
 // stages (coarse, then fine) with adaptive radii and the pose optimised robustly; a lost camera
 // is relocalised from the keyframe with the closest small blurry image, and when that fails from
-// its corners' descriptors matched to the whole map (frontend/relocaliser.h). The tracker decides when
-// a frame should become a keyframe; the keyframe inserter adds it and tells the tracker.
+// its corners' descriptors matched to the whole map (frontend/relocaliser.h). The tracker decides
+// when a frame should become a keyframe; the keyframe inserter adds it and tells the tracker.
 //
 // It reads the frontend map and never writes it; the caller holds the map's lock (SlamSystem's
 // mutex) through each call.
@@ -76,8 +76,7 @@ class Tracker {
                      FrameResult* result, TrackedFrame* tracked);
   // The descriptor relocaliser: on success the pose relative to the latest keyframe is set,
   // the motion models at rest and the tracking seed the keyframe that placed it.
-  bool RelocaliseByDescriptors(const FrontendMap& map, ImageFeatures* current,
-                               FrameResult* result);
+  bool RelocaliseByDescriptors(const FrontendMap& map, ImageFeatures* current, FrameResult* result);
   void RefreshLocalMap(const FrontendMap& map, KeyframeId seed);
   bool ShouldAddKeyframe(const Map& map, const Rigid3d& T_camera_latest, double median_depth,
                          double reference_share, size_t keyframes_queued) const;

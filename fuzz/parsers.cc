@@ -6,7 +6,6 @@
 #include <fstream>
 #include <iterator>
 #include <memory>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 

@@ -9,7 +9,8 @@ bool PinholeMapToBal(const Map& map, BalScene* scene, std::string* error) {
   }
   for (CameraId c = 0; c < map.num_cameras(); ++c) {
     if (map.camera(c).model != CameraModel::kPinholeRadTan) {
-      *error = "BAL export: camera " + std::to_string(c) + " is not a pinhole radial-tangential one";
+      *error =
+          "BAL export: camera " + std::to_string(c) + " is not a pinhole radial-tangential one";
       return false;
     }
   }
@@ -40,8 +41,7 @@ bool PinholeMapToBal(const Map& map, BalScene* scene, std::string* error) {
     Eigen::Vector2d x;
     if (!camera.Unproject(z.pixel, &x)) continue;
     const double f = out.map.camera(out.map.keyframe(z.keyframe).camera).params[0];
-    out.map.AddMeasurement(z.landmark, z.keyframe, Eigen::Vector2d(f * x.x(), -f * x.y()),
-                           z.sigma);
+    out.map.AddMeasurement(z.landmark, z.keyframe, Eigen::Vector2d(f * x.x(), -f * x.y()), z.sigma);
   }
   *scene = std::move(out);
   return true;

@@ -41,7 +41,6 @@ constexpr const char* kPointCoordinateNames[3] = {"X", "Y", "Z"};
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 bool IsSpace(char c) { return IsBlank(c) || c == '\n'; }
 
-
 // A cursor over the whole file text that counts lines. The text is a std::string, so that it
 // is NUL-terminated and std::strtod / std::strtoll stop at its end.
 class Scanner {
@@ -168,8 +167,8 @@ class BalParser {
       }
     }
     if (!scanner_.AtEndOfLine()) {
-      return Fail(line,
-                  "header: unexpected extra field " + QuoteToken(scanner_.Token()) + "; " + kExpected);
+      return Fail(line, "header: unexpected extra field " + QuoteToken(scanner_.Token()) + "; " +
+                            kExpected);
     }
     scanner_.NextLine();
     num_cameras_ = counts[0];
@@ -387,9 +386,8 @@ size_t TextBound(const std::string& header) {
     if (!(in >> c) || c < 0 || c >= kMaxCount) return 0;
   }
   const double numbers = 9.0 * counts[0] + 3.0 * counts[1] + 4.0 * counts[2];
-  return static_cast<size_t>(
-      std::min(numbers * kMaxBytesPerNumber + kSlackBytes,
-               static_cast<double>(std::numeric_limits<size_t>::max() / 2)));
+  return static_cast<size_t>(std::min(numbers * kMaxBytesPerNumber + kSlackBytes,
+                                      static_cast<double>(std::numeric_limits<size_t>::max() / 2)));
 }
 
 bool ReadBoundedText(const std::string& path, std::string* text, std::string* error) {

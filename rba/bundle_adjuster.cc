@@ -139,7 +139,8 @@ std::string AdjustmentSummary::BriefReport() const {
   out << "cost " << initial_cost << " -> " << final_cost << ", " << iterations << " iterations, "
       << solve_seconds << " s, rms " << rms_reprojection_px << " px, " << num_keyframes
       << " keyframes, " << num_landmarks << " landmarks, " << num_residuals << " residuals";
-  if (behind_camera > 0) out << " (" << behind_camera << " measurements behind their camera left out)";
+  if (behind_camera > 0)
+    out << " (" << behind_camera << " measurements behind their camera left out)";
   out << ": " << termination;
   return out.str();
 }
@@ -259,9 +260,10 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     for (KeyframeId k = 0; k < num_keyframes; ++k) {
       const KeyframeId parent = map->keyframe(k).parent;
       // Parents are added before their children, so T_root_parent is ready.
-      T_root_keyframe[k] = parent == kInvalidKeyframe
-                               ? Rigid3d::Identity()
-                               : T_root_keyframe[parent] * ExpSE3(map->keyframe(k).twist_parent_keyframe);
+      T_root_keyframe[k] =
+          parent == kInvalidKeyframe
+              ? Rigid3d::Identity()
+              : T_root_keyframe[parent] * ExpSE3(map->keyframe(k).twist_parent_keyframe);
     }
   }
   for (size_t index : measurements) {

@@ -16,10 +16,10 @@
 #ifndef RBA_BUNDLE_ADJUSTER_H_
 #define RBA_BUNDLE_ADJUSTER_H_
 
+#include <ceres/solver.h>
+
 #include <string>
 #include <vector>
-
-#include <ceres/solver.h>
 
 #include "rba/map.h"
 
@@ -75,16 +75,16 @@ struct ProblemSelection {
 struct AdjustmentSummary {
   double initial_cost = 0.0;  // Ceres cost: 1/2 sum of robustified squared residuals.
   double final_cost = 0.0;
-  int iterations = 0;         // Successful and unsuccessful steps.
-  double solve_seconds = 0.0; // Wall time of ceres::Solve, problem construction excluded.
-  double setup_seconds = 0.0; // Building the problem.
+  int iterations = 0;                // Successful and unsuccessful steps.
+  double solve_seconds = 0.0;        // Wall time of ceres::Solve, problem construction excluded.
+  double setup_seconds = 0.0;        // Building the problem.
   double rms_reprojection_px = 0.0;  // Final, over the selected measurements, in pixels.
   int num_residuals = 0;
-  int num_keyframes = 0;      // Keyframes whose twists were optimised.
+  int num_keyframes = 0;  // Keyframes whose twists were optimised.
   int num_landmarks = 0;
-  int behind_camera = 0;      // Measurements left out: point behind the camera at the start.
-  bool converged = false;     // Ceres reported CONVERGENCE.
-  std::string termination;    // Why it stopped (Ceres' message).
+  int behind_camera = 0;    // Measurements left out: point behind the camera at the start.
+  bool converged = false;   // Ceres reported CONVERGENCE.
+  std::string termination;  // Why it stopped (Ceres' message).
   ceres::Solver::Summary ceres;
 
   std::string BriefReport() const;

@@ -1,11 +1,11 @@
 #include "rba/camera.h"
 
-#include <algorithm>
-#include <cmath>
+#include <glog/logging.h>
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
-#include <glog/logging.h>
+#include <algorithm>
+#include <cmath>
 
 namespace rba {
 
@@ -42,8 +42,7 @@ bool Camera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector2d* normalized
   for (int iteration = 0; iteration < 20; ++iteration) {
     double uv[2];
     double J[6];
-    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J,
-                                             nullptr);
+    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J, nullptr);
     // With p = (x, y, 1), d uv / d(x, y) is the first two columns of J.
     Eigen::Matrix2d A;
     A << J[0], J[1], J[3], J[4];
@@ -89,15 +88,15 @@ bool Camera::Check(std::string* error) const {
 }
 
 bool Camera::CheckDistortionOverImage(int width, int height, std::string* error) const {
-  CHECK(model == CameraModel::kPinholeRadTan) << "CheckDistortionOverImage is for the pinhole model";
+  CHECK(model == CameraModel::kPinholeRadTan)
+      << "CheckDistortionOverImage is for the pinhole model";
   if (!Check(error)) return false;
   const double* k = params.data();
   // d(xd, yd) / d(x, y) at a normalised point: the distortion's own Jacobian.
   auto distortion_jacobian = [k](const Eigen::Vector2d& x) {
     double uv[2];
     double J[6];
-    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J,
-                                             nullptr);
+    PinholeRadTanModel::ProjectWithJacobians(k, Eigen::Vector3d(x.x(), x.y(), 1.0), uv, J, nullptr);
     Eigen::Matrix2d A;
     A << J[0] / k[0], J[1] / k[0], J[3] / k[1], J[4] / k[1];
     return A;
@@ -125,14 +124,13 @@ bool Camera::CheckDistortionOverImage(int width, int height, std::string* error)
         const double smallest = svd.singularValues()(1);
         const double stretch = std::max(largest, 1.0 / std::max(smallest, 1e-300));
         if (!(A.determinant() > 0.0) || !(stretch <= kMaxDistortionStretch)) {
-          const std::string what =
-              A.determinant() > 0.0
-                  ? "stretches the image " + std::to_string(stretch) + " times (at most " +
-                        std::to_string(kMaxDistortionStretch) + " is taken)"
-                  : std::string("folds the image");
-          *error = "the distortion (k1, k2, p1, p2) " + what + " on the way to " +
-                   describe(pixel) + " of the " + std::to_string(width) + "x" +
-                   std::to_string(height) +
+          const std::string what = A.determinant() > 0.0
+                                       ? "stretches the image " + std::to_string(stretch) +
+                                             " times (at most " +
+                                             std::to_string(kMaxDistortionStretch) + " is taken)"
+                                       : std::string("folds the image");
+          *error = "the distortion (k1, k2, p1, p2) " + what + " on the way to " + describe(pixel) +
+                   " of the " + std::to_string(width) + "x" + std::to_string(height) +
                    " image: outside the range a radial-tangential model is valid in";
           return false;
         }
@@ -142,9 +140,8 @@ bool Camera::CheckDistortionOverImage(int width, int height, std::string* error)
   return true;
 }
 
-void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vector3d& p,
-                                              double* uv, double* d_uv_d_p,
-                                              double* d_uv_d_params) {
+void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vector3d& p, double* uv,
+                                              double* d_uv_d_p, double* d_uv_d_params) {
   const double iz = 1.0 / p(2);
   const double x = p(0) * iz;
   const double y = p(1) * iz;

@@ -10,10 +10,9 @@
 #ifndef RBA_CAMERA_H_
 #define RBA_CAMERA_H_
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "rba/se3.h"
 

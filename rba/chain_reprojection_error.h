@@ -27,14 +27,14 @@
 #ifndef RBA_CHAIN_REPROJECTION_ERROR_H_
 #define RBA_CHAIN_REPROJECTION_ERROR_H_
 
+#include <ceres/cost_function.h>
+#include <ceres/dynamic_autodiff_cost_function.h>
+#include <glog/logging.h>
+
+#include <Eigen/Core>
 #include <algorithm>
 #include <memory>
 #include <vector>
-
-#include <ceres/cost_function.h>
-#include <ceres/dynamic_autodiff_cost_function.h>
-#include <Eigen/Core>
-#include <glog/logging.h>
 
 #include "rba/pose_cache.h"
 #include "rba/se3.h"
@@ -91,8 +91,7 @@ class ChainReprojectionFunctor {
     Vector3<T> p(parameters[0][0], parameters[0][1], parameters[0][2]);
     for (int m = layout_.num_links() - 1; m >= 0; --m) {
       const Rigid3<T> link = ExpSE3(parameters[1 + m]);
-      p = layout_.inverse[m] ? Vector3<T>(link.R.transpose() * (p - link.t))
-                             : Vector3<T>(link * p);
+      p = layout_.inverse[m] ? Vector3<T>(link.R.transpose() * (p - link.t)) : Vector3<T>(link * p);
     }
     T constant[Model::kNumParams];
     const T* intrinsics = constant;
@@ -115,7 +114,8 @@ class ChainReprojectionFunctor {
     auto* cost = new ceres::DynamicAutoDiffCostFunction<ChainReprojectionFunctor, 8>(
         new ChainReprojectionFunctor(pixel, sigma, layout, constant_intrinsics));
     cost->AddParameterBlock(3);
-    for (int b = 0; b < layout.num_keyframe_blocks(); ++b) cost->AddParameterBlock(layout.block_size);
+    for (int b = 0; b < layout.num_keyframe_blocks(); ++b)
+      cost->AddParameterBlock(layout.block_size);
     cost->SetNumResiduals(2);
     return cost;
   }
@@ -257,7 +257,8 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
   if (d_intrinsics_out != nullptr) {
     for (int r = 0; r < 2; ++r) {
       for (int c = 0; c < Model::kNumParams; ++c) {
-        d_intrinsics_out[r * stride + 6 + c] = d_uv_d_intrinsics[r * Model::kNumParams + c] * inv_sigma_;
+        d_intrinsics_out[r * stride + 6 + c] =
+            d_uv_d_intrinsics[r * Model::kNumParams + c] * inv_sigma_;
       }
     }
   }
@@ -282,12 +283,14 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
       }
       // Chain rule through exp(xi + d) ~= exp(Jl(xi) d) exp(xi), Jl = [Jso3, Q; 0, Jso3].
       Matrix6d computed;
-      if (cached_.empty()) computed = LeftJacobianSE3(Vector6d(Eigen::Map<const Vector6d>(parameters[1 + m])));
+      if (cached_.empty())
+        computed = LeftJacobianSE3(Vector6d(Eigen::Map<const Vector6d>(parameters[1 + m])));
       const Matrix6d& Jl = cached_.empty() ? computed : cached_[m]->left_jacobian;
       Eigen::Map<Eigen::Matrix<double, 2, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> d_xi(
           J, Eigen::OuterStride<>(stride));
       d_xi.leftCols<3>() = d_rho * Jl.topLeftCorner<3, 3>();
-      d_xi.rightCols<3>() = d_rho * Jl.topRightCorner<3, 3>() + d_phi * Jl.bottomRightCorner<3, 3>();
+      d_xi.rightCols<3>() =
+          d_rho * Jl.topRightCorner<3, 3>() + d_phi * Jl.bottomRightCorner<3, 3>();
     }
     M = M_next;
   }

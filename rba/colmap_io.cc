@@ -1,11 +1,10 @@
 #include "rba/colmap_io.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
-
-#include <Eigen/Geometry>
 
 namespace rba {
 namespace {
@@ -69,11 +68,10 @@ bool ExportCameras(const Map& map, const std::vector<ColmapCameraSize>& sizes,
            << Number(k[3] + kPixelCentre) << " " << Number(k[4]) << " " << Number(k[5]) << " "
            << Number(k[6]) << " " << Number(k[7]);
     } else if (camera.model == CameraModel::kBal) {
-      const int width = sizes[c].width > 0 ? sizes[c].width
-                                            : 2 * static_cast<int>(std::ceil(extent[c].x())) + 2;
-      const int height = sizes[c].height > 0
-                             ? sizes[c].height
-                             : 2 * static_cast<int>(std::ceil(extent[c].y())) + 2;
+      const int width =
+          sizes[c].width > 0 ? sizes[c].width : 2 * static_cast<int>(std::ceil(extent[c].x())) + 2;
+      const int height = sizes[c].height > 0 ? sizes[c].height
+                                             : 2 * static_cast<int>(std::ceil(extent[c].y())) + 2;
       out.bal = true;
       out.centre = Eigen::Vector2d(0.5 * width, 0.5 * height);
       line << "RADIAL " << width << " " << height << " " << Number(k[0]) << " "
@@ -155,13 +153,13 @@ bool MapToColmapText(const Map& map, const std::vector<ColmapImageInfo>& images,
               << "# Number of images: " << map.num_keyframes() + frames.size() << "\n";
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
     if (images[k].name.empty() || images[k].name.find_first_of(" \t\n") != std::string::npos) {
-      *error = "COLMAP export: keyframe " + std::to_string(k) + "'s image name '" +
-               images[k].name + "' is empty or holds whitespace";
+      *error = "COLMAP export: keyframe " + std::to_string(k) + "'s image name '" + images[k].name +
+               "' is empty or holds whitespace";
       return false;
     }
     const CameraId c = map.keyframe(k).camera;
-    images_text << (k + 1) << " " << PoseText(camera_of_pose(c, T_camera_root[k])) << " "
-                << (c + 1) << " " << images[k].name << "\n";
+    images_text << (k + 1) << " " << PoseText(camera_of_pose(c, T_camera_root[k])) << " " << (c + 1)
+                << " " << images[k].name << "\n";
     bool first = true;
     for (size_t m : by_keyframe[k]) {
       const Measurement& z = map.measurements()[m];

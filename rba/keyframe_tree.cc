@@ -1,8 +1,8 @@
 #include "rba/keyframe_tree.h"
 
-#include <algorithm>
-
 #include <glog/logging.h>
+
+#include <algorithm>
 
 namespace rba {
 
@@ -46,14 +46,12 @@ KeyframeId ChooseParent(const std::vector<int>& shared, const std::vector<int>& 
   }
   if (best_any == kInvalidKeyframe && !shared.empty()) {
     // Every keyframe is full: fall back to the most-shared one regardless of the limit.
-    return static_cast<KeyframeId>(
-        std::max_element(shared.begin(), shared.end()) - shared.begin());
+    return static_cast<KeyframeId>(std::max_element(shared.begin(), shared.end()) - shared.begin());
   }
   return best_any;
 }
 
-std::vector<KeyframeId> CovisibilityTreeParents(const Map& map,
-                                                const ParentRuleOptions& options) {
+std::vector<KeyframeId> CovisibilityTreeParents(const Map& map, const ParentRuleOptions& options) {
   const size_t n = map.num_keyframes();
   // Keyframes observing each landmark, in increasing id order.
   std::vector<std::vector<KeyframeId>> observers(map.num_landmarks());

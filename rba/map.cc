@@ -74,9 +74,11 @@ KeyframeId Map::LowestCommonAncestor(KeyframeId a, KeyframeId b) const {
 Rigid3d Map::T_a_b(KeyframeId a, KeyframeId b) const {
   const KeyframeId lca = LowestCommonAncestor(a, b);
   Rigid3d T_lca_a = Rigid3d::Identity();
-  for (KeyframeId k = a; k != lca; k = keyframes_[k].parent) T_lca_a = T_parent_keyframe(k) * T_lca_a;
+  for (KeyframeId k = a; k != lca; k = keyframes_[k].parent)
+    T_lca_a = T_parent_keyframe(k) * T_lca_a;
   Rigid3d T_lca_b = Rigid3d::Identity();
-  for (KeyframeId k = b; k != lca; k = keyframes_[k].parent) T_lca_b = T_parent_keyframe(k) * T_lca_b;
+  for (KeyframeId k = b; k != lca; k = keyframes_[k].parent)
+    T_lca_b = T_parent_keyframe(k) * T_lca_b;
   return T_lca_a.Inverse() * T_lca_b;
 }
 
@@ -110,8 +112,8 @@ Map Reexpress(const Map& map, const std::vector<KeyframeId>& new_parents,
   if (n > 0 && new_parents[0] != kInvalidKeyframe) return fail("keyframe 0 must stay the root");
   for (size_t k = 1; k < n; ++k) {
     if (new_parents[k] >= k) {
-      return fail("keyframe " + std::to_string(k) + ": parent " +
-                  std::to_string(new_parents[k]) + " does not come before it");
+      return fail("keyframe " + std::to_string(k) + ": parent " + std::to_string(new_parents[k]) +
+                  " does not come before it");
     }
   }
   std::vector<Rigid3d> T_root(n);
@@ -129,7 +131,8 @@ Map Reexpress(const Map& map, const std::vector<KeyframeId>& new_parents,
   for (size_t i = 0; i < map.num_landmarks(); ++i) {
     const Landmark& lm = map.landmark(static_cast<LandmarkId>(i));
     const KeyframeId ref = new_references[i];
-    if (ref >= n) return fail("landmark " + std::to_string(i) + ": no keyframe " + std::to_string(ref));
+    if (ref >= n)
+      return fail("landmark " + std::to_string(i) + ": no keyframe " + std::to_string(ref));
     const Eigen::Vector3d p_root = T_root[lm.reference] * lm.position;
     const LandmarkId id = out.AddLandmark(ref, T_root[ref].Inverse() * p_root);
     out.landmarks_[id].removed = lm.removed;

@@ -7,12 +7,11 @@
 #ifndef RBA_MAP_H_
 #define RBA_MAP_H_
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "rba/camera.h"
 #include "rba/se3.h"

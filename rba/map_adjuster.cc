@@ -53,8 +53,7 @@ void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
   stats_.local_map_keyframes.push_back(keyframes);
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_ms.push_back(
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-          .count());
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
 }
 
 }  // namespace rba

@@ -41,9 +41,7 @@ class Writer {
     std::memcpy(&bits, &v, sizeof(bits));
     U64(bits);
   }
-  void Bytes(const void* data, size_t size) {
-    bytes_.append(static_cast<const char*>(data), size);
-  }
+  void Bytes(const void* data, size_t size) { bytes_.append(static_cast<const char*>(data), size); }
   std::string& bytes() { return bytes_; }
 
  private:
@@ -225,7 +223,8 @@ bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileCon
     return false;
   }
   uint64_t stored = 0;
-  for (int i = 0; i < 8; ++i) stored |= uint64_t{static_cast<uint8_t>(bytes[body_end + i])} << (8 * i);
+  for (int i = 0; i < 8; ++i)
+    stored |= uint64_t{static_cast<uint8_t>(bytes[body_end + i])} << (8 * i);
   if (stored != Fnv1a(bytes.data(), body_end)) {
     *error = name + ": corrupt: the checksum does not match the contents";
     return false;
@@ -293,8 +292,8 @@ bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileCon
     }
     if (!r.U8(&is_removed)) return fail();
     if (reference >= map.num_keyframes() || is_removed > 1) {
-      r.Fail("landmark " + std::to_string(i) + ": reference keyframe " +
-             std::to_string(reference) + " out of range or a bad flag");
+      r.Fail("landmark " + std::to_string(i) + ": reference keyframe " + std::to_string(reference) +
+             " out of range or a bad flag");
       return fail();
     }
     map.AddLandmark(reference, position);

@@ -1,8 +1,9 @@
 #include "rba/scale_anchor_manifold.h"
 
+#include <glog/logging.h>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <glog/logging.h>
 
 namespace rba {
 namespace {
@@ -37,8 +38,7 @@ void BasisJacobian(const double* x, int size, double* jacobian) {
 
 ScaleAnchorManifold::ScaleAnchorManifold(int size) : size_(size) { CHECK_GE(size, 6); }
 
-bool ScaleAnchorManifold::Plus(const double* x, const double* delta,
-                               double* x_plus_delta) const {
+bool ScaleAnchorManifold::Plus(const double* x, const double* delta, double* x_plus_delta) const {
   const Eigen::Vector3d rho(x[0], x[1], x[2]);
   const double norm = rho.norm();
   if (!(norm > 0.0)) return false;

@@ -10,9 +10,8 @@
 #ifndef RBA_SE3_H_
 #define RBA_SE3_H_
 
-#include <cmath>
-
 #include <Eigen/Core>
+#include <cmath>
 
 namespace rba {
 

@@ -9,8 +9,8 @@
 namespace rba {
 
 struct StampedPose {
-  double timestamp = 0.0;   // Seconds (or the frame number where a dataset has no times).
-  Rigid3d T_world_camera;   // Camera to world: p_world = T_world_camera * p_camera.
+  double timestamp = 0.0;  // Seconds (or the frame number where a dataset has no times).
+  Rigid3d T_world_camera;  // Camera to world: p_world = T_world_camera * p_camera.
 };
 
 using Trajectory = std::vector<StampedPose>;

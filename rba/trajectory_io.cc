@@ -34,7 +34,6 @@ void SetError(std::string* error, const std::string& message) {
 
 std::string At(const std::string& path, int line) { return path + ":" + std::to_string(line); }
 
-
 // The fields of a line before any '#', split at blanks (and commas when `commas`).
 std::vector<std::string> SplitFields(const std::string& line, bool commas) {
   std::vector<std::string> fields;
@@ -74,9 +73,6 @@ std::vector<std::string> SplitCsv(const std::string& line) {
   }
   return fields;
 }
-
-
-
 
 // Parses fields[begin, begin + count) as finite numbers; on failure sets *error at `where`.
 bool ParseNumbers(const std::vector<std::string>& fields, size_t begin, size_t count,

@@ -73,8 +73,8 @@ Partition ComputePartition(const Map& map, KeyframeId newest, const PartitionOpt
   while (partition.local_keyframes.size() < min_local && head != map.root()) {
     const KeyframeId parent = map.keyframe(head).parent;
     if (partition.local_keyframes.size() >= 2 &&
-        partition.local_keyframes.size() + SubtreeSize(map, parent) -
-                SubtreeSize(map, head) > max_local) {
+        partition.local_keyframes.size() + SubtreeSize(map, parent) - SubtreeSize(map, head) >
+            max_local) {
       break;  // The parent's subtree is too large: stay below it, under |K_L|min.
     }
     in_local[parent] = 1;

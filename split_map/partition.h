@@ -10,8 +10,8 @@
 //  - K_L starts as the newest keyframe n and its descendants (normally none); then, while
 //    |K_L| < min_local_keyframes and the head is not the root, the head's parent and that
 //    parent's other children and all their descendants are prepended (unless, with
-//    max_local_keyframes, that would take |K_L| past it once it holds two keyframes). The head is the partition
-//    keyframe p. K_L is therefore exactly the subtree rooted at p.
+//    max_local_keyframes, that would take |K_L| past it once it holds two keyframes). The head is
+//    the partition keyframe p. K_L is therefore exactly the subtree rooted at p.
 //  - K_B = every keyframe not in K_L, plus p: the tree with p's descendants cut off. It contains
 //    the root and is closed under parents, K_L and K_B share only p, and together they hold every
 //    keyframe. If p is the root, K_B = {root}.

@@ -86,8 +86,7 @@ ScismMapper::~ScismMapper() {
   bulk_thread_.join();
 }
 
-double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map,
-                                int* num_keyframes) {
+double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map, int* num_keyframes) {
   const auto start = std::chrono::steady_clock::now();
   AdjustmentSummary summary;
   std::string error;

@@ -62,9 +62,9 @@ struct ScismStats {
   int bulk_adjustments = 0;
   // Keyframes in limbo after each partition move (case 2), summed over the moves.
   int limbo_count = 0;
-  int case_counts[5] = {0, 0, 0, 0, 0};  // Index: the case of OnLocalFinished (1..4).
-  std::vector<double> local_ms;          // Wall time of each Adjust, milliseconds.
-  std::vector<int> local_map_keyframes;  // Keyframes in the map when each local one started.
+  int case_counts[5] = {0, 0, 0, 0, 0};      // Index: the case of OnLocalFinished (1..4).
+  std::vector<double> local_ms;              // Wall time of each Adjust, milliseconds.
+  std::vector<int> local_map_keyframes;      // Keyframes in the map when each local one started.
   std::vector<int> local_problem_keyframes;  // Keyframes each local one optimised.
   std::vector<double> bulk_ms;
   size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
@@ -78,8 +78,7 @@ class ScismMapper {
   // returns null with the reason instead.
   ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptions& options);
   static std::unique_ptr<ScismMapper> Create(Map* map, std::mutex* map_mutex,
-                                             const ScismMapperOptions& options,
-                                             std::string* error);
+                                             const ScismMapperOptions& options, std::string* error);
   ~ScismMapper();  // Stops the threads (a running Adjust completes first).
 
   ScismMapper(const ScismMapper&) = delete;

@@ -46,8 +46,7 @@ std::vector<KeyframeId> AllKeyframes(const Map& map) {
 // parameter (seen from a keyframe of K_B other than p, or of an X_B landmark) join the bulk
 // problem, with the other parameters they involve held: the keyframes of K_L below p and the
 // landmarks outside X_B. (p itself is free: its twist enters a chain that climbs above it.)
-void RetainCrossingInBulk(const Map& map, const Partition& partition,
-                          ProblemSelection* selection) {
+void RetainCrossingInBulk(const Map& map, const Partition& partition, ProblemSelection* selection) {
   const KeyframeId p = partition.partition_keyframe;
   const std::vector<char> in_bulk = Flags(map.num_keyframes(), partition.bulk_keyframes);
   const std::vector<char> bulk_landmark = Flags(map.num_landmarks(), partition.bulk_landmarks);
@@ -203,8 +202,7 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
         bulk_.selection.constant_keyframes.push_back(k);
       }
     }
-    std::sort(bulk_.selection.constant_keyframes.begin(),
-              bulk_.selection.constant_keyframes.end());
+    std::sort(bulk_.selection.constant_keyframes.begin(), bulk_.selection.constant_keyframes.end());
     bulk_.keyframes = partition_.bulk_keyframes;
     bulk_.landmarks = partition_.bulk_landmarks;
     bulk_.partition_keyframe = p;

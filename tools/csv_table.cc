@@ -46,7 +46,8 @@ bool ReadCsvTable(const std::string& path, CsvTable* table, std::string* error) 
   for (const std::string& name : table->names) {
     if (name.empty() || !seen.insert(name).second) {
       *error = path + ":" + std::to_string(header + 1) + ": " +
-               (name.empty() ? std::string("empty column name") : "duplicate column " + QuoteToken(name));
+               (name.empty() ? std::string("empty column name")
+                             : "duplicate column " + QuoteToken(name));
       return false;
     }
   }

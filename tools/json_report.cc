@@ -75,11 +75,15 @@ void JsonReport::Set(const std::string& key, const std::vector<double>& values) 
   SetRaw(key, array + "]");
 }
 
-void JsonReport::Set(const std::string& key, long long value) { SetRaw(key, std::to_string(value)); }
+void JsonReport::Set(const std::string& key, long long value) {
+  SetRaw(key, std::to_string(value));
+}
 
 void JsonReport::Set(const std::string& key, bool value) { SetRaw(key, value ? "true" : "false"); }
 
-void JsonReport::Set(const std::string& key, const std::string& value) { SetRaw(key, Quote(value)); }
+void JsonReport::Set(const std::string& key, const std::string& value) {
+  SetRaw(key, Quote(value));
+}
 
 std::string JsonReport::ToString() const {
   std::ostringstream out;

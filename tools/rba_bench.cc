@@ -58,7 +58,6 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-
 // One frame's current estimate of every keyframe, landmark and camera of the input, in the
 // root keyframe's frame, so that it can be re-expressed in any tree.
 struct FrameState {

@@ -128,9 +128,8 @@ int Run() {
   }
 
   std::vector<ScaleWindow> profile;
-  if (FLAGS_scale_window > 0 &&
-      !ComputeScaleProfile(estimate, groundtruth, ate.matches, FLAGS_scale_window, &profile,
-                           &error)) {
+  if (FLAGS_scale_window > 0 && !ComputeScaleProfile(estimate, groundtruth, ate.matches,
+                                                     FLAGS_scale_window, &profile, &error)) {
     return Fail(error);
   }
 
@@ -156,9 +155,10 @@ int Run() {
   }
 
   if (!profile.empty()) {
-    std::printf("scale windows of %d poses (scale: ground truth / estimate, Sim(3) per window; "
-                "spacing: estimate / ground truth path length, x the global scale):\n",
-                FLAGS_scale_window);
+    std::printf(
+        "scale windows of %d poses (scale: ground truth / estimate, Sim(3) per window; "
+        "spacing: estimate / ground truth path length, x the global scale):\n",
+        FLAGS_scale_window);
     std::printf("  first_time  poses  scale  scale/first  spacing\n");
     for (const ScaleWindow& w : profile) {
       std::printf("  %10.3f  %5zu  %.4f  %.4f  %.4f\n", w.groundtruth_time, w.count, w.scale,

@@ -21,9 +21,9 @@
 #include <cstring>
 #include <iostream>
 #include <map>
-#include <set>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -252,7 +252,8 @@ int Run() {
     return Fail("--max_dt must be finite and >= 0, got " + std::to_string(FLAGS_max_dt));
   }
   if (FLAGS_forget_pose_frames < 0) {
-    return Fail("--forget_pose_frames must be >= 0, got " + std::to_string(FLAGS_forget_pose_frames));
+    return Fail("--forget_pose_frames must be >= 0, got " +
+                std::to_string(FLAGS_forget_pose_frames));
   }
   if (FLAGS_checkpoint_every < 0) {
     return Fail("--checkpoint_every must be >= 0, got " + std::to_string(FLAGS_checkpoint_every));
@@ -290,7 +291,7 @@ int Run() {
       "descriptor_matches,descriptor_inliers\n";
   int frames_relocalised = 0;
   int tracked = 0, skipped = 0, lost = 0;
-  size_t frames_processed = 0;  // Read or skipped, before an interrupt.
+  size_t frames_processed = 0;                        // Read or skipped, before an interrupt.
   int frames_after_init = 0, tracked_after_init = 0;  // Frames after the initialising one.
   std::string last_message;
   cv::Mat image;
@@ -325,10 +326,10 @@ int Run() {
     if (r.relocalised) ++frames_relocalised;
     if (forgotten) {
       char row[200];
-      std::snprintf(row, sizeof(row), "%zu,%.9f,%d,%d,%d,%d,%.3f,%d,%d\n", i,
-                    dataset->timestamp(i), r.relocalised ? 1 : 0,
-                    r.relocalised_by_descriptors ? 1 : 0, r.found, r.attempted,
-                    r.relocalisation_ms, r.relocalisation_matches, r.relocalisation_inliers);
+      std::snprintf(row, sizeof(row), "%zu,%.9f,%d,%d,%d,%d,%.3f,%d,%d\n", i, dataset->timestamp(i),
+                    r.relocalised ? 1 : 0, r.relocalised_by_descriptors ? 1 : 0, r.found,
+                    r.attempted, r.relocalisation_ms, r.relocalisation_matches,
+                    r.relocalisation_inliers);
       relocalisations += row;
     }
     if (slam.initialised()) {

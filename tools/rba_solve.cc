@@ -15,9 +15,9 @@
 
 #include "rba/bal_io.h"
 #include "rba/bundle_adjuster.h"
+#include "rba/colmap_io.h"
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
-#include "rba/colmap_io.h"
 #include "tools/input_flags.h"
 #include "tools/json_report.h"
 #include "tools/output_set.h"
@@ -40,7 +40,6 @@ int Fail(const std::string& message) {
   std::cerr << "rba_solve: " << message << "\n";
   return 1;
 }
-
 
 int Run() {
   std::string error;
@@ -150,9 +149,9 @@ int Run() {
     }
     const SyntheticSceneOptions synthetic_options;
     const std::vector<ColmapCameraSize> sizes(
-        map.num_cameras(), is_bal ? ColmapCameraSize{}
-                                  : ColmapCameraSize{synthetic_options.image_width,
-                                                     synthetic_options.image_height});
+        map.num_cameras(),
+        is_bal ? ColmapCameraSize{}
+               : ColmapCameraSize{synthetic_options.image_width, synthetic_options.image_height});
     ColmapModelText model;
     if (!MapToColmapText(map, images, sizes, {}, &model, &error)) return Fail(error);
     const std::string* texts[] = {&model.cameras, &model.images, &model.points3D};

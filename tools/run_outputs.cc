@@ -31,9 +31,8 @@ std::string MapToPly(const Map& map) {
 }
 
 std::vector<std::string> RunOutputNames() {
-  return {"trajectory.txt",    "keyframes.txt",    "map.ply",
-          "colmap/cameras.txt", "colmap/images.txt", "colmap/points3D.txt",
-          "map.rbamap",        "map_bal.txt"};
+  return {"trajectory.txt",    "keyframes.txt",       "map.ply",    "colmap/cameras.txt",
+          "colmap/images.txt", "colmap/points3D.txt", "map.rbamap", "map_bal.txt"};
 }
 
 bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error) {

@@ -3,9 +3,9 @@
 #ifndef TOOLS_SOLVER_FLAGS_H_
 #define TOOLS_SOLVER_FLAGS_H_
 
-#include <string>
-
 #include <gflags/gflags.h>
+
+#include <string>
 
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"

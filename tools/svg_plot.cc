@@ -197,21 +197,20 @@ std::string SvgPlot::ToSvg() const {
   const double plot_width = std::max(10.0, width_ - margin_left - kMarginRight);
   const double plot_height = std::max(10, panel_height_ - kPanelTop - kPanelBottom);
   for (size_t p = 0; p < panels_.size(); ++p) {
-    Frame frame{
-        margin_left,
-        static_cast<double>(kTitleHeight + static_cast<int>(p) * panel_height_ + kPanelTop),
-        plot_width,
-        plot_height,
-        x_ticks.front(),
-        x_ticks.back(),
-        y_ticks[p].front(),
-        y_ticks[p].back()};
+    Frame frame{margin_left,
+                static_cast<double>(kTitleHeight + static_cast<int>(p) * panel_height_ + kPanelTop),
+                plot_width,
+                plot_height,
+                x_ticks.front(),
+                x_ticks.back(),
+                y_ticks[p].front(),
+                y_ticks[p].back()};
     std::vector<double> panel_x_ticks = x_ticks;
     if (equal_aspect_) {
       // The same units per pixel on both axes: the tighter axis is widened about its centre,
       // and the ticks are those of the widened ranges that fall inside them.
-      const double per_pixel = std::max((frame.x1 - frame.x0) / frame.width,
-                                        (frame.y1 - frame.y0) / frame.height);
+      const double per_pixel =
+          std::max((frame.x1 - frame.x0) / frame.width, (frame.y1 - frame.y0) / frame.height);
       const double cx = 0.5 * (frame.x0 + frame.x1), cy = 0.5 * (frame.y0 + frame.y1);
       frame.x0 = cx - 0.5 * per_pixel * frame.width;
       frame.x1 = cx + 0.5 * per_pixel * frame.width;
@@ -299,17 +298,23 @@ std::string SeriesColor(size_t index) {
   const double c = (1.0 - std::abs(2.0 * l - 1.0)) * s;
   const double x = c * (1.0 - std::abs(std::fmod(h, 2.0) - 1.0));
   double r = 0, g = 0, b = 0;
-  if (h < 1) r = c, g = x;
-  else if (h < 2) r = x, g = c;
-  else if (h < 3) g = c, b = x;
-  else if (h < 4) g = x, b = c;
-  else if (h < 5) r = x, b = c;
-  else r = c, b = x;
+  if (h < 1)
+    r = c, g = x;
+  else if (h < 2)
+    r = x, g = c;
+  else if (h < 3)
+    g = c, b = x;
+  else if (h < 4)
+    g = x, b = c;
+  else if (h < 5)
+    r = x, b = c;
+  else
+    r = c, b = x;
   const double m = l - c / 2.0;
   char buffer[8];
-  std::snprintf(buffer, sizeof(buffer), "#%02x%02x%02x", static_cast<int>(std::lround(255 * (r + m))),
-                static_cast<int>(std::lround(255 * (g + m))),
-                static_cast<int>(std::lround(255 * (b + m))));
+  std::snprintf(
+      buffer, sizeof(buffer), "#%02x%02x%02x", static_cast<int>(std::lround(255 * (r + m))),
+      static_cast<int>(std::lround(255 * (g + m))), static_cast<int>(std::lround(255 * (b + m))));
   return buffer;
 }
 

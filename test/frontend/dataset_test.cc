@@ -319,7 +319,8 @@ TEST_F(DatasetFilesTest, BadCalibrationNamesFileAndKey) {
   folded.replace(folded.find("k1: -0.1\nk2: 0.01"), 17, "k1: -0.5\nk2: 0.0");
   WriteText("seq/calibration.yaml", folded);
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
-  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) folds the image", 0), 0u) << error;
+  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) folds the image", 0), 0u)
+      << error;
 
   WriteText("seq/calibration.yaml", Calibration("100", 640, 480));
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));

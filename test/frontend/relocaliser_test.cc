@@ -5,9 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
-#include <vector>
-
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "frontend/slam_options.h"
 #include "frontend/synthetic_renderer.h"

@@ -103,7 +103,8 @@ TEST(SlamSystemTest, CreateReturnsAnErrorForBadOptionsOrCamera) {
   Map map;
   EXPECT_EQ(CreateAdjuster<PtamMapAdjuster>(&map, nullptr, ptam, &error), nullptr);
   EXPECT_FALSE(error.empty());
-  const std::unique_ptr<SlamSystem> slam = SlamSystem::Create(camera, SlamOptions(), nullptr, &error);
+  const std::unique_ptr<SlamSystem> slam =
+      SlamSystem::Create(camera, SlamOptions(), nullptr, &error);
   ASSERT_NE(slam, nullptr) << error;
   EXPECT_FALSE(slam->initialised());
 }

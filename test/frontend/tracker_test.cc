@@ -2,13 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "frontend/geometry.h"
 #include "frontend/synthetic_renderer.h"

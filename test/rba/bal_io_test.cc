@@ -482,8 +482,7 @@ TEST_F(BalIoTest, BrokenSmallFiles) {
     BalScene scene;
     std::string error;
     EXPECT_FALSE(ReadBal(WriteText("long.txt", text), &scene, &error));
-    EXPECT_NE(error.find("more than the counts of its header (line 1) can take"),
-              std::string::npos)
+    EXPECT_NE(error.find("more than the counts of its header (line 1) can take"), std::string::npos)
         << error;
   }
   // A device that never ends: the header is looked for in its first 4 KiB only.

@@ -1,9 +1,9 @@
 #include "rba/bundle_adjuster.h"
 
-#include <random>
-
 #include <glog/logging.h>
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
@@ -46,7 +46,8 @@ Map TwoKeyframeScene() {
     const Eigen::Vector3d p0(1.5 * u(rng), 1.0 * u(rng), 4.0 + u(rng));
     const KeyframeId ref = i % 2;
     const Eigen::Vector3d p_ref = ref == 0 ? p0 : Eigen::Vector3d(T_0_1.Inverse() * p0);
-    const LandmarkId id = map.AddLandmark(ref, p_ref + 0.05 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    const LandmarkId id =
+        map.AddLandmark(ref, p_ref + 0.05 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
     Eigen::Vector2d uv;
     CHECK(camera.Project(p0, &uv)) << i;
     map.AddMeasurement(id, 0, uv + Eigen::Vector2d(noise(rng), noise(rng)));
@@ -294,9 +295,10 @@ TEST(BundleAdjusterTest, AnalyticAndAutomaticJacobiansSolveAlike) {
   EXPECT_EQ(as.iterations, bs.iterations);
   EXPECT_NEAR(as.final_cost, bs.final_cost, 1e-8 * as.final_cost);
   for (KeyframeId k = 1; k < analytic.num_keyframes(); ++k) {
-    EXPECT_LT((analytic.keyframe(k).twist_parent_keyframe -
-               automatic.keyframe(k).twist_parent_keyframe).norm(),
-              1e-7);
+    EXPECT_LT(
+        (analytic.keyframe(k).twist_parent_keyframe - automatic.keyframe(k).twist_parent_keyframe)
+            .norm(),
+        1e-7);
   }
 }
 

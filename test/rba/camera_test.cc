@@ -1,10 +1,10 @@
 #include "rba/camera.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 namespace rba {
 namespace {
@@ -42,20 +42,20 @@ TEST(CameraTest, CheckRefusesParametersThatDoNotFitTheModel) {
 TEST(CameraTest, DistortionOverTheImageIsCheckedForFoldsAndStretch) {
   std::string error;
   // Real calibrations pass: the desk's strong barrel distortion and EuRoC's cam0.
-  EXPECT_TRUE(Camera::PinholeRadTan(420.506712, 420.610940, 355.208298, 250.336787, -0.296681,
-                                    0.080857)
-                  .CheckDistortionOverImage(752, 480, &error))
+  EXPECT_TRUE(
+      Camera::PinholeRadTan(420.506712, 420.610940, 355.208298, 250.336787, -0.296681, 0.080857)
+          .CheckDistortionOverImage(752, 480, &error))
       << error;
-  EXPECT_TRUE(Camera::PinholeRadTan(458.654, 457.296, 367.215, 248.375, -0.28340811,
-                                    0.07395907, 0.00019359, 1.76187114e-05)
+  EXPECT_TRUE(Camera::PinholeRadTan(458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907,
+                                    0.00019359, 1.76187114e-05)
                   .CheckDistortionOverImage(752, 480, &error))
       << error;
   EXPECT_TRUE(Camera::PinholeRadTan(718.856, 718.856, 607.1928, 185.2157)
                   .CheckDistortionOverImage(1241, 376, &error))
       << error;
   // k1 = 1e6: the image is a fraction of a degree, stretched about 190 times at its corners.
-  EXPECT_FALSE(Camera::PinholeRadTan(420, 420, 355, 250, 1e6).CheckDistortionOverImage(752, 480,
-                                                                                       &error));
+  EXPECT_FALSE(
+      Camera::PinholeRadTan(420, 420, 355, 250, 1e6).CheckDistortionOverImage(752, 480, &error));
   EXPECT_NE(error.find("stretches the image"), std::string::npos) << error;
   // A barrel distortion that turns back before the image's corners: they have no ray.
   EXPECT_FALSE(
@@ -68,7 +68,8 @@ TEST(CameraTest, ProjectionJacobiansMatchCentralDifferences) {
   const Camera bal = Camera::Bal(500, -0.05, 0.003);
   const Eigen::Vector3d p_front(0.3, -0.2, 2.5);
   for (const Camera* camera : {&pinhole, &bal}) {
-    const Eigen::Vector3d p = camera->model == CameraModel::kBal ? Eigen::Vector3d(-p_front) : p_front;
+    const Eigen::Vector3d p =
+        camera->model == CameraModel::kBal ? Eigen::Vector3d(-p_front) : p_front;
     const int n = static_cast<int>(camera->params.size());
     double uv[2], J_p[6], J_k[16];
     if (camera->model == CameraModel::kBal) {

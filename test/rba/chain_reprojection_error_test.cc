@@ -1,9 +1,9 @@
 #include "rba/chain_reprojection_error.h"
 
+#include <gtest/gtest.h>
+
 #include <memory>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "rba/camera.h"
 
@@ -90,8 +90,7 @@ std::unique_ptr<ceres::CostFunction> Automatic(const ChainCase& c) {
 }
 
 // Jacobians of `cost` by central differences of its own residuals.
-std::vector<Eigen::MatrixXd> NumericJacobians(const ceres::CostFunction& cost,
-                                              const ChainCase& c) {
+std::vector<Eigen::MatrixXd> NumericJacobians(const ceres::CostFunction& cost, const ChainCase& c) {
   std::vector<std::vector<double>> values;
   values.resize(c.Blocks().size());
   const std::vector<int> sizes = c.Sizes();
@@ -119,8 +118,8 @@ std::vector<Eigen::MatrixXd> NumericJacobians(const ceres::CostFunction& cost,
   return out;
 }
 
-std::vector<Eigen::MatrixXd> EvaluateJacobians(const ceres::CostFunction& cost,
-                                               const ChainCase& c, Eigen::Vector2d* residual) {
+std::vector<Eigen::MatrixXd> EvaluateJacobians(const ceres::CostFunction& cost, const ChainCase& c,
+                                               Eigen::Vector2d* residual) {
   const std::vector<int> sizes = c.Sizes();
   std::vector<std::vector<double>> storage;
   std::vector<double*> jacobians;
@@ -131,8 +130,9 @@ std::vector<Eigen::MatrixXd> EvaluateJacobians(const ceres::CostFunction& cost,
   EXPECT_TRUE(cost.Evaluate(c.Blocks().data(), residual->data(), jacobians.data()));
   std::vector<Eigen::MatrixXd> out;
   for (size_t b = 0; b < sizes.size(); ++b) {
-    out.push_back(Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-        storage[b].data(), 2, sizes[b]));
+    out.push_back(
+        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            storage[b].data(), 2, sizes[b]));
   }
   return out;
 }
@@ -170,7 +170,9 @@ TYPED_TEST(ChainReprojectionErrorTest, JacobiansMatchNumericalDifferentiation) {
                                     (optimise_intrinsics ? " optimised intrinsics" : "");
           EXPECT_LT((J_automatic[b] - J_numeric[b]).norm(), 1e-6 * scale) << "automatic, " << where;
           EXPECT_LT((J_analytic[b] - J_numeric[b]).norm(), 1e-6 * scale)
-              << "analytic, " << where << "\n" << J_analytic[b] << "\nvs\n" << J_numeric[b];
+              << "analytic, " << where << "\n"
+              << J_analytic[b] << "\nvs\n"
+              << J_numeric[b];
           EXPECT_LT((J_analytic[b] - J_automatic[b]).norm(), 1e-9 * scale)
               << "analytic vs automatic, " << where;
         }
@@ -201,7 +203,8 @@ TYPED_TEST(ChainReprojectionErrorTest, PoseCacheGivesTheSameResidualAndJacobians
     auto cached = Analytic<Model>(c);
     PoseCache cache(c.keyframe_blocks.size());
     std::vector<const PoseCache::Entry*> links;
-    for (int m = 0; m < c.layout.num_links(); ++m) links.push_back(cache.Add(c.keyframe_blocks[m].data()));
+    for (int m = 0; m < c.layout.num_links(); ++m)
+      links.push_back(cache.Add(c.keyframe_blocks[m].data()));
     static_cast<ChainReprojectionCost<Model>*>(cached.get())->UsePoseCache(links);
     cache.PrepareForEvaluation(/*evaluate_jacobians=*/true, /*new_evaluation_point=*/true);
     Eigen::Vector2d r_plain, r_cached;
@@ -259,8 +262,7 @@ TYPED_TEST(ChainReprojectionErrorTest, PointBehindTheCameraFailsWhenAsked) {
     behind.layout.reject_behind_camera = reject;
     for (const auto& cost : {Analytic<Model>(behind), Automatic<Model>(behind)}) {
       EXPECT_EQ(cost->Evaluate(behind.Blocks().data(), residual.data(), nullptr), !reject);
-      EXPECT_EQ(cost->Evaluate(behind.Blocks().data(), residual.data(), jacobians.data()),
-                !reject);
+      EXPECT_EQ(cost->Evaluate(behind.Blocks().data(), residual.data(), jacobians.data()), !reject);
     }
   }
 }

@@ -2,17 +2,16 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
-#include <utility>
 #include <map>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "rba/bal_io.h"
 #include "rba/synthetic_scene.h"
@@ -209,8 +208,7 @@ TEST(ColmapIoTest, MissingSizesOrNamesAreRefused) {
   ColmapModelText text;
   EXPECT_FALSE(MapToColmapText(scene.map, {{"a"}, {"b"}}, {{640, 480}}, {}, &text, &error));
   EXPECT_EQ(error, "COLMAP export: 2 image names for 3 keyframes");
-  EXPECT_FALSE(
-      MapToColmapText(scene.map, {{"a"}, {"b"}, {"c"}}, {{0, 0}}, {}, &text, &error));
+  EXPECT_FALSE(MapToColmapText(scene.map, {{"a"}, {"b"}, {"c"}}, {{0, 0}}, {}, &text, &error));
   EXPECT_EQ(error, "COLMAP export: camera 0 has no image size");
   EXPECT_FALSE(
       MapToColmapText(scene.map, {{"a"}, {"b c"}, {"d"}}, {{640, 480}}, {}, &text, &error));
@@ -239,9 +237,10 @@ TEST(ColmapIoTest, ColmapReadsTheModel) {
   char pattern[] = "/tmp/rba_colmap_test.XXXXXX";
   ASSERT_NE(mkdtemp(pattern), nullptr);
   const std::string dir = pattern;
-  for (const auto& [name, contents] : {std::pair<std::string, const std::string&>{"cameras.txt", text.cameras},
-                                        {"images.txt", text.images},
-                                        {"points3D.txt", text.points3D}}) {
+  for (const auto& [name, contents] :
+       {std::pair<std::string, const std::string&>{"cameras.txt", text.cameras},
+        {"images.txt", text.images},
+        {"points3D.txt", text.points3D}}) {
     std::ofstream(dir + "/" + name) << contents;
   }
   const std::string binary = dir + "/binary";
@@ -250,12 +249,13 @@ TEST(ColmapIoTest, ColmapReadsTheModel) {
                          "/converter.log 2>&1")
                             .c_str()),
             0);
-  ASSERT_EQ(std::system(("colmap model_analyzer --path " + binary + " > " + dir +
-                         "/analyzer.log 2>&1")
-                            .c_str()),
-            0);
+  ASSERT_EQ(
+      std::system(
+          ("colmap model_analyzer --path " + binary + " > " + dir + "/analyzer.log 2>&1").c_str()),
+      0);
   std::ifstream log(dir + "/analyzer.log");
-  const std::string analysis((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  const std::string analysis((std::istreambuf_iterator<char>(log)),
+                             std::istreambuf_iterator<char>());
   EXPECT_NE(analysis.find("Cameras: 1"), std::string::npos) << analysis;
   EXPECT_NE(analysis.find("Images: 6"), std::string::npos) << analysis;
   EXPECT_NE(analysis.find("Points: " + std::to_string(text.num_points)), std::string::npos)

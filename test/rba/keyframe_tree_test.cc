@@ -1,8 +1,8 @@
 #include "rba/keyframe_tree.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "rba/map.h"
 
@@ -94,8 +94,9 @@ TEST(KeyframeTreeTest, GlobalToRelativeAndBackReproducesPosesTo1e9) {
     const Rigid3d b = back.T_root_keyframe(k);
     EXPECT_LT((a.R - g.R).norm() + (a.t - g.t).norm(), 1e-9) << k;
     EXPECT_LT((a.R - b.R).norm() + (a.t - b.t).norm(), 1e-9) << k;
-    EXPECT_LT((map.keyframe(k).twist_parent_keyframe - back.keyframe(k).twist_parent_keyframe).norm(),
-              1e-9)
+    EXPECT_LT(
+        (map.keyframe(k).twist_parent_keyframe - back.keyframe(k).twist_parent_keyframe).norm(),
+        1e-9)
         << k;
   }
   for (LandmarkId i = 0; i < 200; ++i) {

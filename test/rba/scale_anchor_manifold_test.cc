@@ -1,7 +1,8 @@
 #include "rba/scale_anchor_manifold.h"
 
-#include <Eigen/Core>
 #include <gtest/gtest.h>
+
+#include <Eigen/Core>
 
 namespace rba {
 namespace {

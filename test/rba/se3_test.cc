@@ -1,10 +1,10 @@
 #include "rba/se3.h"
 
-#include <cmath>
-#include <random>
-
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
 
 namespace rba {
 namespace {

@@ -202,10 +202,10 @@ TEST(ScismMapperTest, SequentialExploreStaysNearTheTruth) {
   const double optimum = Cost(CompleteAdjustment(untouched.map(), all), all);
   const double error = MaxPositionError(map, scene.truth());
   const double full_error = MaxPositionError(full, scene.truth());
-  LOG(INFO) << "explore: held cost " << cost << " complete " << complete_cost
-            << "; all inliers " << Cost(map, all) << " complete from SCISM " << Cost(full, all)
-            << " from the start " << optimum << "; max position error " << error
-            << " m (complete " << full_error << "); excluded " << excluded.size();
+  LOG(INFO) << "explore: held cost " << cost << " complete " << complete_cost << "; all inliers "
+            << Cost(map, all) << " complete from SCISM " << Cost(full, all) << " from the start "
+            << optimum << "; max position error " << error << " m (complete " << full_error
+            << "); excluded " << excluded.size();
   // Measured (seed 7): held cost 6013 against 5982 for its complete adjustment; a complete
   // adjustment from the SCISM map reaches the optimum (6828.5 against 6828.2 from the start);
   // max position error 0.12 m against 0.038 m for the complete adjustment.
@@ -349,11 +349,10 @@ TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
   const double error = MaxPositionError(map, scene.truth());
   LOG(INFO) << "threaded: cost " << cost << " complete " << complete_cost << " ratio "
             << cost / complete_cost << "; while running, every 10 keyframes, cost over every "
-            << "inlier / complete:" << Text(CostRatios(live))
-            << "; max position error " << error << " m; locals "
-            << stats.local_adjustments << " bulks " << stats.bulk_adjustments << " cases "
-            << stats.case_counts[1] << "/" << stats.case_counts[2] << "/" << stats.case_counts[3]
-            << "/" << stats.case_counts[4];
+            << "inlier / complete:" << Text(CostRatios(live)) << "; max position error " << error
+            << " m; locals " << stats.local_adjustments << " bulks " << stats.bulk_adjustments
+            << " cases " << stats.case_counts[1] << "/" << stats.case_counts[2] << "/"
+            << stats.case_counts[3] << "/" << stats.case_counts[4];
   EXPECT_LE(cost, 1.10 * complete_cost);
   EXPECT_LT(error, 0.1);
   EXPECT_GT(stats.local_adjustments, 0);
@@ -395,8 +394,7 @@ TEST(ScismMapperTest, ThreadedWithBothRetentionsLosesNothing) {
   LOG(INFO) << "threaded, both retained: cost over every inlier " << Cost(scene.map(), all)
             << " complete " << Cost(CompleteAdjustment(scene.map(), all), all)
             << "; while running, every 10 keyframes, cost / complete:" << Text(CostRatios(live))
-            << "; locals "
-            << stats.local_adjustments << " bulks " << stats.bulk_adjustments
+            << "; locals " << stats.local_adjustments << " bulks " << stats.bulk_adjustments
             << "; excluded at the end " << excluded.size();
   EXPECT_GT(stats.local_adjustments, 0);
   EXPECT_GT(stats.bulk_adjustments, 0);

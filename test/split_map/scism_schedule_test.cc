@@ -166,8 +166,7 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
     }
     Ids bulk_held;
     for (KeyframeId k : bulk.keyframes) {
-      if (k != map.root() &&
-          bulk_per_keyframe[k] < schedule.options().min_keyframe_measurements) {
+      if (k != map.root() && bulk_per_keyframe[k] < schedule.options().min_keyframe_measurements) {
         bulk_held.push_back(k);
       }
     }
@@ -555,8 +554,8 @@ void ExpectApartAndNothingLost(const ScismSchedule& schedule, const Map& map) {
   if (schedule.bulk_running()) {
     for (size_t m : schedule.bulk_request().selection.measurements) requested[m] = 1;
   }
-  for (const Indices* list : {&schedule.limbo_measurements(), &schedule.excluded(),
-                              &schedule.pending_measurements()}) {
+  for (const Indices* list :
+       {&schedule.limbo_measurements(), &schedule.excluded(), &schedule.pending_measurements()}) {
     for (size_t m : *list) ++count[m];
   }
   for (size_t m = 0; m < map.num_measurements(); ++m) {
@@ -611,16 +610,14 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
       Indices expected = partition.bulk_measurements;
       for (size_t m : partition.crossing_measurements) {
         const Measurement& z = map.measurements()[m];
-        const bool bulk_landmark = std::binary_search(
-            partition.bulk_landmarks.begin(), partition.bulk_landmarks.end(), z.landmark);
-        if ((Contains(partition.bulk_keyframes, z.keyframe) && z.keyframe != p) ||
-            bulk_landmark) {
+        const bool bulk_landmark = std::binary_search(partition.bulk_landmarks.begin(),
+                                                      partition.bulk_landmarks.end(), z.landmark);
+        if ((Contains(partition.bulk_keyframes, z.keyframe) && z.keyframe != p) || bulk_landmark) {
           expected.push_back(m);
           ++retained_in_bulk;
           if (!bulk_landmark) {
             EXPECT_TRUE(std::binary_search(request.selection.constant_landmarks.begin(),
-                                           request.selection.constant_landmarks.end(),
-                                           z.landmark));
+                                           request.selection.constant_landmarks.end(), z.landmark));
           }
         }
       }

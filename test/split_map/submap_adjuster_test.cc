@@ -262,8 +262,8 @@ TEST(SubmapAdjusterTest, SetWorldValuesMovesTheNewestWithTheirParents) {
   const Map before = map;
   std::map<KeyframeId, Rigid3d> poses;
   for (KeyframeId k = 1; k < follow; ++k) {
-    poses[k] = {ExpSO3(Eigen::Vector3d(0.0, 0.01 * k, 0.0)), before.T_root_keyframe(k).t +
-                                                                 Eigen::Vector3d(0.1, 0.0, 0.0)};
+    poses[k] = {ExpSO3(Eigen::Vector3d(0.0, 0.01 * k, 0.0)),
+                before.T_root_keyframe(k).t + Eigen::Vector3d(0.1, 0.0, 0.0)};
   }
   SetWorldValues(poses, {}, &map, follow, first_new);
   int followers_moved = 0;

@@ -21,7 +21,7 @@ namespace test {
 class RevealedScene {
  public:
   RevealedScene(SyntheticTrajectory trajectory, uint64_t seed, int num_keyframes,
-               double interval_s = 1.0)
+                double interval_s = 1.0)
       : interval_s_(interval_s) {
     SyntheticSceneOptions options;
     options.trajectory = trajectory;

@@ -20,8 +20,8 @@ class CsvTableTest : public test::TempDirTest {
 TEST_F(CsvTableTest, ReadsColumnsByName) {
   CsvTable table;
   std::string error;
-  ASSERT_TRUE(ReadCsvTable(Write("a.csv", "keyframes, local_ms,gap\n2,1.5,\n3,2.5,nan\n\n4,1e3,7\n"),
-                           &table, &error))
+  ASSERT_TRUE(ReadCsvTable(
+      Write("a.csv", "keyframes, local_ms,gap\n2,1.5,\n3,2.5,nan\n\n4,1e3,7\n"), &table, &error))
       << error;
   ASSERT_EQ(table.rows(), 3u);
   EXPECT_EQ(table.Find("local_ms"), 1);

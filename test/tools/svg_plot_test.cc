@@ -6,8 +6,8 @@
 #include <limits>
 #include <set>
 #include <sstream>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rba {

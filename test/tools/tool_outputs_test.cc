@@ -80,10 +80,9 @@ TEST_F(ToolOutputsTest, SolveWritesEveryOutputAndACompleteReport) {
                                   " --iterations_csv=" + TempPath("out/iterations.csv") +
                                   " --colmap=" + TempPath("out/colmap"));
   ASSERT_EQ(result.exit_status, 0) << result.output;
-  EXPECT_EQ(Files("out"),
-            (std::vector<std::string>{"colmap/cameras.txt", "colmap/images.txt",
-                                      "colmap/points3D.txt", "iterations.csv", "report.json",
-                                      "solved.txt"}));
+  EXPECT_EQ(Files("out"), (std::vector<std::string>{"colmap/cameras.txt", "colmap/images.txt",
+                                                    "colmap/points3D.txt", "iterations.csv",
+                                                    "report.json", "solved.txt"}));
   EXPECT_NE(ReadFile(TempPath("out/colmap/cameras.txt")).find("\n1 RADIAL "), std::string::npos);
   const std::string report = ReadFile(TempPath("out/report.json"));
   EXPECT_NE(report.find("\"complete\": true\n}"), std::string::npos) << report;
