@@ -13,8 +13,10 @@ cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS
   -DRBA_SANITIZER=address -DRBA_BUILD_BENCHMARKS=OFF -DRBA_WERROR="$werror" \
   > "$build/configure.log" || { cat "$build/configure.log"; exit 1; }
 cmake --build "$build" -j "$(nproc)"
-# Leaks are reported too; halt on the first error of any kind.
-export ASAN_OPTIONS="halt_on_error=1 detect_leaks=1 abort_on_error=0 exitcode=66"
+# Leaks are reported too; halt on the first error of any kind. The signal tests run the tool
+# under stdbuf, whose LD_PRELOAD library then comes before ASan's runtime: harmless, but ASan
+# refuses to start unless told not to check the order.
+export ASAN_OPTIONS="halt_on_error=1 detect_leaks=1 abort_on_error=0 exitcode=66 verify_asan_link_order=0"
 export UBSAN_OPTIONS="halt_on_error=1 print_stacktrace=1 exitcode=67"
 cd "$build"
 ctest --output-on-failure -j "$(nproc)" --timeout 900
