@@ -6,6 +6,7 @@ set(RBA_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-rec
 add_library(rba_fuzz_parsers STATIC
   parsers.cc
   ${PROJECT_SOURCE_DIR}/frontend/dataset.cc
+  ${PROJECT_SOURCE_DIR}/rba/atomic_file.cc
   ${PROJECT_SOURCE_DIR}/rba/bal_io.cc
   ${PROJECT_SOURCE_DIR}/rba/camera.cc
   ${PROJECT_SOURCE_DIR}/rba/map.cc
