@@ -19,34 +19,17 @@
 #include "rba/bal_io.h"
 #include "rba/map_file.h"
 #include "test/support/data_dir.h"
+#include "test/support/run_program.h"
 #include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
 
-struct Result {
-  int exit_status = -1;
-  std::string output;  // stdout and stderr.
-};
+using Result = test::ProgramResult;
+using test::ReadFile;
 
 Result RunReconstruct(const std::string& arguments) {
-  Result result;
-  const std::string command = std::string(RBA_RECONSTRUCT_PATH) + " " + arguments + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return result;
-  char buffer[4096];
-  size_t n;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, n);
-  const int status = pclose(pipe);
-  result.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
+  return test::RunProgram(RBA_RECONSTRUCT_PATH, arguments);
 }
 
 // The program in a child process, its stdout line-buffered (stdbuf) into a pipe that the test

@@ -13,33 +13,17 @@
 #include <vector>
 
 #include "test/support/data_dir.h"
+#include "test/support/run_program.h"
 #include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
 
-struct Result {
-  int exit_status = -1;
-  std::string output;  // stdout and stderr.
-};
+using Result = test::ProgramResult;
+using test::ReadFile;
 
 Result RunTool(const std::string& program, const std::string& arguments) {
-  Result result;
-  FILE* pipe = popen((program + " " + arguments + " 2>&1").c_str(), "r");
-  if (pipe == nullptr) return result;
-  char buffer[4096];
-  size_t n;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, n);
-  const int status = pclose(pipe);
-  result.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
+  return test::RunProgram(program, arguments);
 }
 
 class ToolOutputsTest : public test::TempDirTest {
