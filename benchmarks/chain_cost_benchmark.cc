@@ -64,7 +64,7 @@ struct ModelTraits<PinholeRadTanModel> {
   static constexpr bool kOptimizeIntrinsics = false;
   static constexpr double kForward = 1.0;  // The camera looks down +z.
   static std::vector<double> Intrinsics() {
-    return {500.0, 500.0, 320.0, 240.0, -0.1, 0.01, 0.0005, -0.0003};
+    return {500.0, 500.0, 320.0, 240.0, -0.1, 0.01, 0.0005, -0.0003, 0.0};
   }
 };
 

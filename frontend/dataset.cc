@@ -226,6 +226,19 @@ class YamlSubset {
     return true;
   }
 
+  // A sequence of numbers of any length.
+  bool GetDoubleList(const std::string& key, std::vector<double>* values,
+                     std::string* error) const {
+    const Entry* entry = Find(key, /*required=*/true, error);
+    if (entry == nullptr) return false;
+    if (!entry->is_sequence) {
+      SetError(error, At(path_, entry->line) + ": key '" + key +
+                          "': expected a sequence of numbers, found a single value");
+      return false;
+    }
+    return GetDoubles(key, entry->items.size(), values, error);
+  }
+
   int LineOf(const std::string& key) const {
     auto it = entries_.find(key);
     return it == entries_.end() ? 0 : it->second.line;
@@ -461,7 +474,7 @@ class DatasetBuilder {
     if (options_.type == "kitti") ok = OpenKitti(error);
     if (options_.type == "folder") ok = OpenFolder(error);
     if (options_.type == "video") ok = OpenVideo(error);
-    return ok && SelectFrames(error) && CheckFirstImage(error);
+    return ok && ApplyGroundTruthFile(error) && SelectFrames(error) && CheckFirstImage(error);
   }
 
  private:
@@ -786,6 +799,53 @@ class DatasetBuilder {
     return RequireCalibration("", error);
   }
 
+  // DatasetOptions::ground_truth_file, before the frame selection (frame numbers count all).
+  bool ApplyGroundTruthFile(std::string* error) {
+    const std::string& path = options_.ground_truth_file;
+    if (path.empty()) return true;
+    std::vector<std::string> lines;
+    if (!ReadTextLines(path, &lines, error)) return false;
+    size_t fields = 0;
+    for (const std::string& line : lines) {
+      const std::string content = Trim(line);
+      if (content.empty() || content[0] == '#') continue;
+      fields = SplitBlanks(content).size();
+      break;
+    }
+    Trajectory ground_truth;
+    const bool kitti = fields == 12;
+    if (!(kitti ? ReadKittiTrajectory(path, "", &ground_truth, error)
+                : ReadTumTrajectory(path, &ground_truth, error))) {
+      return false;
+    }
+    bool frames = options_.ground_truth_time == "frames" || kitti;
+    if (options_.ground_truth_time == "auto" && !kitti) {
+      auto whole = [](double t) { return t == std::floor(t); };
+      bool file_whole = true, clock_whole = true;
+      for (const StampedPose& pose : ground_truth) file_whole = file_whole && whole(pose.timestamp);
+      for (const Dataset::Frame& f : d_->frames_) clock_whole = clock_whole && whole(f.timestamp);
+      frames = file_whole && !clock_whole;
+    }
+    if (frames) {
+      for (StampedPose& pose : ground_truth) {
+        const double n = pose.timestamp;
+        if (!(n >= 0.0 && n < static_cast<double>(d_->frames_.size()) && n == std::floor(n))) {
+          SetError(error, path + ": ground truth at frame " + FormatNumber(n) +
+                              ", but frames are numbered 0 to " +
+                              std::to_string(d_->frames_.size() - 1) +
+                              " (ground truth times "
+                              "read as frame numbers)");
+          return false;
+        }
+        pose.timestamp = d_->frames_[static_cast<size_t>(n)].timestamp;
+      }
+    }
+    d_->ground_truth_ = std::move(ground_truth);
+    d_->ground_truth_from_ =
+        path + (frames ? " (times read as frame numbers)" : " (times in seconds)");
+    return true;
+  }
+
   bool SelectFrames(std::string* error) {
     const size_t total = d_->frames_.size();
     d_->total_frames_ = total;
@@ -822,6 +882,7 @@ std::string Dataset::description() const {
       << width_ << "x" << height_ << ", camera";
   for (double p : camera_.params) out << " " << p;
   out << " (" << calibration_from_ << "), ground truth " << ground_truth_.size() << " poses";
+  if (!ground_truth_from_.empty()) out << " from " << ground_truth_from_;
   return out.str();
 }
 
@@ -852,6 +913,12 @@ bool DatasetOptions::Check(std::string* error) const {
     SetError(error, "fps must be positive");
     return false;
   }
+  if (ground_truth_time != "auto" && ground_truth_time != "seconds" &&
+      ground_truth_time != "frames") {
+    SetError(error, "ground_truth_time " + QuoteToken(ground_truth_time) +
+                        " is not one of auto, seconds, frames");
+    return false;
+  }
   return true;
 }
 
@@ -870,47 +937,126 @@ bool OpenDataset(const DatasetOptions& options, std::unique_ptr<Dataset>* datase
   return true;
 }
 
-bool ReadCalibrationYaml(const std::string& path, Camera* camera, int* width, int* height,
-                         std::string* error) {
-  YamlSubset yaml;
-  if (!yaml.Parse(path, error)) return false;
-  int w = 0;
-  int h = 0;
-  double k[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  const char* kNames[8] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"};
-  if (!yaml.GetInt("width", true, &w, error) || !yaml.GetInt("height", true, &h, error)) {
-    return false;
-  }
-  for (int i = 0; i < 8; ++i) {
-    if (!yaml.GetDouble(kNames[i], /*required=*/i < 4, &k[i], error)) return false;
-  }
-  if (w <= 0 || h <= 0) {
-    const char* key = w <= 0 ? "width" : "height";
-    SetError(error, At(path, yaml.LineOf(key)) + ": key '" + key + "' must be positive");
-    return false;
-  }
-  if (!CheckIntrinsics(At(path, yaml.LineOf("fx")), At(path, yaml.LineOf("fy")), k[0], k[1],
-                       error)) {
-    return false;
-  }
-  double k3 = 0.0;
-  if (!yaml.GetDouble("k3", false, &k3, error)) return false;
-  if (k3 != 0.0) {
-    SetError(error, At(path, yaml.LineOf("k3")) +
-                        ": key 'k3' is not zero, but the pinhole radial-tangential model has "
-                        "only k1, k2, p1, p2");
-    return false;
-  }
-  const Camera parsed = Camera::PinholeRadTan(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]);
+namespace {
+
+// The camera and image size once read: the distortion checked over the image, at `where_k1`.
+bool AcceptCalibration(const Camera& parsed, int w, int h, const std::string& where_k1,
+                       Camera* camera, int* width, int* height, std::string* error) {
   std::string why;
   if (!parsed.CheckDistortionOverImage(w, h, &why)) {
-    SetError(error, At(path, yaml.LineOf("k1")) + ": " + why);
+    SetError(error, where_k1 + ": " + why);
     return false;
   }
   *camera = parsed;
   *width = w;
   *height = h;
   return true;
+}
+
+bool ReadImageSize(const YamlSubset& yaml, const char* width_key, const char* height_key, int* w,
+                   int* h, std::string* error) {
+  if (!yaml.GetInt(width_key, true, w, error) || !yaml.GetInt(height_key, true, h, error)) {
+    return false;
+  }
+  if (*w <= 0 || *h <= 0) {
+    const char* key = *w <= 0 ? width_key : height_key;
+    SetError(error, At(yaml.path(), yaml.LineOf(key)) + ": key '" + key + "' must be positive");
+    return false;
+  }
+  return true;
+}
+
+// rba's own keys: width, height, fx, fy, cx, cy, k1, k2, p1, p2, k3.
+bool ReadRbaCalibration(const YamlSubset& yaml, Camera* camera, int* width, int* height,
+                        std::string* error) {
+  const std::string& path = yaml.path();
+  double k[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  const char* kNames[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  int w = 0, h = 0;
+  if (!ReadImageSize(yaml, "width", "height", &w, &h, error)) return false;
+  for (int i = 0; i < 9; ++i) {
+    if (!yaml.GetDouble(kNames[i], /*required=*/i < 4, &k[i], error)) return false;
+  }
+  if (!CheckIntrinsics(At(path, yaml.LineOf("fx")), At(path, yaml.LineOf("fy")), k[0], k[1],
+                       error)) {
+    return false;
+  }
+  return AcceptCalibration(
+      Camera::PinholeRadTan(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8]), w, h,
+      At(path, yaml.LineOf("k1")), camera, width, height, error);
+}
+
+// OpenCV's FileStorage calibration (image_width, image_height, camera_matrix and
+// distortion_coefficients as !!opencv-matrix) and ROS's camera_info YAML (the same keys, plain
+// maps, with distortion_model). Distortion: 4, 5, 8, 12 or 14 coefficients in OpenCV's order; the
+// model has k1, k2, p1, p2, k3, so the rational, thin-prism and tilt terms must be zero.
+bool ReadOpenCvCalibration(const YamlSubset& yaml, Camera* camera, int* width, int* height,
+                           std::string* error) {
+  const std::string& path = yaml.path();
+  int w = 0, h = 0;
+  if (!ReadImageSize(yaml, "image_width", "image_height", &w, &h, error)) return false;
+  std::vector<double> K;
+  if (!yaml.GetDoubles("camera_matrix.data", 9, &K, error)) return false;
+  const std::string where_k = At(path, yaml.LineOf("camera_matrix.data"));
+  if (K[3] != 0.0 || K[6] != 0.0 || K[7] != 0.0 || K[8] != 1.0) {
+    SetError(error,
+             where_k + ": camera_matrix is not [fx 0 cx; 0 fy cy; 0 0 1] (row 2 or 3 differs)");
+    return false;
+  }
+  if (K[1] != 0.0) {
+    SetError(error, where_k + ": camera_matrix has a skew of " + FormatNumber(K[1]) +
+                        "; the pinhole model has none");
+    return false;
+  }
+  if (!CheckIntrinsics(where_k, where_k, K[0], K[4], error)) return false;
+  std::string model = "plumb_bob";
+  if (!yaml.GetString("distortion_model", false, &model, error)) return false;
+  if (model != "plumb_bob" && model != "rational_polynomial") {
+    SetError(error, At(path, yaml.LineOf("distortion_model")) + ": distortion_model '" + model +
+                        "' is not supported (plumb_bob or rational_polynomial: OpenCV's "
+                        "radial-tangential model)");
+    return false;
+  }
+  std::vector<double> d;
+  const char* kDistortion = "distortion_coefficients.data";
+  if (yaml.Has(kDistortion) && !yaml.GetDoubleList(kDistortion, &d, error)) return false;
+  const std::string where_d = At(path, yaml.LineOf(kDistortion));
+  const size_t n = d.size();
+  if (n != 0 && n != 4 && n != 5 && n != 8 && n != 12 && n != 14) {
+    SetError(error, where_d + ": distortion_coefficients has " + std::to_string(n) +
+                        " values; OpenCV's models have 4, 5, 8, 12 or 14");
+    return false;
+  }
+  for (size_t i = 5; i < n; ++i) {
+    if (d[i] != 0.0) {
+      SetError(error, where_d + ": distortion coefficient " + std::to_string(i + 1) + " is " +
+                          FormatNumber(d[i]) +
+                          ", but the model has only k1, k2, p1, p2, k3 (the first five)");
+      return false;
+    }
+  }
+  d.resize(std::max<size_t>(n, 5), 0.0);
+  return AcceptCalibration(
+      Camera::PinholeRadTan(K[0], K[4], K[2], K[5], d[0], d[1], d[2], d[3], d[4]), w, h,
+      n > 0 ? where_d : where_k, camera, width, height, error);
+}
+
+}  // namespace
+
+bool ReadCalibrationYaml(const std::string& path, Camera* camera, int* width, int* height,
+                         std::string* error) {
+  YamlSubset yaml;
+  if (!yaml.Parse(path, error)) return false;
+  if (yaml.Has("camera_matrix.data")) {
+    return ReadOpenCvCalibration(yaml, camera, width, height, error);
+  }
+  if (!yaml.Has("fx") && !yaml.Has("width")) {
+    SetError(error, path +
+                        ": not a calibration: expected rba's keys (width, height, fx, fy, cx, "
+                        "cy) or OpenCV's / ROS's camera_matrix (with image_width, image_height)");
+    return false;
+  }
+  return ReadRbaCalibration(yaml, camera, width, height, error);
 }
 
 bool ReadEurocSensorYaml(const std::string& path, bool need_camera, EurocCameraSensor* sensor,

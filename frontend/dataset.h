@@ -29,10 +29,15 @@
 //    Reading is sequential: LoadImage(i) is fast for increasing i; a smaller i reopens the file
 //    and decodes from its start.
 //
-// Calibration YAML (calibration_file, calibration.yaml): the keys width, height, fx, fy, cx, cy
-// (required) and k1, k2, p1, p2 (optional, default 0; OpenCV's radial-tangential coefficients,
-// in normalised coordinates, as rba::Camera::PinholeRadTan), "key: value" lines, '#' comments,
-// with or without a "%YAML:1.0" header. A non-zero k3 is rejected (the model has none).
+// Calibration YAML (calibration_file, calibration.yaml), one of three formats told apart by
+// their keys ('#' comments, with or without a "%YAML:1.0" header):
+//  - rba's: width, height, fx, fy, cx, cy (required), k1, k2, p1, p2, k3 (optional, default 0).
+//  - OpenCV's cv::FileStorage calibration, as OpenCV's calibration sample writes it:
+//    image_width, image_height, camera_matrix and distortion_coefficients as !!opencv-matrix.
+//  - ROS's camera_info YAML: the same keys as plain maps, with distortion_model plumb_bob (or
+//    rational_polynomial with its k4-k6 zero).
+// All are OpenCV's pinhole radial-tangential model (rba::Camera::PinholeRadTan); a skewed
+// camera matrix, another distortion model or non-zero terms beyond k3 are refused by line.
 //
 // The frames are those of the dataset with indices first_frame, first_frame + step, ... up to
 // last_frame (inclusive; -1 or past the end: to the last frame); timestamp(i) and name(i) are
@@ -68,6 +73,15 @@ struct DatasetOptions {
   int last_frame = -1;  // Inclusive; -1: to the end.
   int step = 1;
   double fps = 30.0;  // Folder and video (when the file has no rate): timestamp = index / fps.
+  // Optional ground truth that replaces the dataset's own (any type): a TUM trajectory, or KITTI
+  // poses (12 numbers a line, one line per frame). Its times are seconds of the dataset's clock
+  // or frame numbers (0 is the dataset's first frame, before first_frame/step), as
+  // ground_truth_time says: "seconds", "frames", or "auto": frame numbers when every time in
+  // the file is a whole number and the dataset's own clock is not (a video or folder stamped
+  // k / fps against a ground truth counted in frames). Frame-numbered poses are restamped with
+  // their frame's timestamp, so ground_truth() is always in the dataset's clock.
+  std::string ground_truth_file;
+  std::string ground_truth_time = "auto";
 
   bool Check(std::string* error) const;
 };
@@ -106,8 +120,9 @@ class Dataset {
   std::string type_;
   std::string path_;
   std::vector<Frame> frames_;
-  size_t total_frames_ = 0;       // Before the frame range selection.
-  std::string calibration_from_;  // Where the calibration came from (a file or "defaults").
+  size_t total_frames_ = 0;        // Before the frame range selection.
+  std::string calibration_from_;   // Where the calibration came from (a file or "defaults").
+  std::string ground_truth_from_;  // DatasetOptions::ground_truth_file and its clock, if given.
   Camera camera_;
   int width_ = 0;
   int height_ = 0;

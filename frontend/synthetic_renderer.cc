@@ -1866,7 +1866,7 @@ bool WriteSequence(const SyntheticRoom& room, const Trajectory& trajectory,
   std::string calibration = "%YAML:1.0\n";
   calibration += "width: " + std::to_string(options.width) + "\n";
   calibration += "height: " + std::to_string(options.height) + "\n";
-  const char* kNames[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"};
+  const char* kNames[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
   for (int j = 0; j < PinholeRadTanModel::kNumParams; ++j) {
     calibration += std::string(kNames[j]) + ": " + FormatDouble(k[j]) + "\n";
   }

@@ -113,7 +113,7 @@ bool Camera::CheckDistortionOverImage(int width, int height, std::string* error)
                                   (height - 1) * gy / static_cast<double>(kGrid));
       Eigen::Vector2d x;
       if (!Unproject(pixel, &x)) {
-        *error = "the distortion (k1, k2, p1, p2) cannot be undone at " + describe(pixel) +
+        *error = "the distortion (k1, k2, p1, p2, k3) cannot be undone at " + describe(pixel) +
                  " of the " + std::to_string(width) + "x" + std::to_string(height) + " image";
         return false;
       }
@@ -129,8 +129,9 @@ bool Camera::CheckDistortionOverImage(int width, int height, std::string* error)
                                              " times (at most " +
                                              std::to_string(kMaxDistortionStretch) + " is taken)"
                                        : std::string("folds the image");
-          *error = "the distortion (k1, k2, p1, p2) " + what + " on the way to " + describe(pixel) +
-                   " of the " + std::to_string(width) + "x" + std::to_string(height) +
+          *error = "the distortion (k1, k2, p1, p2, k3) " + what + " on the way to " +
+                   describe(pixel) + " of the " + std::to_string(width) + "x" +
+                   std::to_string(height) +
                    " image: outside the range a radial-tangential model is valid in";
           return false;
         }
@@ -146,13 +147,13 @@ void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vect
   const double x = p(0) * iz;
   const double y = p(1) * iz;
   const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (k[4] + k[5] * r2);
+  const double radial = 1.0 + r2 * (k[4] + r2 * (k[5] + k[8] * r2));
   const double xd = x * radial + 2.0 * k[6] * x * y + k[7] * (r2 + 2.0 * x * x);
   const double yd = y * radial + k[6] * (r2 + 2.0 * y * y) + 2.0 * k[7] * x * y;
   uv[0] = k[0] * xd + k[2];
   uv[1] = k[1] * yd + k[3];
   if (d_uv_d_p != nullptr) {
-    const double dradial_dr2 = k[4] + 2.0 * k[5] * r2;
+    const double dradial_dr2 = k[4] + r2 * (2.0 * k[5] + 3.0 * k[8] * r2);
     // d(xd, yd) / d(x, y).
     const double a = radial + 2.0 * x * x * dradial_dr2 + 2.0 * k[6] * y + 6.0 * k[7] * x;
     const double b = 2.0 * x * y * dradial_dr2 + 2.0 * k[6] * x + 2.0 * k[7] * y;
@@ -175,6 +176,7 @@ void PinholeRadTanModel::ProjectWithJacobians(const double* k, const Eigen::Vect
     du[5] = k[0] * x * r2 * r2, dv[5] = k[1] * y * r2 * r2;
     du[6] = k[0] * 2.0 * x * y, dv[6] = k[1] * (r2 + 2.0 * y * y);
     du[7] = k[0] * (r2 + 2.0 * x * x), dv[7] = k[1] * 2.0 * x * y;
+    du[8] = k[0] * x * r2 * r2 * r2, dv[8] = k[1] * y * r2 * r2 * r2;
   }
 }
 

@@ -1,8 +1,9 @@
 // Camera models: a point in camera coordinates to a pixel, templated for ceres::Jet, each with a
 // hand-derived Jacobian for the analytic cost functions (checked against autodiff in tests).
 //
-//  - PinholeRadTan: params [fx, fy, cx, cy, k1, k2, p1, p2]; the camera looks down +z; x = X/Z,
-//    y = Y/Z, r2 = x^2 + y^2, radial = 1 + k1 r2 + k2 r2^2,
+//  - PinholeRadTan: params [fx, fy, cx, cy, k1, k2, p1, p2, k3] (OpenCV's order and model with
+//    five distortion coefficients); the camera looks down +z; x = X/Z, y = Y/Z, r2 = x^2 + y^2,
+//    radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3,
 //    xd = x radial + 2 p1 x y + p2 (r2 + 2 x^2), yd = y radial + p1 (r2 + 2 y^2) + 2 p2 x y,
 //    pixel = [fx xd + cx, fy yd + cy].
 //  - Bal (Snavely): params [f, k1, k2]; the camera looks down -z; p = -P / P_z,
@@ -27,8 +28,8 @@ struct Camera {
   std::vector<double> params;
 
   static Camera PinholeRadTan(double fx, double fy, double cx, double cy, double k1 = 0,
-                              double k2 = 0, double p1 = 0, double p2 = 0) {
-    return {CameraModel::kPinholeRadTan, {fx, fy, cx, cy, k1, k2, p1, p2}};
+                              double k2 = 0, double p1 = 0, double p2 = 0, double k3 = 0) {
+    return {CameraModel::kPinholeRadTan, {fx, fy, cx, cy, k1, k2, p1, p2, k3}};
   }
   static Camera Bal(double f, double k1, double k2) { return {CameraModel::kBal, {f, k1, k2}}; }
 
@@ -54,7 +55,7 @@ struct Camera {
 };
 
 struct PinholeRadTanModel {
-  static constexpr int kNumParams = 8;
+  static constexpr int kNumParams = 9;
 
   template <typename T>
   static bool InFront(const Vector3<T>& p) {
@@ -66,7 +67,7 @@ struct PinholeRadTanModel {
     const T x = p(0) / p(2);
     const T y = p(1) / p(2);
     const T r2 = x * x + y * y;
-    const T radial = T(1) + r2 * (k[4] + k[5] * r2);
+    const T radial = T(1) + r2 * (k[4] + r2 * (k[5] + k[8] * r2));
     const T xd = x * radial + T(2) * k[6] * x * y + k[7] * (r2 + T(2) * x * x);
     const T yd = y * radial + k[6] * (r2 + T(2) * y * y) + T(2) * k[7] * x * y;
     uv[0] = k[0] * xd + k[2];

@@ -63,10 +63,13 @@ bool ExportCameras(const Map& map, const std::vector<ColmapCameraSize>& sizes,
         *error = "COLMAP export: camera " + std::to_string(c) + " has no image size";
         return false;
       }
-      line << "OPENCV " << sizes[c].width << " " << sizes[c].height << " " << Number(k[0]) << " "
-           << Number(k[1]) << " " << Number(k[2] + kPixelCentre) << " "
+      // OPENCV has k1, k2, p1, p2; FULL_OPENCV adds k3 (and k4-k6 of the rational model, 0 here).
+      const bool k3 = k[8] != 0.0;
+      line << (k3 ? "FULL_OPENCV " : "OPENCV ") << sizes[c].width << " " << sizes[c].height << " "
+           << Number(k[0]) << " " << Number(k[1]) << " " << Number(k[2] + kPixelCentre) << " "
            << Number(k[3] + kPixelCentre) << " " << Number(k[4]) << " " << Number(k[5]) << " "
            << Number(k[6]) << " " << Number(k[7]);
+      if (k3) line << " " << Number(k[8]) << " 0 0 0";
     } else if (camera.model == CameraModel::kBal) {
       const int width =
           sizes[c].width > 0 ? sizes[c].width : 2 * static_cast<int>(std::ceil(extent[c].x())) + 2;

@@ -251,6 +251,9 @@ bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileCon
     for (double& p : camera.params) {
       if (!r.F64(&p, "a camera parameter")) return fail();
     }
+    if (version == 1 && camera.model == CameraModel::kPinholeRadTan && num_params == 8) {
+      camera.params.push_back(0.0);  // k3, which version 1 did not have.
+    }
     std::string why;
     if (!camera.Check(&why)) {
       r.Fail("camera " + std::to_string(c) + ": " + why);

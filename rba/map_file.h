@@ -21,7 +21,8 @@
 
 namespace rba {
 
-inline constexpr uint32_t kMapFileVersion = 1;
+// Version 2: the pinhole camera gained k3 (9 parameters); version 1 files (8) are read with k3 = 0.
+inline constexpr uint32_t kMapFileVersion = 2;
 
 struct MapFileContents {
   Map map;

@@ -462,6 +462,10 @@ bool SyntheticSceneOptions::Check(std::string* error) const {
       return fail("camera.params[" + Str(i) + "] must be finite, got " + Str(camera.params[i]));
     }
   }
+  if (camera.params[8] != 0.0) {  // The visibility bound below knows k1 and k2 only.
+    return fail("camera k3 (params[8]) must be 0 for a synthetic scene, got " +
+                Str(camera.params[8]));
+  }
   if (!(camera.params[0] > 0.0) || !(camera.params[1] > 0.0)) {
     return fail("camera focal lengths (params[0], params[1]) must be > 0, got " +
                 Str(camera.params[0]) + ", " + Str(camera.params[1]));

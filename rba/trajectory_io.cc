@@ -432,13 +432,38 @@ bool ComputeAte(const Trajectory& estimate, const Trajectory& groundtruth,
     SetError(error, "ATE: max_dt must be >= 0");
     return false;
   }
+  if (!(options.min_matched_fraction >= 0.0 && options.min_matched_fraction <= 1.0)) {
+    SetError(error, "ATE: min_matched_fraction must be in [0, 1]");
+    return false;
+  }
   AteResult out;
-  out.matches = Associate(estimate, groundtruth, options.max_dt);
-  if (out.matches.size() < 2) {
+  if (options.by_index) {
+    for (size_t i = 0; i < std::min(estimate.size(), groundtruth.size()); ++i) {
+      out.matches.push_back({i, i});
+    }
+  } else {
+    out.matches = Associate(estimate, groundtruth, options.max_dt);
+  }
+  const double needed =
+      std::max(2.0, std::ceil(options.min_matched_fraction * static_cast<double>(estimate.size())));
+  if (static_cast<double>(out.matches.size()) < needed) {
     std::ostringstream message;
     message << "ATE: only " << out.matches.size() << " of " << estimate.size()
-            << " estimated poses have a ground truth pose within " << options.max_dt
-            << " s (ground truth: " << groundtruth.size() << " poses)";
+            << " estimated poses have a ground truth pose";
+    if (!options.by_index) message << " within " << options.max_dt << " s";
+    message << " (ground truth: " << groundtruth.size() << " poses";
+    auto span = [&message](const Trajectory& t) {
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (const StampedPose& p : t) lo = std::min(lo, p.timestamp), hi = std::max(hi, p.timestamp);
+      message << lo << " to " << hi << " s";
+    };
+    if (!estimate.empty() && !groundtruth.empty() && !options.by_index) {
+      message << "; times: estimate ";
+      span(estimate);
+      message << ", ground truth ";
+      span(groundtruth);
+    }
+    message << ")";
     SetError(error, message.str());
     return false;
   }

@@ -111,6 +111,12 @@ Trajectory TransformTrajectory(const Similarity3& similarity, const Trajectory& 
 struct AteOptions {
   double max_dt = 0.02;    // Association tolerance, seconds.
   bool with_scale = true;  // Sim(3) (monocular) or SE(3) alignment.
+  // Pair the i-th estimated pose with the i-th ground truth pose (both in file order) instead of
+  // by timestamp: for trajectories whose clocks differ but whose poses are frame for frame.
+  bool by_index = false;
+  // Fail when fewer than this share of the estimated poses find a ground truth pose: a few
+  // chance matches of two different clocks give a small, meaningless ATE.
+  double min_matched_fraction = 0.0;
 };
 
 struct AteResult {
@@ -126,8 +132,9 @@ struct AteResult {
   std::vector<double> errors;  // Per match, in the order of `matches`.
 };
 
-// Associates, aligns and measures. False (and *error) when fewer than 2 poses match or the
-// alignment is degenerate.
+// Associates, aligns and measures. False (and *error) when fewer than 2 poses (or fewer than
+// min_matched_fraction of them) match, saying the time spans of both, or the alignment is
+// degenerate.
 bool ComputeAte(const Trajectory& estimate, const Trajectory& groundtruth,
                 const AteOptions& options, AteResult* result, std::string* error);
 

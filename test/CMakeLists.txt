@@ -42,6 +42,15 @@ if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
                              RBA_SOLVE_PATH="$<TARGET_FILE:rba_solve>"
                              RBA_RENDER_PATH="$<TARGET_FILE:rba_render>"
                              RBA_BENCH_PATH="$<TARGET_FILE:rba_bench>")
+  frontend_test(own_video_test tools/own_video_test.cc)
+  add_dependencies(own_video_test rba_render rba_reconstruct rba_eval)
+  target_compile_definitions(own_video_test PRIVATE RBA_RENDER_PATH="$<TARGET_FILE:rba_render>"
+                             RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>"
+                             RBA_EVAL_PATH="$<TARGET_FILE:rba_eval>")
+  rba_test(tool_cli_test tools/tool_cli_test.cc)
+  add_dependencies(tool_cli_test rba_solve rba_eval)
+  target_compile_definitions(tool_cli_test PRIVATE RBA_SOLVE_PATH="$<TARGET_FILE:rba_solve>"
+                             RBA_EVAL_PATH="$<TARGET_FILE:rba_eval>")
 endif()
 rba_test(camera_test rba/camera_test.cc)
 rba_test(colmap_io_test rba/colmap_io_test.cc)

@@ -1,6 +1,7 @@
 add_library(rba_tools_common STATIC input_flags.cc interrupt.cc json_report.cc output_set.cc
-            run_outputs.cc solver_flags.cc svg_plot.cc csv_table.cc)
+            run_outputs.cc solver_flags.cc svg_plot.cc csv_table.cc tool_flags.cc)
 target_link_libraries(rba_tools_common PUBLIC rba::rba gflags)
+target_compile_definitions(rba_tools_common PRIVATE RBA_VERSION="${PROJECT_VERSION}")
 target_include_directories(rba_tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 
 add_executable(rba_solve rba_solve.cc)

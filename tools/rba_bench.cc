@@ -36,6 +36,7 @@
 #include "tools/output_set.h"
 #include "tools/solver_flags.h"
 #include "tools/svg_plot.h"
+#include "tools/tool_flags.h"
 
 // Input flags (--bal, --synthetic, ...) are those of tools/input_flags.h, shared with rba_solve.
 DEFINE_string(mode, "",
@@ -526,7 +527,13 @@ int main(int argc, char** argv) {
       "scene; writes bench.csv, SVG plots and summary.json to --out (see --helpshort).");
   // The paper compares the frames on the tracker's matches, outliers already removed.
   gflags::SetCommandLineOptionWithMode("outliers", "0", gflags::SET_FLAGS_DEFAULT);
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  rba::ParseToolFlags(
+      {"rba_bench",
+       "Compares global-frame and relative-frame bundle adjustment on one input "
+       "(paper, section 4).\n  rba_bench --bal=problem.txt --mode=single --out=DIR\n"
+       "  rba_bench --synthetic=loop --keyframes=60 --out=DIR",
+       ""},
+      &argc, &argv);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
   return rba::Run();

@@ -19,6 +19,7 @@
 #include "tools/csv_table.h"
 #include "tools/json_report.h"
 #include "tools/svg_plot.h"
+#include "tools/tool_flags.h"
 
 DEFINE_string(out, "", "Output SVG file.");
 DEFINE_string(title, "", "Plot title.");
@@ -101,7 +102,10 @@ int Main() {
 }  // namespace rba
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("rba_plot --out=F.svg --x=COLUMN --series=name:a.csv,... --panels=...");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  rba::ParseToolFlags({"rba_plot",
+                       "Line plots (SVG) of CSV columns.\n"
+                       "  rba_plot --out=F.svg --x=COLUMN --series=name:a.csv,... --panels=...",
+                       ""},
+                      &argc, &argv);
   return rba::Main();
 }

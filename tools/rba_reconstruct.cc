@@ -23,6 +23,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <opencv2/core/version.hpp>
 #include <set>
 #include <string>
 #include <vector>
@@ -38,11 +39,20 @@
 #include "tools/output_set.h"
 #include "tools/run_outputs.h"
 #include "tools/solver_flags.h"
+#include "tools/tool_flags.h"
 
 DEFINE_string(dataset, "tum", "Dataset layout: tum, euroc, kitti, folder or video.");
 DEFINE_string(path, "", "Dataset path (see frontend/dataset.h for each layout).");
 DEFINE_string(out, "", "Output directory (created if missing).");
-DEFINE_string(calibration, "", "YAML calibration overriding the dataset's own.");
+DEFINE_string(calibration, "",
+              "Calibration overriding the dataset's own: rba's YAML, OpenCV's FileStorage YAML "
+              "or a ROS camera_info YAML (README, \"Calibration\").");
+DEFINE_string(groundtruth, "",
+              "Ground truth for the ATE, replacing the dataset's own (any dataset type): a TUM "
+              "trajectory or KITTI poses.");
+DEFINE_string(groundtruth_time, "auto",
+              "Times of --groundtruth: seconds, frames (0 = the first frame of the sequence) or "
+              "auto (frames when they are all whole numbers and the dataset's clock is not).");
 DEFINE_int32(first_frame, 0, "First frame to process.");
 DEFINE_int32(last_frame, -1, "Last frame to process (inclusive; -1: all).");
 DEFINE_int32(step, 1, "Process every step-th frame.");
@@ -268,8 +278,15 @@ int Run() {
   dataset_options.first_frame = FLAGS_first_frame;
   dataset_options.last_frame = FLAGS_last_frame;
   dataset_options.step = FLAGS_step;
+  dataset_options.ground_truth_file = FLAGS_groundtruth;
+  dataset_options.ground_truth_time = FLAGS_groundtruth_time;
   std::unique_ptr<Dataset> dataset;
-  if (!OpenDataset(dataset_options, &dataset, &error)) return Fail(error);
+  if (!OpenDataset(dataset_options, &dataset, &error)) {
+    if (error.find("a calibration is needed") != std::string::npos) {
+      error += " (--calibration=FILE: rba's, OpenCV's or ROS's YAML; see README)";
+    }
+    return Fail(error);
+  }
   OutputSet output_set(FLAGS_out, OutputNames());
   if (!output_set.CheckWritable(&error)) return Fail("--out: " + error);
 
@@ -533,8 +550,13 @@ int Run() {
 
 int main(int argc, char** argv) {
   rba::InstallInterruptHandlers("rba_reconstruct");  // First, so that start-up is covered too.
-  gflags::SetUsageMessage("Reconstructs a monocular sequence (see --helpshort).");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  rba::ParseToolFlags(
+      {"rba_reconstruct",
+       "A monocular image sequence in, the camera trajectory and a 3D map out.\n"
+       "  rba_reconstruct --dataset=folder --path=images/ --calibration=camera.yaml "
+       "--out=DIR\n  (--dataset: tum, euroc, kitti, folder or video; README)",
+       "OpenCV " CV_VERSION},
+      &argc, &argv);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
   return rba::Run();

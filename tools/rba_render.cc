@@ -15,11 +15,13 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <opencv2/core/version.hpp>
 #include <string>
 
 #include "frontend/synthetic_renderer.h"
 #include "tools/json_report.h"
 #include "tools/output_set.h"
+#include "tools/tool_flags.h"
 
 DEFINE_string(scenario, "explore",
               "Trajectory: explore, loops, turn90 or long (the room, 30 Hz), or drive (the "
@@ -101,8 +103,11 @@ int Run() {
 }  // namespace rba
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("rba_render --scenario=explore --frames=300 --out=DIR");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  rba::ParseToolFlags({"rba_render",
+                       "Renders a synthetic image sequence with exact ground truth (TUM layout).\n"
+                       "  rba_render --scenario=explore --frames=300 --out=DIR",
+                       "OpenCV " CV_VERSION},
+                      &argc, &argv);
   google::InitGoogleLogging(argv[0]);
   return rba::Run();
 }

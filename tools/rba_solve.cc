@@ -22,6 +22,7 @@
 #include "tools/json_report.h"
 #include "tools/output_set.h"
 #include "tools/solver_flags.h"
+#include "tools/tool_flags.h"
 
 DEFINE_string(frame, "relative", "Frame of the adjustment: global or relative.");
 DEFINE_string(output, "", "BAL input only: write the solved problem here (BAL format).");
@@ -169,8 +170,12 @@ int Run() {
 }  // namespace rba
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("Bundle adjusts a BAL file or a synthetic scene (see --helpshort).");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  rba::ParseToolFlags({"rba_solve",
+                       "Bundle adjusts a BAL file or a synthetic scene in the global or the "
+                       "relative frame.\n  rba_solve --bal=problem.txt --frame=relative "
+                       "--report=out.json",
+                       ""},
+                      &argc, &argv);
   google::InitGoogleLogging(argv[0]);
   if (argc > 1) return rba::Fail(std::string("unexpected argument '") + argv[1] + "'");
   return rba::Run();

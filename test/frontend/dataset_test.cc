@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <opencv2/core/persistence.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <string>
@@ -34,10 +35,12 @@ DatasetOptions Options(const std::string& type, const std::string& path) {
   return options;
 }
 
-void ExpectParams(const Camera& camera, const std::vector<double>& expected) {
+// `expected` without k3 (8 values) means k3 = 0.
+void ExpectParams(const Camera& camera, std::vector<double> expected) {
   EXPECT_EQ(camera.model, CameraModel::kPinholeRadTan);
-  ASSERT_EQ(camera.params.size(), 8u);
-  for (size_t k = 0; k < 8; ++k) EXPECT_EQ(camera.params[k], expected[k]) << "parameter " << k;
+  expected.resize(9, 0.0);
+  ASSERT_EQ(camera.params.size(), 9u);
+  for (size_t k = 0; k < 9; ++k) EXPECT_EQ(camera.params[k], expected[k]) << "parameter " << k;
 }
 
 void ExpectGray(Dataset* dataset, size_t i) {
@@ -302,24 +305,25 @@ TEST_F(DatasetFilesTest, BadCalibrationNamesFileAndKey) {
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
   EXPECT_EQ(error, yaml + ":4: key 'fx': '1OO' is not a finite number");
 
-  WriteText("seq/calibration.yaml", Calibration("100") + "k3: 0.2\n");
+  WriteText("seq/calibration.yaml", "# nothing here\nfocal: 100\n");
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
   EXPECT_EQ(error, yaml +
-                       ":10: key 'k3' is not zero, but the pinhole radial-tangential model has "
-                       "only k1, k2, p1, p2");
+                       ": not a calibration: expected rba's keys (width, height, fx, fy, cx, cy) "
+                       "or OpenCV's / ROS's camera_matrix (with image_width, image_height)");
 
   // A distortion that stretches the image a hundredfold, and one that folds it, at line 8 (k1).
   std::string stretched = Calibration("100");
   stretched.replace(stretched.find("k1: -0.1"), 8, "k1: 1e6");
   WriteText("seq/calibration.yaml", stretched);
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
-  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) stretches the image ", 0), 0u)
+  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2, k3) stretches the image ", 0),
+            0u)
       << error;
   std::string folded = Calibration("30");
   folded.replace(folded.find("k1: -0.1\nk2: 0.01"), 17, "k1: -0.5\nk2: 0.0");
   WriteText("seq/calibration.yaml", folded);
   EXPECT_FALSE(OpenDataset(Options("tum", root), &dataset, &error));
-  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2) folds the image", 0), 0u)
+  EXPECT_EQ(error.rfind(yaml + ":8: the distortion (k1, k2, p1, p2, k3) folds the image", 0), 0u)
       << error;
 
   WriteText("seq/calibration.yaml", Calibration("100", 640, 480));
@@ -339,6 +343,118 @@ TEST_F(DatasetFilesTest, BadCalibrationNamesFileAndKey) {
   options.calibration_file = WriteText("other.yaml", "%YAML:1.0\n" + Calibration("90"));
   ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
   EXPECT_EQ(dataset->camera().params[0], 90.0);
+}
+
+TEST_F(DatasetFilesTest, CalibrationFormatsOfRbaOpenCvAndRos) {
+  const std::string root = MakeTum("seq", 1, 640, 480);
+  std::unique_ptr<Dataset> dataset;
+  std::string error;
+  DatasetOptions options = Options("tum", root);
+  const std::vector<double> expected = {520.5, 519.25, 320.25, 240.75, -0.25,
+                                        0.125, 0.001,  -0.002, 0.0625};
+
+  // rba's own keys, with k3.
+  options.calibration_file =
+      WriteText("rba.yaml",
+                "width: 640\nheight: 480\nfx: 520.5\nfy: 519.25\ncx: 320.25\ncy: 240.75\n"
+                "k1: -0.25\nk2: 0.125\np1: 0.001\np2: -0.002\nk3: 0.0625\n");
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ExpectParams(dataset->camera(), expected);
+
+  // OpenCV's calibration as cv::FileStorage writes it (the calibration sample's keys).
+  const std::string opencv = TempPath("opencv.yml");
+  {
+    cv::FileStorage fs(opencv, cv::FileStorage::WRITE);
+    ASSERT_TRUE(fs.isOpened());
+    fs << "calibration_time"
+       << "Fri Dec 18 10:00:00 2026";
+    fs << "image_width" << 640 << "image_height" << 480;
+    fs << "camera_matrix"
+       << (cv::Mat_<double>(3, 3) << 520.5, 0, 320.25, 0, 519.25, 240.75, 0, 0, 1);
+    fs << "distortion_coefficients"
+       << (cv::Mat_<double>(5, 1) << -0.25, 0.125, 0.001, -0.002, 0.0625);
+    fs << "avg_reprojection_error" << 0.31;
+  }
+  options.calibration_file = opencv;
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ExpectParams(dataset->camera(), expected);
+
+  // ROS's camera_info YAML (camera_calibration's output), eight coefficients with zero k4-k6.
+  const std::string ros_text =
+      "image_width: 640\nimage_height: 480\ncamera_name: narrow_stereo\ncamera_matrix:\n"
+      "  rows: 3\n  cols: 3\n  data: [520.5, 0, 320.25, 0, 519.25, 240.75, 0, 0, 1]\n"
+      "distortion_model: rational_polynomial\ndistortion_coefficients:\n  rows: 1\n  cols: 8\n"
+      "  data: [-0.25, 0.125, 0.001, -0.002, 0.0625, 0, 0, 0]\n"
+      "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+      "projection_matrix:\n  rows: 3\n  cols: 4\n"
+      "  data: [520.5, 0, 320.25, 0, 0, 519.25, 240.75, 0, 0, 0, 1, 0]\n";
+  options.calibration_file = WriteText("ros.yaml", ros_text);
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ExpectParams(dataset->camera(), expected);
+
+  // What the model cannot hold is refused by line: a rational term, a fisheye model, a skew.
+  std::string rational = ros_text;
+  rational.replace(rational.find("0.0625, 0, 0, 0]"), 16, "0.0625, 0.5, 0, 0]");
+  const std::string ros = WriteText("ros.yaml", rational);
+  EXPECT_FALSE(OpenDataset(options, &dataset, &error));
+  EXPECT_EQ(error, ros +
+                       ":12: distortion coefficient 6 is 0.5, but the model has only k1, k2, p1, "
+                       "p2, k3 (the first five)");
+  std::string fisheye = ros_text;
+  fisheye.replace(fisheye.find("rational_polynomial"), 19, "equidistant");
+  WriteText("ros.yaml", fisheye);
+  EXPECT_FALSE(OpenDataset(options, &dataset, &error));
+  EXPECT_EQ(error, ros +
+                       ":8: distortion_model 'equidistant' is not supported (plumb_bob or "
+                       "rational_polynomial: OpenCV's radial-tangential model)");
+  std::string skewed = ros_text;
+  skewed.replace(skewed.find("[520.5, 0,"), 10, "[520.5, 2,");
+  WriteText("ros.yaml", skewed);
+  EXPECT_FALSE(OpenDataset(options, &dataset, &error));
+  EXPECT_EQ(error, ros + ":7: camera_matrix has a skew of 2; the pinhole model has none");
+}
+
+// --groundtruth for a dataset without one: TUM times in seconds, frame numbers, KITTI poses.
+TEST_F(DatasetFilesTest, GroundTruthFileInSecondsOrFrameNumbers) {
+  const std::string root = MakeTum("seq", 4);  // Frames at 100.5, 101.5, 102.5, 103.5 s.
+  std::unique_ptr<Dataset> dataset;
+  std::string error;
+  DatasetOptions options = Options("tum", root);
+  options.first_frame = 1;
+  options.ground_truth_file = WriteText(
+      "gt_seconds.txt", "# t x y z qx qy qz qw\n100.5 1 0 0 0 0 0 1\n101.5 2 0 0 0 0 0 1\n");
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ASSERT_EQ(dataset->ground_truth().size(), 2u);
+  EXPECT_EQ(dataset->ground_truth()[1].timestamp, 101.5);
+
+  // Whole numbers against a clock that is not: frame numbers, counted before first_frame.
+  options.ground_truth_file = WriteText("gt_frames.txt", "0 1 0 0 0 0 0 1\n3 4 0 0 0 0 0 1\n");
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ASSERT_EQ(dataset->ground_truth().size(), 2u);
+  EXPECT_EQ(dataset->ground_truth()[0].timestamp, 100.5);
+  EXPECT_EQ(dataset->ground_truth()[1].timestamp, 103.5);
+  EXPECT_EQ(dataset->ground_truth()[1].T_world_camera.t.x(), 4.0);
+
+  // KITTI poses: line n is frame n.
+  options.ground_truth_file = WriteText(
+      "poses.txt", "1 0 0 5 0 1 0 0 0 0 1 0\n1 0 0 6 0 1 0 0 0 0 1 0\n1 0 0 7 0 1 0 0 0 0 1 0\n");
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  ASSERT_EQ(dataset->ground_truth().size(), 3u);
+  EXPECT_EQ(dataset->ground_truth()[2].timestamp, 102.5);
+  EXPECT_EQ(dataset->ground_truth()[2].T_world_camera.t.x(), 7.0);
+
+  // A frame number past the sequence, and seconds asked for explicitly.
+  options.ground_truth_file = WriteText("gt_frames.txt", "0 1 0 0 0 0 0 1\n4 4 0 0 0 0 0 1\n");
+  EXPECT_FALSE(OpenDataset(options, &dataset, &error));
+  EXPECT_EQ(error, TempPath("gt_frames.txt") +
+                       ": ground truth at frame 4, but frames are numbered 0 to 3 (ground truth "
+                       "times read as frame numbers)");
+  options.ground_truth_time = "seconds";
+  ASSERT_TRUE(OpenDataset(options, &dataset, &error)) << error;
+  EXPECT_EQ(dataset->ground_truth()[1].timestamp, 4.0);
+  options.ground_truth_time = "minutes";
+  EXPECT_FALSE(OpenDataset(options, &dataset, &error));
+  EXPECT_EQ(error, "ground_truth_time 'minutes' is not one of auto, seconds, frames");
 }
 
 TEST_F(DatasetFilesTest, FreiburgDefaultsByFolderName) {

@@ -666,8 +666,8 @@ TEST_F(WriteSequenceTest, WritesTumLayout) {
   ASSERT_TRUE(calibration.isOpened());
   EXPECT_EQ(static_cast<int>(calibration["width"]), 320);
   EXPECT_EQ(static_cast<int>(calibration["height"]), 240);
-  const char* names[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"};
-  for (int k = 0; k < 8; ++k) {
+  const char* names[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  for (int k = 0; k < 9; ++k) {
     EXPECT_EQ(static_cast<double>(calibration[names[k]]), options.camera.params[k]) << names[k];
   }
   // No temporary files remain.

@@ -64,7 +64,7 @@ TEST(CameraTest, DistortionOverTheImageIsCheckedForFoldsAndStretch) {
 }
 
 TEST(CameraTest, ProjectionJacobiansMatchCentralDifferences) {
-  const Camera pinhole = Camera::PinholeRadTan(480, 470, 320, 240, -0.2, 0.05, 0.001, -0.002);
+  const Camera pinhole = Camera::PinholeRadTan(480, 470, 320, 240, -0.2, 0.05, 0.001, -0.002, 0.01);
   const Camera bal = Camera::Bal(500, -0.05, 0.003);
   const Eigen::Vector3d p_front(0.3, -0.2, 2.5);
   for (const Camera* camera : {&pinhole, &bal}) {

@@ -35,7 +35,7 @@ struct ChainCase {
 template <typename Model>
 std::vector<double> TestIntrinsics() {
   if (Model::kNumParams == PinholeRadTanModel::kNumParams) {
-    return {480.0, 470.0, 320.0, 240.0, -0.2, 0.05, 0.001, -0.002};
+    return {480.0, 470.0, 320.0, 240.0, -0.2, 0.05, 0.001, -0.002, 0.01};
   }
   return {500.0, -0.05, 0.003};
 }

@@ -45,7 +45,8 @@ struct ParsedModel {
   std::map<int, Image> images;
   std::map<long long, Point> points;
 
-  // COLMAP's OPENCV (fx fy cx cy k1 k2 p1 p2) and RADIAL (f cx cy k1 k2) models.
+  // COLMAP's OPENCV (fx fy cx cy k1 k2 p1 p2), FULL_OPENCV (then k3 k4 k5 k6, the rational
+  // model) and RADIAL (f cx cy k1 k2) models.
   Eigen::Vector2d Project(const Image& image, const Eigen::Vector3d& X) const {
     const CameraModelParams& c = cameras.at(image.camera);
     const Eigen::Vector3d p = image.q.toRotationMatrix() * X + image.t;
@@ -57,7 +58,11 @@ struct ParsedModel {
       return {k[0] * u * radial + k[1], k[0] * v * radial + k[2]};
     }
     const double r2 = u * u + v * v;
-    const double radial = 1 + k[4] * r2 + k[5] * r2 * r2;
+    double radial = 1 + k[4] * r2 + k[5] * r2 * r2;
+    if (c.model == "FULL_OPENCV") {
+      radial =
+          (radial + k[8] * r2 * r2 * r2) / (1 + k[9] * r2 + k[10] * r2 * r2 + k[11] * r2 * r2 * r2);
+    }
     const double du = u * radial + 2 * k[6] * u * v + k[7] * (r2 + 2 * u * u);
     const double dv = v * radial + k[6] * (r2 + 2 * v * v) + 2 * k[7] * u * v;
     return {k[0] * du + k[2], k[1] * dv + k[3]};
@@ -176,6 +181,29 @@ TEST(ColmapIoTest, PinholeMapIsAnOpencvModelThatReprojects) {
     inliers_of_keyframe += !z.outlier && z.keyframe == outlier.keyframe;
   }
   EXPECT_EQ(model.images.at(outlier.keyframe + 1).xy.size(), inliers_of_keyframe);
+}
+
+// A camera with k3 is COLMAP's FULL_OPENCV, its rational terms zero.
+TEST(ColmapIoTest, PinholeWithK3IsAFullOpencvModel) {
+  SyntheticSceneOptions options;
+  options.num_keyframes = 4;
+  options.pixel_noise = 0.0;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(options, &scene, &error)) << error;
+  scene.map.mutable_camera(0).params[8] = 0.02;
+  std::vector<ColmapImageInfo> images;
+  for (KeyframeId k = 0; k < scene.map.num_keyframes(); ++k) images.push_back({"f.png"});
+  ColmapModelText text;
+  ASSERT_TRUE(MapToColmapText(scene.map, images, {{640, 480}}, {}, &text, &error)) << error;
+  const ParsedModel model = Parse(text);
+  EXPECT_EQ(model.cameras.at(1).model, "FULL_OPENCV");
+  ASSERT_EQ(model.cameras.at(1).params.size(), 12u);
+  EXPECT_EQ(model.cameras.at(1).params[8], 0.02);
+  EXPECT_EQ(model.cameras.at(1).params[11], 0.0);
+  // The measurements were made without k3, so they miss by what k3 moves: the same gaps that
+  // rba computed, through COLMAP's formula.
+  ExpectConsistent(model, 20.0);
 }
 
 TEST(ColmapIoTest, BalProblemIsARadialModelThatReprojects) {

@@ -69,6 +69,40 @@ TEST(MapFileTest, SaveLoadSaveGivesTheSameBytesAndTheSameMap) {
   EXPECT_EQ(b.camera(0).params, a.camera(0).params);
 }
 
+// Version 1 stored the pinhole camera with 8 parameters (no k3): such a file still loads, k3 = 0.
+TEST(MapFileTest, ReadsVersionOneFilesWithoutK3) {
+  const MapFileContents contents = Contents();
+  ASSERT_EQ(contents.map.camera(0).params.size(), 9u);
+  ASSERT_EQ(contents.map.camera(0).params[8], 0.0);
+  std::string bytes = Encode(contents);
+  // Header: 8 bytes of signature, the version (4), the body's size (8); the body opens with the
+  // camera count (8), the first camera's model (4), its parameter count (4), its parameters.
+  constexpr size_t kVersion = 8, kBodySize = 12, kNumParams = 32, kK3 = 36 + 8 * 8;
+  auto put = [&bytes](size_t at, uint64_t value, int size) {
+    for (int i = 0; i < size; ++i) bytes[at + i] = static_cast<char>(value >> (8 * i));
+  };
+  uint64_t body_size = 0;
+  for (int i = 0; i < 8; ++i)
+    body_size |= uint64_t{static_cast<uint8_t>(bytes[kBodySize + i])} << (8 * i);
+  put(kVersion, 1, 4);
+  put(kNumParams, 8, 4);
+  bytes.erase(kK3, 8);
+  put(kBodySize, body_size - 8, 8);
+  uint64_t hash = 14695981039346656037ull;  // FNV-1a over everything before the checksum.
+  for (size_t i = 0; i + 8 < bytes.size(); ++i) {
+    hash ^= static_cast<uint8_t>(bytes[i]);
+    hash *= 1099511628211ull;
+  }
+  put(bytes.size() - 8, hash, 8);
+
+  MapFileContents loaded;
+  std::string error;
+  ASSERT_TRUE(DecodeMapFile(bytes, "v1.rbamap", &loaded, &error)) << error;
+  EXPECT_EQ(loaded.map.camera(0).params, contents.map.camera(0).params);
+  EXPECT_EQ(loaded.map.num_measurements(), contents.map.num_measurements());
+  EXPECT_EQ(Encode(loaded), Encode(contents));  // Saved again: today's version.
+}
+
 TEST(MapFileTest, NewerTruncatedAndCorruptFilesAreRefusedByName) {
   const std::string bytes = Encode(Contents());
   MapFileContents loaded;
@@ -76,11 +110,11 @@ TEST(MapFileTest, NewerTruncatedAndCorruptFilesAreRefusedByName) {
   std::string error;
 
   std::string newer = bytes;
-  newer[8] = 2;  // Version 2.
+  newer[8] = static_cast<char>(kMapFileVersion + 1);
   EXPECT_FALSE(DecodeMapFile(newer, "m.rbamap", &loaded, &error));
-  EXPECT_EQ(error,
-            "m.rbamap: map file version 2, but this build reads version 1 (the file is from a "
-            "newer rba)");
+  EXPECT_EQ(error, "m.rbamap: map file version " + std::to_string(kMapFileVersion + 1) +
+                       ", but this build reads version " + std::to_string(kMapFileVersion) +
+                       " (the file is from a newer rba)");
 
   EXPECT_FALSE(DecodeMapFile(bytes.substr(0, bytes.size() / 2), "m.rbamap", &loaded, &error));
   EXPECT_EQ(error.rfind("m.rbamap: truncated: ", 0), 0u) << error;

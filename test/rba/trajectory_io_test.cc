@@ -383,7 +383,42 @@ TEST(Ate, StatisticsOfKnownErrors) {
   EXPECT_FALSE(ComputeAte(Trajectory(1), groundtruth, options, &ate, &error));
   EXPECT_EQ(error,
             "ATE: only 1 of 1 estimated poses have a ground truth pose within 0.02 s (ground "
-            "truth: 4 poses)");
+            "truth: 4 poses; times: estimate 0 to 0 s, ground truth 0 to 3 s)");
+}
+
+// A video run stamps frame k at k / 30 s; ground truth numbered by frame. By timestamp only the
+// first few frames pair up (a small, meaningless ATE); min_matched_fraction refuses that, and
+// pairing by index measures the real error.
+TEST(Ate, ClocksThatDisagreeAreRefusedAndIndexPairingMeasures) {
+  Trajectory estimate, groundtruth;
+  for (int k = 0; k < 60; ++k) {
+    StampedPose g;
+    g.timestamp = k;
+    g.T_world_camera.t = Eigen::Vector3d(0.1 * k, std::sin(0.2 * k), 0.0);
+    groundtruth.push_back(g);
+    StampedPose e = g;
+    e.timestamp = k / 30.0;
+    e.T_world_camera.t = 2.0 * g.T_world_camera.t + Eigen::Vector3d(0.0, 0.0, k % 2 ? 0.02 : -0.02);
+    estimate.push_back(e);
+  }
+  AteOptions options;
+  options.max_dt = 0.02;
+  AteResult ate;
+  std::string error;
+  ASSERT_TRUE(ComputeAte(estimate, groundtruth, options, &ate, &error)) << error;
+  EXPECT_EQ(ate.matched, 2u);  // Frames 0 and 30 (at 0 and 1 s) against ground truth 0 and 1.
+
+  options.min_matched_fraction = 0.5;
+  EXPECT_FALSE(ComputeAte(estimate, groundtruth, options, &ate, &error));
+  EXPECT_EQ(error,
+            "ATE: only 2 of 60 estimated poses have a ground truth pose within 0.02 s (ground "
+            "truth: 60 poses; times: estimate 0 to 1.96667 s, ground truth 0 to 59 s)");
+
+  options.by_index = true;
+  ASSERT_TRUE(ComputeAte(estimate, groundtruth, options, &ate, &error)) << error;
+  EXPECT_EQ(ate.matched, 60u);
+  EXPECT_NEAR(ate.scale, 0.5, 1e-3);
+  EXPECT_NEAR(ate.rmse, 0.01, 1e-3);  // The +-2 cm in z, halved by the scale.
 }
 
 TEST(Rpe, ConstantScaleDriftByFramesAndByDistance) {

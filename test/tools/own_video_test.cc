@@ -1,0 +1,113 @@
+// What README's "Your own video, calibration and ground truth" promises, end to end: a video
+// whose frames carry no timestamps, a calibration as OpenCV's calibration sample writes it, and
+// ground truth numbered by frame give a trajectory and a correct ATE with no other flag, and
+// rba_eval agrees once told the video's clock. The sequence is rendered (exact ground truth).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <opencv2/core/persistence.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "test/support/run_program.h"
+#include "test/support/temp_dir_test.h"
+
+namespace rba {
+namespace {
+
+using test::ReadFile;
+using test::RunProgram;
+
+// The number after "key": in a JSON text (NaN when absent).
+double JsonNumber(const std::string& json, const std::string& key) {
+  const size_t at = json.find("\"" + key + "\":");
+  if (at == std::string::npos) return std::nan("");
+  return std::stod(json.substr(at + key.size() + 3));
+}
+
+class OwnVideoTest : public test::TempDirTest {};
+
+TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
+  const std::string render = TempPath("render");
+  const test::ProgramResult rendered =
+      RunProgram(RBA_RENDER_PATH, "--scenario=explore --frames=120 --out=" + render);
+  ASSERT_EQ(rendered.exit_status, 0) << rendered.output;
+
+  // The frames as a video, 30 Hz.
+  const std::string video = TempPath("my.avi");
+  {
+    cv::VideoWriter writer(video, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30.0,
+                           cv::Size(640, 480), /*isColor=*/true);
+    if (!writer.isOpened()) GTEST_SKIP() << "OpenCV cannot write an MJPG video here";
+    for (int k = 0; k < 120; ++k) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "/rgb/%06d.png", k);
+      const cv::Mat gray = cv::imread(render + name, cv::IMREAD_GRAYSCALE);
+      ASSERT_FALSE(gray.empty()) << name;
+      cv::Mat colour;
+      cv::cvtColor(gray, colour, cv::COLOR_GRAY2BGR);
+      writer.write(colour);
+    }
+  }
+  // The render's calibration, as OpenCV's calibration sample would have written it.
+  const std::string calibration = TempPath("camera.yml");
+  {
+    cv::FileStorage in(render + "/calibration.yaml", cv::FileStorage::READ);
+    ASSERT_TRUE(in.isOpened());
+    auto k = [&in](const char* key) { return static_cast<double>(in[key]); };
+    cv::FileStorage out(calibration, cv::FileStorage::WRITE);
+    out << "image_width" << static_cast<int>(in["width"]) << "image_height"
+        << static_cast<int>(in["height"]);
+    out << "camera_matrix"
+        << (cv::Mat_<double>(3, 3) << k("fx"), 0, k("cx"), 0, k("fy"), k("cy"), 0, 0, 1);
+    out << "distortion_coefficients"
+        << (cv::Mat_<double>(1, 5) << k("k1"), k("k2"), k("p1"), k("p2"), k("k3"));
+  }
+  // Ground truth numbered by frame: the render's poses, one a frame, timestamps 0, 1, 2, ...
+  const std::string groundtruth = TempPath("poses_by_frame.txt");
+  {
+    std::istringstream in(ReadFile(render + "/groundtruth.txt"));
+    std::ofstream out(groundtruth);
+    std::string line;
+    int frame = 0;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      out << frame++ << line.substr(line.find(' ')) << "\n";
+    }
+    ASSERT_EQ(frame, 120);
+  }
+
+  const std::string out = TempPath("out");
+  const test::ProgramResult run =
+      RunProgram(RBA_RECONSTRUCT_PATH, "--dataset=video --path=" + video + " --calibration=" +
+                                           calibration + " --groundtruth=" + groundtruth +
+                                           " --out=" + out);
+  ASSERT_EQ(run.exit_status, 0) << run.output;
+  const std::string report = ReadFile(out + "/report.json");
+  const double tracked = JsonNumber(report, "frames_tracked");
+  EXPECT_GE(tracked, 100) << report;
+  EXPECT_EQ(JsonNumber(report, "ate_matched"), tracked) << report;
+  EXPECT_LT(JsonNumber(report, "ate_rmse_m"), 0.03) << report;
+
+  // rba_eval on the same files: refused as they are, right with the video's clock.
+  const std::string eval_args =
+      "--estimate=" + out + "/trajectory.txt --groundtruth=" + groundtruth;
+  EXPECT_EQ(RunProgram(RBA_EVAL_PATH, eval_args).exit_status, 1);
+  const test::ProgramResult eval = RunProgram(RBA_EVAL_PATH, eval_args + " --time_scale=30");
+  ASSERT_EQ(eval.exit_status, 0) << eval.output;
+  EXPECT_NE(eval.output.find("matched: " + std::to_string(static_cast<int>(tracked)) + "\n"),
+            std::string::npos)
+      << eval.output;
+  const size_t at = eval.output.find("ate_rmse_m: ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_NEAR(std::stod(eval.output.substr(at + 12)), JsonNumber(report, "ate_rmse_m"), 1e-6);
+}
+
+}  // namespace
+}  // namespace rba
