@@ -119,6 +119,10 @@ bool BundleAdjusterOptions::Check(std::string* error) const {
     *error = "loss_scale must be finite and > 0, got " + std::to_string(loss_scale);
     return false;
   }
+  if (known_first_keyframes < 0) {
+    *error = "known_first_keyframes must be >= 0, got " + std::to_string(known_first_keyframes);
+    return false;
+  }
   std::string message;
   if (!solver.IsValid(&message)) {
     *error = "solver options: " + message;
@@ -189,6 +193,12 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   *summary = AdjustmentSummary();
 
   if (!CheckSelection(selection, *map, error)) return false;
+  const KeyframeId num_known = static_cast<KeyframeId>(options.known_first_keyframes);
+  if (num_known > map->num_keyframes()) {
+    *error = "known_first_keyframes " + std::to_string(num_known) + " but the map has " +
+             std::to_string(map->num_keyframes()) + " keyframes";
+    return false;
+  }
   std::vector<size_t> measurements;
   if (selection.all_measurements) {
     for (size_t m = 0; m < map->num_measurements(); ++m) {
@@ -313,7 +323,9 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
     problem.AddResidualBlock(cost, loss.get(), blocks);
     landmark_used[z.landmark] = 1;
   }
-  for (KeyframeId k : selection.constant_keyframes) {
+  std::vector<KeyframeId> held = selection.constant_keyframes;
+  for (KeyframeId k = 0; k < num_known; ++k) held.push_back(k);
+  for (KeyframeId k : held) {
     if (keyframe_used[k]) {
       problem.SetParameterBlockConstant(block_of(k));
       keyframe_used[k] = 0;  // Not written back.
@@ -327,7 +339,7 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   }
   const KeyframeId anchor =
       selection.scale_anchor != kInvalidKeyframe ? selection.scale_anchor : ScaleAnchor(*map);
-  if (options.fix_scale && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
+  if (options.fix_scale && num_known < 2 && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
       map->keyframe(anchor).twist_parent_keyframe.head<3>().norm() > 0.0) {
     problem.SetManifold(block_of(anchor), new ScaleAnchorManifold(block_size));
   }

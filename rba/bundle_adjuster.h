@@ -42,7 +42,16 @@ struct BundleAdjusterOptions {
   double loss_scale = 1.0;  // In units of sigma (the residual is already divided by it).
   JacobianType jacobian = JacobianType::kAnalytic;
   bool optimize_intrinsics = false;
+  // The gauge: what the measurements cannot determine. The root keyframe is always the world.
+  // Monocular input has a free scale too: with fix_scale the scale anchor keeps its distance
+  // to its parent (whatever the initialisation gave it, noise included).
   bool fix_scale = true;
+  // Input whose first keyframes' poses are known (metric, from a survey, a robot's odometry or
+  // a stereo rig): keyframes 0 .. known_first_keyframes - 1 keep the poses the map holds, which
+  // fixes the scale when two of them are apart, so fix_scale is then not applied. Parents come
+  // before children in id order (rba/map.h), so holding their twists holds their poses, in
+  // either frame.
+  int known_first_keyframes = 0;
   // Cheirality: a step that puts a measured point behind its camera is rejected (Ceres shrinks
   // the trust region and tries again), and a measurement whose point is behind its camera at
   // the start is left out of the solve (AdjustmentSummary::behind_camera counts them).

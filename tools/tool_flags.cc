@@ -19,7 +19,8 @@ std::pair<int, std::string> Group(const std::string& file, const std::string& to
   const std::string base = file.substr(file.find_last_of('/') + 1);
   if (base == tool + ".cc") return {0, tool + " options"};
   if (base == "input_flags.cc") return {1, "Problem input (BAL file or synthetic scene)"};
-  if (base == "solver_flags.cc") return {2, "Solver options (shared by rba_solve, rba_bench, rba_reconstruct)"};
+  if (base == "solver_flags.cc")
+    return {2, "Solver options (shared by rba_solve, rba_bench, rba_reconstruct)"};
   return {3, "Other options (" + base + ")"};
 }
 

@@ -120,6 +120,51 @@ TEST(BundleAdjusterTest, ANamedScaleAnchorKeepsItsNormInstead) {
             1e-6);
 }
 
+// Metric input whose first keyframes' poses are known: holding them fixes the scale, and the
+// others reach the truth without any alignment. With only fix_scale the scale is whatever the
+// anchor's initial distance says: 5 % off (as a monocular initialisation may leave it), the
+// whole solution is 5 % off.
+TEST(BundleAdjusterTest, KnownFirstKeyframesHoldTheMetricScale) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 30;
+  scene_options.pixel_noise = 0.5;
+  scene_options.seed = 3;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  const KeyframeId kKnown = 3;
+  for (KeyframeId k = 1; k < kKnown; ++k) ASSERT_LT(scene.map.keyframe(k).parent, kKnown);
+  Map known = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 17, &known);
+  for (KeyframeId k = 1; k < kKnown; ++k) {
+    known.mutable_twist(k) = scene.map.keyframe(k).twist_parent_keyframe;
+  }
+  Map anchored = known;
+  anchored.mutable_twist(ScaleAnchor(anchored)).head<3>() *= 1.05;
+
+  BundleAdjusterOptions options = TightOptions();
+  options.known_first_keyframes = static_cast<int>(kKnown);
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &known, &summary, &error)) << error;
+  for (KeyframeId k = 0; k < kKnown; ++k) {
+    EXPECT_EQ(known.keyframe(k).twist_parent_keyframe, scene.map.keyframe(k).twist_parent_keyframe);
+  }
+  const double known_error = PositionRmse(known, scene.T_world_keyframe);
+  EXPECT_LT(known_error, 0.02);
+
+  ASSERT_TRUE(Adjust(TightOptions(), ProblemSelection(), &anchored, &summary, &error)) << error;
+  EXPECT_GT(PositionRmse(anchored, scene.T_world_keyframe), 5.0 * known_error);
+
+  // More known keyframes than the map has, or a negative count, are refused.
+  Map deep = scene.map;
+  options.known_first_keyframes = 31;
+  EXPECT_FALSE(Adjust(options, ProblemSelection(), &deep, &summary, &error));
+  EXPECT_EQ(error, "known_first_keyframes 31 but the map has 30 keyframes");
+  options.known_first_keyframes = -1;
+  EXPECT_FALSE(Adjust(options, ProblemSelection(), &deep, &summary, &error));
+  EXPECT_EQ(error, "known_first_keyframes must be >= 0, got -1");
+}
+
 TEST(BundleAdjusterTest, ConstantBlocksAreNotChanged) {
   Map map = TwoKeyframeScene();
   const Map before = map;

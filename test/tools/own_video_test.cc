@@ -84,10 +84,9 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
   }
 
   const std::string out = TempPath("out");
-  const test::ProgramResult run =
-      RunProgram(RBA_RECONSTRUCT_PATH, "--dataset=video --path=" + video + " --calibration=" +
-                                           calibration + " --groundtruth=" + groundtruth +
-                                           " --out=" + out);
+  const test::ProgramResult run = RunProgram(
+      RBA_RECONSTRUCT_PATH, "--dataset=video --path=" + video + " --calibration=" + calibration +
+                                " --groundtruth=" + groundtruth + " --out=" + out);
   ASSERT_EQ(run.exit_status, 0) << run.output;
   const std::string report = ReadFile(out + "/report.json");
   const double tracked = JsonNumber(report, "frames_tracked");

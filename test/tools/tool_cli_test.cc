@@ -77,7 +77,8 @@ TEST_F(RbaEvalTest, DisagreeingClocksAreRefusedAndTimeScaleOrIndexPairs) {
             std::string::npos);
 
   const std::string aligned = TempPath("aligned.txt");
-  for (const std::string& option : {std::string("--time_scale=30"), std::string("--associate=index")}) {
+  for (const std::string& option :
+       {std::string("--time_scale=30"), std::string("--associate=index")}) {
     const test::ProgramResult ok =
         RunProgram(RBA_EVAL_PATH, args + " " + option + " --aligned=" + aligned);
     EXPECT_EQ(ok.exit_status, 0) << ok.output;
