@@ -30,12 +30,15 @@ if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   target_link_libraries(csv_table_test PRIVATE rba_tools_common)
   rba_test(output_set_test tools/output_set_test.cc)
   target_link_libraries(output_set_test PRIVATE rba_tools_common)
+  rba_test(json_report_test tools/json_report_test.cc)
+  target_link_libraries(json_report_test PRIVATE rba_tools_common)
 endif()
 if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
   rba_test(rba_reconstruct_test tools/rba_reconstruct_test.cc)
-  add_dependencies(rba_reconstruct_test rba_reconstruct)
+  add_dependencies(rba_reconstruct_test rba_reconstruct rba_render)
   target_compile_definitions(rba_reconstruct_test PRIVATE
-                             RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>")
+                             RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>"
+                             RBA_RENDER_PATH="$<TARGET_FILE:rba_render>")
   rba_test(tool_outputs_test tools/tool_outputs_test.cc)
   add_dependencies(tool_outputs_test rba_solve rba_render rba_bench)
   target_compile_definitions(tool_outputs_test PRIVATE
@@ -61,6 +64,7 @@ frontend_test(slam_system_test frontend/slam_system_test.cc)
 frontend_test(slam_drive_test frontend/slam_drive_test.cc)
 frontend_test(tracker_test frontend/tracker_test.cc)
 frontend_test(relocaliser_test frontend/relocaliser_test.cc)
+frontend_test(segmented_slam_test frontend/segmented_slam_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 

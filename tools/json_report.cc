@@ -75,6 +75,16 @@ void JsonReport::Set(const std::string& key, const std::vector<double>& values) 
   SetRaw(key, array + "]");
 }
 
+void JsonReport::Set(const std::string& key, const std::vector<JsonReport>& objects) {
+  std::string array = "[";
+  for (size_t i = 0; i < objects.size(); ++i) {
+    array += (i > 0 ? ",\n    " : "\n    ") + objects[i].ToLine();
+  }
+  SetRaw(key, array + (objects.empty() ? "]" : "\n  ]"));
+}
+
+void JsonReport::SetNull(const std::string& key) { SetRaw(key, "null"); }
+
 void JsonReport::Set(const std::string& key, long long value) {
   SetRaw(key, std::to_string(value));
 }
@@ -94,6 +104,14 @@ std::string JsonReport::ToString() const {
   }
   out << "}\n";
   return out.str();
+}
+
+std::string JsonReport::ToLine() const {
+  std::string out = "{";
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    out += (i > 0 ? ", " : "") + Quote(entries_[i].first) + ": " + entries_[i].second;
+  }
+  return out + "}";
 }
 
 bool JsonReport::Write(const std::string& path, std::string* error) const {

@@ -21,8 +21,13 @@ class JsonReport {
   void Set(const std::string& key, const char* value) { Set(key, std::string(value)); }
   // An array of numbers (null for a non-finite one).
   void Set(const std::string& key, const std::vector<double>& values);
+  // An array of flat objects, each on one line.
+  void Set(const std::string& key, const std::vector<JsonReport>& objects);
+  void SetNull(const std::string& key);
 
   std::string ToString() const;
+  // The object on one line: {"key": value, ...}.
+  std::string ToLine() const;
   // False with a message naming the path if it cannot be written.
   bool Write(const std::string& path, std::string* error) const;
 

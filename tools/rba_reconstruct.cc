@@ -2,7 +2,9 @@
 //
 //   rba_reconstruct --dataset=tum --path=../shared/data/vamr/desk_checkerboard_736 --out=out/desk
 //
-// Writes to --out: trajectory.txt (every tracked frame, TUM format, camera in world),
+// Frames are mapped in segments (frontend/segmented_slam.h): after --new_segment_after seconds
+// lost, a new map initialises. Writes to --out: trajectory.txt (every frame placed in the
+// largest map, TUM format, camera in world), trajectory_segment_N.txt (each other segment's),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
 // checkpoints.csv (with --checkpoint_every) and report.json, as one set (tools/output_set.h):
 // report.json last, with "complete": true, and the files of an earlier run that this one does
@@ -28,6 +30,7 @@
 #include <vector>
 
 #include "frontend/dataset.h"
+#include "frontend/segmented_slam.h"
 #include "frontend/slam_system.h"
 #include "rba/map_adjuster.h"
 #include "rba/trajectory_io.h"
@@ -37,6 +40,7 @@
 #include "tools/json_report.h"
 #include "tools/output_set.h"
 #include "tools/run_outputs.h"
+#include "tools/segment_outputs.h"
 #include "tools/solver_flags.h"
 
 DEFINE_string(dataset, "tum", "Dataset layout: tum, euroc, kitti, folder or video.");
@@ -124,6 +128,10 @@ DEFINE_int32(forget_pose_frames, 0,
              "Measures relocalisation: at this many frames spread evenly over the sequence (from "
              "a tenth in), the tracker forgets its pose first; relocalisations.csv lists how each "
              "was placed.");
+DEFINE_double(
+    new_segment_after, 1.0,
+    "Seconds (of the frames' timestamps) without a frame placed, once lost, after which "
+    "a new segment initialises again (the older ones still try to relocalise each frame).");
 DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
 DEFINE_bool(colmap_all_frames, false,
             "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
@@ -142,8 +150,8 @@ const char* SignalName(int signal) { return signal == SIGINT ? "SIGINT" : "SIGTE
 // Every name this tool writes into --out (and removes when a run does not write it).
 std::vector<std::string> OutputNames() {
   std::vector<std::string> names = RunOutputNames();
-  names.insert(names.end(),
-               {"adjustments.csv", "checkpoints.csv", "relocalisations.csv", "report.json"});
+  names.insert(names.end(), {"adjustments.csv", "checkpoints.csv", "relocalisations.csv",
+                             "report.json", kSegmentTrajectoryPattern});
   return names;
 }
 
@@ -260,6 +268,9 @@ int Run() {
   }
   MapAdjusterFactory adjuster_factory;
   if (!MappingFromFlags(options, &adjuster_factory, &error)) return Fail(error);
+  SegmentedSlamOptions segment_options;
+  segment_options.new_segment_after_seconds = FLAGS_new_segment_after;
+  if (!segment_options.Check(&error)) return Fail("--new_segment_after: " + error);
 
   DatasetOptions dataset_options;
   dataset_options.type = FLAGS_dataset;
@@ -275,10 +286,11 @@ int Run() {
 
   if (FLAGS_progress) std::printf("%s\n", dataset->description().c_str());
   const auto wall_start = std::chrono::steady_clock::now();
-  SlamSystem slam(dataset->camera(), options, adjuster_factory);
-  Trajectory trajectory;
-  std::vector<std::string> trajectory_names;  // The dataset's name of each tracked frame.
-  std::map<double, std::string> name_at;      // Every frame's name by its timestamp.
+  // One map per segment (frontend/segmented_slam.h); trajectory.txt holds the largest's.
+  const std::unique_ptr<SegmentedSlam> segmented =
+      SegmentedSlam::Create(dataset->camera(), options, adjuster_factory, segment_options, &error);
+  if (segmented == nullptr) return Fail(error);
+  std::map<double, std::string> name_at;  // Every frame's name by its timestamp.
   std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
   // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
   std::set<size_t> forget_at;
@@ -320,9 +332,11 @@ int Run() {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decode_start)
             .count());
     name_at[dataset->timestamp(i)] = dataset->name(i);
-    const bool forgotten = forget_at.count(i) != 0 && slam.initialised();
-    if (forgotten) slam.ForgetPose();
-    const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
+    const bool forgotten = forget_at.count(i) != 0 && segmented->current_system()->initialised();
+    if (forgotten) segmented->ForgetPose();
+    const FrameResult r =
+        segmented->ProcessFrame(image, dataset->timestamp(i), static_cast<int>(i)).frame;
+    SlamSystem& slam = *segmented->current_system();  // The segment that has the frame.
     if (r.relocalised) ++frames_relocalised;
     if (forgotten) {
       char row[200];
@@ -342,8 +356,6 @@ int Run() {
     }
     if (r.tracked) {
       ++tracked;
-      trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
-      trajectory_names.push_back(dataset->name(i));
     } else if (r.state == TrackingState::kLost) {
       ++lost;
     }
@@ -376,13 +388,19 @@ int Run() {
           counts.keyframes, counts.landmarks, r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
-  // The mapping's own account, once it has finished and before the final adjustment.
+  // The largest map's outputs and account (its mapping's, once it has finished and before the
+  // final adjustments); initialisation is the first segment's.
+  const int largest = std::max(segmented->Largest(), 0);
+  SlamSystem& slam = *segmented->segments()[largest].slam;
+  const SlamSystem& first_slam = *segmented->segments()[0].slam;
+  const Trajectory& trajectory = segmented->segments()[largest].trajectory;
   slam.WaitForMapping();
   const MapAdjusterStats mapping = slam.mapping_stats();
-  AdjustmentSummary final_summary;
-  if (slam.initialised() && !slam.FinalAdjustment(&final_summary, &error)) {
+  std::vector<AdjustmentSummary> final_summaries;
+  if (!segmented->FinalAdjustment(&final_summaries, &error)) {
     std::cerr << "rba_reconstruct: final adjustment failed: " << error << "\n";
   }
+  const AdjustmentSummary& final_summary = final_summaries[largest];
   const double wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
 
@@ -401,9 +419,10 @@ int Run() {
   report.Set("frames_tracked", tracked);
   report.Set("frames_lost", lost);
   report.Set("frames_relocalised", frames_relocalised);
-  report.Set("initialised", slam.initialised());
-  report.Set("init_frame", slam.init_frame());
-  report.Set("init_message", slam.init_message());
+  report.Set("largest_map_frames", trajectory.size());
+  report.Set("initialised", first_slam.initialised());
+  report.Set("init_frame", first_slam.init_frame());
+  report.Set("init_message", first_slam.init_message());
   report.Set("frames_after_init", frames_after_init);
   report.Set("tracked_after_init", tracked_after_init);
   size_t landmarks = 0;
@@ -457,6 +476,11 @@ int Run() {
       std::cerr << "rba_reconstruct: no ATE: " << error << "\n";
     }
   }
+  {
+    AteOptions ate_options;
+    ate_options.max_dt = FLAGS_max_dt;
+    SetSegmentsReport(*segmented, largest, dataset->ground_truth(), ate_options, &report);
+  }
   // A map built from noise is never written: without initialisation the outputs say so.
   RunOutputs outputs;
   outputs.trajectory = trajectory;
@@ -476,7 +500,8 @@ int Run() {
       for (const Keyframe& kf : map.keyframes()) keyframe_times.insert(kf.timestamp);
       for (size_t f = 0; f < trajectory.size(); ++f) {
         if (keyframe_times.count(trajectory[f].timestamp)) continue;
-        outputs.colmap_frames.push_back({trajectory_names[f], trajectory[f].T_world_camera, 0});
+        outputs.colmap_frames.push_back(
+            {name_at[trajectory[f].timestamp], trajectory[f].T_world_camera, 0});
       }
     }
     const FrontendMap& frontend = slam.frontend_map();
@@ -489,7 +514,10 @@ int Run() {
     }
     outputs.export_bal = FLAGS_export_bal;
   }
-  if (!AddRunOutputs(outputs, &output_set, &error)) return Fail(error);
+  if (!AddRunOutputs(outputs, &output_set, &error) ||
+      !AddSegmentTrajectories(*segmented, largest, &output_set, &error)) {
+    return Fail(error);
+  }
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
   std::string adjustments = "index,map_keyframes,local_ms,problem_keyframes\n";
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {

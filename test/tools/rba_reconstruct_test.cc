@@ -145,14 +145,95 @@ class RbaReconstructTest : public test::TempDirTest {
     const int processed = std::stoi("0" + ReportValue(report, "frames_processed"));
     EXPECT_GE(processed, 101);
     EXPECT_LT(processed, 736);
-    // The trajectory has every tracked frame (and its header line).
+    // The trajectory has every frame of the largest map (and its header line).
     EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))),
-              std::stoi("0" + ReportValue(report, "frames_tracked")) + 1);
+              std::stoi("0" + ReportValue(report, "largest_map_frames")) + 1);
     EXPECT_EQ(OutputFiles(),
               (std::vector<std::string>{"adjustments.csv", "colmap", "keyframes.txt", "map.ply",
                                         "map.rbamap", "report.json", "trajectory.txt"}));
   }
 };
+
+// The rendered exploration (90 frames at 320 x 240), 45 black frames (1.5 s at 30 Hz), then 75
+// frames of the long walk looking outwards at the walls (which the exploration never saw): a new
+// segment starts after the black frames. trajectory.txt holds the larger segment's frames,
+// trajectory_segment_1.txt the other's, and report.json lists both with their own ATE.
+TEST_F(RbaReconstructTest, BlankFramesStartASegmentOfItsOwn) {
+  for (const auto& [scenario, frames] :
+       {std::pair<const char*, int>{"explore", 90}, std::pair<const char*, int>{"long", 75}}) {
+    const Result render = test::RunProgram(
+        RBA_RENDER_PATH,
+        std::string("--scenario=") + scenario + " --frames=" + std::to_string(frames) +
+            " --width=320 --height=240 --out=" + TempPath(std::string("seq/") + scenario));
+    ASSERT_EQ(render.exit_status, 0) << render.output;
+  }
+  WriteText("seq/blank.pgm", "P5\n320 240\n255\n" + std::string(320 * 240, '\0'));
+  WriteText("seq/calibration.yaml", ReadFile(TempPath("seq/explore/calibration.yaml")));
+  // The ground truth of each part, its timestamps moved to the sequence's.
+  std::vector<std::string> truth[2];
+  for (int part = 0; part < 2; ++part) {
+    std::istringstream lines(
+        ReadFile(TempPath(part == 0 ? "seq/explore/groundtruth.txt" : "seq/long/groundtruth.txt")));
+    std::string line;
+    while (std::getline(lines, line)) {
+      if (!line.empty() && line[0] != '#') truth[part].push_back(line.substr(line.find(' ')));
+    }
+  }
+  ASSERT_EQ(truth[0].size(), 90u);
+  ASSERT_EQ(truth[1].size(), 75u);
+  std::string rgb = "# timestamp filename\n", groundtruth = "# timestamp tx ty tz qx qy qz qw\n";
+  for (int i = 0; i < 90 + 45 + 75; ++i) {
+    char stamp[32];
+    std::snprintf(stamp, sizeof(stamp), "%.6f", i / 30.0);
+    char image[64];
+    if (i < 90) {
+      std::snprintf(image, sizeof(image), "explore/rgb/%06d.png", i);
+      groundtruth += stamp + truth[0][i] + "\n";
+    } else if (i < 135) {
+      std::snprintf(image, sizeof(image), "blank.pgm");
+    } else {
+      std::snprintf(image, sizeof(image), "long/rgb/%06d.png", i - 135);
+      groundtruth += stamp + truth[1][i - 135] + "\n";
+    }
+    rgb += std::string(stamp) + " " + image + "\n";
+  }
+  WriteText("seq/rgb.txt", rgb);
+  WriteText("seq/groundtruth.txt", groundtruth);
+
+  const Result result = RunReconstruct("--dataset=tum --path=" + TempPath("seq") +
+                                       " --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "segment_count"), "2") << report;
+  EXPECT_EQ(ReportValue(report, "largest_segment"), "0") << report;
+  // One line per segment: its frames, keyframes, join (none) and ATE.
+  int first_frame[2], last_frame[2], frames[2], keyframes[2];
+  double ate[2];
+  size_t at = report.find("\"segments\": [");
+  ASSERT_NE(at, std::string::npos) << report;
+  for (int s = 0; s < 2; ++s) {
+    at = report.find("{\"first_frame\"", at + 1);
+    ASSERT_NE(at, std::string::npos) << report;
+    ASSERT_EQ(std::sscanf(report.c_str() + at,
+                          "{\"first_frame\": %d, \"last_frame\": %d, \"frames\": %d, "
+                          "\"keyframes\": %d, \"joined_to\": null, \"joined_at_frame\": null, "
+                          "\"ate_rmse_m\": %lf}",
+                          &first_frame[s], &last_frame[s], &frames[s], &keyframes[s], &ate[s]),
+              5)
+        << report;
+    EXPECT_GE(keyframes[s], 2);
+    EXPECT_LT(ate[s], 0.05);
+  }
+  EXPECT_LT(first_frame[0], 30);
+  EXPECT_EQ(last_frame[0], 89);
+  EXPECT_GE(first_frame[1], 135);
+  EXPECT_EQ(last_frame[1], 209);
+  EXPECT_EQ(ReportValue(report, "frames_tracked"), std::to_string(frames[0] + frames[1]));
+  EXPECT_EQ(ReportValue(report, "largest_map_frames"), std::to_string(frames[0]));
+  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), frames[0] + 1);
+  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory_segment_1.txt"))), frames[1] + 1);
+  EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_0.txt")));
+}
 
 // An --out that cannot be made is refused at the start, by name, before a frame is read (the
 // run used to process every frame first and fail at the end).

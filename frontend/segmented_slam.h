@@ -1,0 +1,105 @@
+// A run that never gives up (issue 11): a sequence mapped in segments, one SlamSystem (one map)
+// per segment.
+//
+// Frames go to the current segment. When it has not placed a frame for
+// new_segment_after_seconds (by the frames' timestamps, so about a second of frames whatever
+// the frame rate), a new segment starts: a fresh SlamSystem that initialises from two views of
+// the frames that follow. While the current segment is lost or still initialising, every frame
+// is also offered to the older segments, whose trackers are lost and so try to relocalise it
+// (frontend/relocaliser.h); the first that places it becomes the current segment again (a
+// segment that never initialised is dropped then). A segment keeps its own map, world frame and
+// scale; the segments' frames are recorded as they were tracked.
+#ifndef FRONTEND_SEGMENTED_SLAM_H_
+#define FRONTEND_SEGMENTED_SLAM_H_
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "frontend/slam_options.h"
+#include "frontend/slam_system.h"
+#include "rba/camera.h"
+#include "rba/map_adjuster.h"
+#include "rba/stamped_pose.h"
+
+namespace rba {
+
+struct SegmentedSlamOptions {
+  // A new segment starts after this long (seconds of timestamps) without a placed frame in the
+  // current one, once it is initialised.
+  double new_segment_after_seconds = 1.0;
+  bool Check(std::string* error) const;
+};
+
+// One segment: its map and the frames it placed.
+struct Segment {
+  std::unique_ptr<SlamSystem> slam;
+  int first_frame = -1;  // The caller's indices of the first and last frames placed in it.
+  int last_frame = -1;
+  Trajectory trajectory;  // Every frame placed, as tracked, in the segment's world frame.
+  // The caller's frame indices of `trajectory`.
+  std::vector<int> frame_indices;
+  int joined_to = -1;        // The segment it was joined to (-1: none).
+  int joined_at_frame = -1;  // The frame at which it was.
+};
+
+struct SegmentedFrameResult {
+  FrameResult frame;  // Of the segment that placed the frame, else of the current one.
+  int segment = -1;   // The current segment after this frame (-1: none yet).
+  bool new_segment = false;  // A new segment was started at this frame.
+  // Placed by an older segment than the current one was (the current segment switched back).
+  bool relocalised_in_older_segment = false;
+};
+
+class SegmentedSlam {
+ public:
+  // Each segment's SlamSystem is built from camera, slam_options and adjuster_factory (see
+  // SlamSystem). CHECK-fails on invalid options; Create returns null with the reason instead.
+  SegmentedSlam(const Camera& camera, const SlamOptions& slam_options,
+                MapAdjusterFactory adjuster_factory, const SegmentedSlamOptions& options);
+  static std::unique_ptr<SegmentedSlam> Create(const Camera& camera,
+                                               const SlamOptions& slam_options,
+                                               MapAdjusterFactory adjuster_factory,
+                                               const SegmentedSlamOptions& options,
+                                               std::string* error);
+
+  // `frame_index` is the caller's number of the frame (recorded in the segments).
+  SegmentedFrameResult ProcessFrame(const cv::Mat& gray, double timestamp, int frame_index);
+
+  // The current segment forgets its pose (SlamSystem::ForgetPose).
+  void ForgetPose();
+  // Waits for every segment's mapping, then adjusts each initialised segment completely
+  // (SlamSystem::FinalAdjustment); summaries[i] is segment i's (default for one not
+  // initialised). False with the first failure's message; the others are still adjusted.
+  bool FinalAdjustment(std::vector<AdjustmentSummary>* summaries, std::string* error);
+
+  // The segments so far: only initialised ones, except possibly the current (last) one.
+  const std::vector<Segment>& segments() const { return segments_; }
+  int current() const { return current_; }
+  // The current segment's system (null before the first frame).
+  SlamSystem* current_system() {
+    return current_ < 0 ? nullptr : segments_[current_].slam.get();
+  }
+  // The segment that placed the most frames (the first of equals; -1: no frame placed).
+  int Largest() const;
+  int frames_placed() const { return frames_placed_; }
+
+ private:
+  void StartSegment();
+  // Records a placed frame in segment s.
+  void Place(int s, const FrameResult& result, double timestamp, int frame_index);
+
+  Camera camera_;
+  SlamOptions slam_options_;
+  MapAdjusterFactory adjuster_factory_;
+  SegmentedSlamOptions options_;
+  std::vector<Segment> segments_;
+  int current_ = -1;
+  double last_placed_timestamp_ = 0.0;  // Of the current segment's last placed frame.
+  int frames_placed_ = 0;
+};
+
+}  // namespace rba
+
+#endif  // FRONTEND_SEGMENTED_SLAM_H_

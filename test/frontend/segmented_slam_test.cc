@@ -1,0 +1,138 @@
+#include "frontend/segmented_slam.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "frontend/synthetic_renderer.h"
+#include "rba/trajectory_io.h"
+
+namespace rba {
+namespace {
+
+constexpr int kWidth = 320, kHeight = 240;
+constexpr int kBefore = 90;  // Frames of the exploration before the blank stretch,
+constexpr int kBlank = 45;   // blank frames (1.5 s at 30 Hz),
+constexpr int kAfter = 90;   // frames looking outwards at the walls after it,
+constexpr int kReturn = 50;  // and, after a second blank stretch, exploration frames 40-89.
+constexpr int kReturnStart = kBefore + kBlank + kAfter + kBlank;
+
+// The rendered room at 320 x 240 (1 grey level of noise): the exploration (looking inwards at
+// the boxes), black frames, the start of the long walk (looking outwards at the walls, a view
+// the exploration never had), black frames again, then the exploration's frames 40-89 again,
+// with timestamps at 30 Hz throughout.
+struct BlankSequence {
+  RenderOptions render;
+  Trajectory truth;  // Of the rendered frames (none for the blank ones).
+  std::vector<cv::Mat> images;
+  std::vector<double> timestamps;
+};
+
+const BlankSequence& Blank() {
+  static const BlankSequence* sequence = [] {
+    auto* s = new BlankSequence;
+    s->render = DefaultRenderOptions(kWidth, kHeight);
+    s->render.noise_sigma = 1.0;
+    const SyntheticRoom room(s->render);
+    const Trajectory explore = MakeTrajectory(RenderScenario::kExplore, kBefore);
+    const Trajectory walls = MakeTrajectory(RenderScenario::kLong, kAfter);
+    for (int i = 0; i < kReturnStart + kReturn; ++i) {
+      const double t = i / 30.0;
+      s->timestamps.push_back(t);
+      const Rigid3d* T = nullptr;
+      if (i < kBefore) {
+        T = &explore[i].T_world_camera;
+      } else if (i >= kBefore + kBlank && i < kBefore + kBlank + kAfter) {
+        T = &walls[i - kBefore - kBlank].T_world_camera;
+      } else if (i >= kReturnStart) {
+        T = &explore[40 + i - kReturnStart].T_world_camera;
+      }
+      if (T == nullptr) {
+        s->images.push_back(cv::Mat::zeros(kHeight, kWidth, CV_8UC1));
+      } else {
+        s->images.push_back(room.Render(*T, i));
+        s->truth.push_back({t, *T});
+      }
+    }
+    return s;
+  }();
+  return *sequence;
+}
+
+TEST(SegmentedSlamTest, CreateRefusesBadOptions) {
+  const RenderOptions render;
+  SegmentedSlamOptions options;
+  options.new_segment_after_seconds = 0.0;
+  std::string error;
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error),
+            nullptr);
+  EXPECT_EQ(error, "new_segment_after_seconds must be finite and > 0, got 0.000000");
+  SlamOptions slam;
+  slam.max_verify_distance = 300;
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, slam, nullptr, SegmentedSlamOptions(), &error),
+            nullptr);
+  EXPECT_EQ(error, "max_verify_distance must be in [0, 256], got 300");
+}
+
+// After a second of blank frames a new segment starts, initialises on the walls and tracks
+// them; the first segment keeps the frames before the blank stretch. After the second blank
+// stretch the first segment relocalises the returning camera (the third segment, still
+// initialising, is dropped) and places every frame from there. Each segment's own
+// Sim(3)-aligned trajectory is within 3 cm of the truth.
+TEST(SegmentedSlamTest, BlankFramesStartANewSegment) {
+  const BlankSequence& sequence = Blank();
+  std::string error;
+  std::unique_ptr<SegmentedSlam> slam = SegmentedSlam::Create(
+      sequence.render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  ASSERT_NE(slam, nullptr) << error;
+  std::vector<int> new_segment_at;
+  int returned_at = -1;
+  for (size_t i = 0; i < sequence.images.size(); ++i) {
+    const SegmentedFrameResult r =
+        slam->ProcessFrame(sequence.images[i], sequence.timestamps[i], static_cast<int>(i));
+    if (r.new_segment) new_segment_at.push_back(static_cast<int>(i));
+    if (r.relocalised_in_older_segment) {
+      EXPECT_EQ(returned_at, -1) << "relocalised in an older segment again at frame " << i;
+      returned_at = static_cast<int>(i);
+      EXPECT_EQ(r.segment, 0);
+      EXPECT_TRUE(r.frame.relocalised);
+    }
+    EXPECT_EQ(r.segment, slam->current());
+  }
+  ASSERT_EQ(slam->segments().size(), 2u);
+  // One second (30 frames) after the last frame placed before each blank stretch.
+  ASSERT_EQ(new_segment_at.size(), 2u);
+  EXPECT_EQ(new_segment_at[0], kBefore - 1 + 30);
+  EXPECT_EQ(new_segment_at[1], kBefore + kBlank + kAfter - 1 + 30);
+  EXPECT_EQ(returned_at, kReturnStart);
+  const Segment& first = slam->segments()[0];
+  const Segment& second = slam->segments()[1];
+  EXPECT_LT(first.first_frame, 30);
+  EXPECT_EQ(first.last_frame, kReturnStart + kReturn - 1);
+  EXPECT_GE(second.first_frame, kBefore + kBlank);
+  EXPECT_LT(second.first_frame, kBefore + kBlank + 30);
+  EXPECT_EQ(second.last_frame, kBefore + kBlank + kAfter - 1);
+  // Every frame with an image after each segment's initialisation is placed.
+  EXPECT_EQ(first.trajectory.size(),
+            static_cast<size_t>(kBefore - first.first_frame + kReturn));
+  EXPECT_EQ(second.trajectory.size(),
+            static_cast<size_t>(second.last_frame - second.first_frame + 1));
+  EXPECT_EQ(slam->frames_placed(),
+            static_cast<int>(first.trajectory.size() + second.trajectory.size()));
+  EXPECT_EQ(slam->Largest(), first.trajectory.size() >= second.trajectory.size() ? 0 : 1);
+  for (const Segment& segment : slam->segments()) {
+    EXPECT_EQ(segment.joined_to, -1);
+    AteResult ate;
+    ASSERT_TRUE(ComputeAte(segment.trajectory, sequence.truth, AteOptions(), &ate, &error))
+        << error;
+    EXPECT_LT(ate.rmse, 0.03);
+  }
+  std::vector<AdjustmentSummary> summaries;
+  ASSERT_TRUE(slam->FinalAdjustment(&summaries, &error)) << error;
+  ASSERT_EQ(summaries.size(), 2u);
+  EXPECT_GT(summaries[1].num_residuals, 0);
+}
+
+}  // namespace
+}  // namespace rba
