@@ -49,8 +49,7 @@ std::unique_ptr<SegmentedSlam> SegmentedSlam::Create(const Camera& camera,
 
 void SegmentedSlam::StartSegment() {
   segments_.emplace_back();
-  segments_.back().slam =
-      std::make_unique<SlamSystem>(camera_, slam_options_, adjuster_factory_);
+  segments_.back().slam = std::make_unique<SlamSystem>(camera_, slam_options_, adjuster_factory_);
   current_ = static_cast<int>(segments_.size()) - 1;
 }
 
@@ -96,8 +95,8 @@ SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double tim
   if (segments_[current_].slam->initialised() &&
       timestamp - last_placed_timestamp_ >= options_.new_segment_after_seconds) {
     LOG(INFO) << "frame " << frame_index << ": nothing placed for "
-              << timestamp - last_placed_timestamp_ << " s; segment "
-              << segments_.size() << " starts";
+              << timestamp - last_placed_timestamp_ << " s; segment " << segments_.size()
+              << " starts";
     StartSegment();
     out.new_segment = true;
     out.segment = current_;
@@ -112,8 +111,7 @@ void SegmentedSlam::ForgetPose() {
   if (current_ >= 0) segments_[current_].slam->ForgetPose();
 }
 
-bool SegmentedSlam::FinalAdjustment(std::vector<AdjustmentSummary>* summaries,
-                                    std::string* error) {
+bool SegmentedSlam::FinalAdjustment(std::vector<AdjustmentSummary>* summaries, std::string* error) {
   summaries->assign(segments_.size(), AdjustmentSummary());
   bool ok = true;
   for (size_t s = 0; s < segments_.size(); ++s) {

@@ -45,8 +45,8 @@ struct Segment {
 };
 
 struct SegmentedFrameResult {
-  FrameResult frame;  // Of the segment that placed the frame, else of the current one.
-  int segment = -1;   // The current segment after this frame (-1: none yet).
+  FrameResult frame;         // Of the segment that placed the frame, else of the current one.
+  int segment = -1;          // The current segment after this frame (-1: none yet).
   bool new_segment = false;  // A new segment was started at this frame.
   // Placed by an older segment than the current one was (the current segment switched back).
   bool relocalised_in_older_segment = false;
@@ -78,9 +78,7 @@ class SegmentedSlam {
   const std::vector<Segment>& segments() const { return segments_; }
   int current() const { return current_; }
   // The current segment's system (null before the first frame).
-  SlamSystem* current_system() {
-    return current_ < 0 ? nullptr : segments_[current_].slam.get();
-  }
+  SlamSystem* current_system() { return current_ < 0 ? nullptr : segments_[current_].slam.get(); }
   // The segment that placed the most frames (the first of equals; -1: no frame placed).
   int Largest() const;
   int frames_placed() const { return frames_placed_; }

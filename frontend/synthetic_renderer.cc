@@ -1491,6 +1491,8 @@ const char* RenderScenarioName(RenderScenario scenario) {
       return "long";
     case RenderScenario::kDrive:
       return "drive";
+    case RenderScenario::kKidnap:
+      return "kidnap";
   }
   return "unknown";
 }
@@ -1498,7 +1500,7 @@ const char* RenderScenarioName(RenderScenario scenario) {
 bool ParseRenderScenario(const std::string& name, RenderScenario* out) {
   for (RenderScenario s :
        {RenderScenario::kExplore, RenderScenario::kLoops, RenderScenario::kTurn90,
-        RenderScenario::kLong, RenderScenario::kDrive}) {
+        RenderScenario::kLong, RenderScenario::kDrive, RenderScenario::kKidnap}) {
     if (name == RenderScenarioName(s)) {
       *out = s;
       return true;
@@ -1523,6 +1525,8 @@ int DefaultFrames(RenderScenario scenario) {
       return 3000;
     case RenderScenario::kDrive:
       return kDriveFrames;
+    case RenderScenario::kKidnap:
+      return 480;
   }
   return 300;
 }
@@ -1737,6 +1741,52 @@ class Jitter {
   std::array<Component, 18> components_;
 };
 
+// The kidnapped camera (see the header): the exploration's start, a jump to the wall y = 0
+// behind it (never seen), a sideways walk along that wall, a half turn back towards the boxes
+// on a loop that ends at the exploration's first pose, and the exploration's start again.
+Trajectory KidnapTrajectory(int n) {
+  const int quarter = std::max(1, n / 4);
+  const Trajectory explore = MakeTrajectory(RenderScenario::kExplore, std::max(1, n - 3 * quarter));
+  const Jitter jitter(0x7A3E57ull + static_cast<uint64_t>(RenderScenario::kKidnap));
+  Trajectory trajectory;
+  auto add = [&](const Rigid3d& T) {
+    const double t = trajectory.size() / kFrameRate;
+    trajectory.push_back({t, T});
+  };
+  auto add_jittered = [&](const Eigen::Vector3d& position, double yaw, double pitch) {
+    const double t = trajectory.size() / kFrameRate;
+    Eigen::Vector3d dp = Eigen::Vector3d::Zero(), dr = Eigen::Vector3d::Zero();
+    jitter.At(t, &dp, &dr);
+    Rigid3d T;
+    T.R = LookRotation(yaw, pitch, 0.0) * ExpSO3(dr);
+    T.t = position + dp;
+    add(T);
+  };
+  for (int i = 0; i < quarter && static_cast<int>(trajectory.size()) < n; ++i) {
+    add(explore[i].T_world_camera);
+  }
+  constexpr double kHeight = 1.45, kPitch = -8.0 * kDeg;
+  // The walk: 1.2 m from the wall y = 0, looking at it, from x = 2.2 to x = 4.0.
+  for (int k = 0; k < quarter; ++k) {
+    const double u = quarter > 1 ? static_cast<double>(k) / quarter : 0.0;
+    add_jittered(Eigen::Vector3d(2.2 + 1.8 * u, 1.2, kHeight),
+                 -90.0 * kDeg + 20.0 * kDeg * std::sin(2 * kPi * u), kPitch);
+  }
+  // The half turn: looking outwards from a loop (so that the camera moves across its view) from
+  // (4.0, 1.2) looking at the wall y = 0 to (4.0, 1.35) looking at the boxes, the yaw following
+  // the loop's angle.
+  for (int k = 0; k < quarter; ++k) {
+    const double theta = -0.5 * kPi + kPi * (k + 0.5) / quarter;
+    const double c = std::cos(theta);
+    add_jittered(
+        Eigen::Vector3d(4.0 + 0.6 * c, 1.275 + 0.075 * std::sin(theta) + 0.4 * c * c, kHeight),
+        theta, kPitch);
+  }
+  for (int i = 0; static_cast<int>(trajectory.size()) < n; ++i) add(explore[i].T_world_camera);
+  trajectory.resize(n);
+  return trajectory;
+}
+
 }  // namespace
 
 int DefaultFrameCount(RenderScenario scenario) { return DefaultFrames(scenario); }
@@ -1751,6 +1801,7 @@ RenderScene ScenarioScene(RenderScenario scenario) {
 
 Trajectory MakeTrajectory(RenderScenario scenario, int num_frames) {
   const int n = num_frames > 0 ? num_frames : DefaultFrames(scenario);
+  if (scenario == RenderScenario::kKidnap) return KidnapTrajectory(n);
   std::vector<PathFrame> path;
   switch (scenario) {
     case RenderScenario::kExplore:
@@ -1768,6 +1819,8 @@ Trajectory MakeTrajectory(RenderScenario scenario, int num_frames) {
     case RenderScenario::kDrive:
       path = DrivePath(n);
       break;
+    case RenderScenario::kKidnap:
+      break;  // Above.
   }
   const double frame_rate = ScenarioFrameRate(scenario);
   const Jitter jitter(0x7A3E57ull + static_cast<uint64_t>(scenario));

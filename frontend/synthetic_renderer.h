@@ -194,9 +194,16 @@ class SyntheticRoom {
 //    follows (pi/2) (u - sin(2 pi u) / (2 pi)), u in [0, 1]: no jump in the yaw rate), 80 m
 //    along +y, a second left turn, then along -x to 25 m before the end wall. Default 300
 //    frames (299 m); fewer frames drive the start of the route, more drive all of it slower.
-enum class RenderScenario { kExplore, kLoops, kTurn90, kLong, kDrive };
+//  - kKidnap (the room): the camera is carried off and comes back. A quarter of the frames are
+//    the exploration's first ones; then it jumps (one frame to the next) to a place it has not
+//    seen, 1.2 m from the wall y = 0 behind its start and looking at it, walks a quarter of the
+//    frames sideways along it (x from 2.2 to 4.0 m, sweeping +-20 deg), makes a half turn on a
+//    small loop (a quarter, looking outwards from the loop, so the camera moves across its
+//    view) that ends at the exploration's first pose, and repeats the exploration's first frames
+//    (the rest). Default 480 frames (4 x 4 s; the jump after frame 119).
+enum class RenderScenario { kExplore, kLoops, kTurn90, kLong, kDrive, kKidnap };
 
-// "explore", "loops", "turn90", "long" or "drive".
+// "explore", "loops", "turn90", "long", "drive" or "kidnap".
 const char* RenderScenarioName(RenderScenario scenario);
 // Parses a name of RenderScenarioName; false (and *out untouched) on anything else.
 bool ParseRenderScenario(const std::string& name, RenderScenario* out);

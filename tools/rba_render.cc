@@ -22,8 +22,8 @@
 #include "tools/output_set.h"
 
 DEFINE_string(scenario, "explore",
-              "Trajectory: explore, loops, turn90 or long (the room, 30 Hz), or drive (the "
-              "street, 10 Hz).");
+              "Trajectory: explore, loops, turn90, long or kidnap (the room, 30 Hz), or drive "
+              "(the street, 10 Hz).");
 DEFINE_int32(frames, 0, "Number of frames (0: the scenario's default length).");
 DEFINE_string(out, "", "Output directory (created if needed).");
 DEFINE_uint64(seed, 1, "Texture and noise seed.");
@@ -45,7 +45,7 @@ int Run() {
   RenderScenario scenario;
   if (!ParseRenderScenario(FLAGS_scenario, &scenario)) {
     return Fail("unknown --scenario '" + FLAGS_scenario +
-                "' (explore, loops, turn90, long, drive)");
+                "' (explore, loops, turn90, long, drive, kidnap)");
   }
   if (FLAGS_frames < 0) return Fail("--frames must be >= 0");
   RenderOptions options = DefaultRenderOptions(FLAGS_width, FLAGS_height);

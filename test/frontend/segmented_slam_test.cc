@@ -65,8 +65,7 @@ TEST(SegmentedSlamTest, CreateRefusesBadOptions) {
   SegmentedSlamOptions options;
   options.new_segment_after_seconds = 0.0;
   std::string error;
-  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error),
-            nullptr);
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
   EXPECT_EQ(error, "new_segment_after_seconds must be finite and > 0, got 0.000000");
   SlamOptions slam;
   slam.max_verify_distance = 300;
@@ -114,8 +113,7 @@ TEST(SegmentedSlamTest, BlankFramesStartANewSegment) {
   EXPECT_LT(second.first_frame, kBefore + kBlank + 30);
   EXPECT_EQ(second.last_frame, kBefore + kBlank + kAfter - 1);
   // Every frame with an image after each segment's initialisation is placed.
-  EXPECT_EQ(first.trajectory.size(),
-            static_cast<size_t>(kBefore - first.first_frame + kReturn));
+  EXPECT_EQ(first.trajectory.size(), static_cast<size_t>(kBefore - first.first_frame + kReturn));
   EXPECT_EQ(second.trajectory.size(),
             static_cast<size_t>(second.last_frame - second.first_frame + 1));
   EXPECT_EQ(slam->frames_placed(),
@@ -132,6 +130,40 @@ TEST(SegmentedSlamTest, BlankFramesStartANewSegment) {
   ASSERT_TRUE(slam->FinalAdjustment(&summaries, &error)) << error;
   ASSERT_EQ(summaries.size(), 2u);
   EXPECT_GT(summaries[1].num_residuals, 0);
+}
+
+// The kidnap scenario at 320 x 240: the first segment loses the camera at the jump (frame 120);
+// a second starts a second after and initialises on the unseen wall; the first segment places
+// the camera again on its way back (the return repeats the first quarter's frames), and every
+// frame of the return is placed there.
+TEST(SegmentedSlamTest, KidnappedCameraGetsASegmentAndReturnsToTheFirst) {
+  RenderOptions render = DefaultRenderOptions(kWidth, kHeight);
+  render.noise_sigma = 1.0;
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kKidnap);
+  std::string error;
+  std::unique_ptr<SegmentedSlam> slam =
+      SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  ASSERT_NE(slam, nullptr) << error;
+  std::vector<int> segment_of(truth.size(), -1);
+  for (size_t i = 0; i < truth.size(); ++i) {
+    const SegmentedFrameResult r = slam->ProcessFrame(room.Render(truth[i].T_world_camera, i),
+                                                      truth[i].timestamp, static_cast<int>(i));
+    if (r.frame.tracked) segment_of[i] = r.segment;
+  }
+  ASSERT_EQ(slam->segments().size(), 2u);
+  const Segment& first = slam->segments()[0];
+  const Segment& second = slam->segments()[1];
+  EXPECT_LT(first.first_frame, 30);
+  EXPECT_GE(second.first_frame, 150);  // A second after the jump at frame 120, and
+  EXPECT_LT(second.first_frame, 190);  // within 40 frames of it.
+  for (int i = 360; i < 480; ++i) EXPECT_EQ(segment_of[i], 0) << "frame " << i;
+  EXPECT_GE(slam->frames_placed(), 400);
+  for (const Segment& segment : slam->segments()) {
+    AteResult ate;
+    ASSERT_TRUE(ComputeAte(segment.trajectory, truth, AteOptions(), &ate, &error)) << error;
+    EXPECT_LT(ate.rmse, 0.03);
+  }
 }
 
 }  // namespace

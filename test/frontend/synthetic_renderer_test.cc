@@ -30,8 +30,8 @@ constexpr double kDeg = kPi / 180;
 constexpr RenderScenario kRoomScenarios[] = {RenderScenario::kExplore, RenderScenario::kLoops,
                                              RenderScenario::kTurn90, RenderScenario::kLong};
 constexpr RenderScenario kAllScenarios[] = {RenderScenario::kExplore, RenderScenario::kLoops,
-                                            RenderScenario::kTurn90, RenderScenario::kLong,
-                                            RenderScenario::kDrive};
+                                            RenderScenario::kTurn90,  RenderScenario::kLong,
+                                            RenderScenario::kDrive,   RenderScenario::kKidnap};
 
 RenderOptions SmallOptions(uint64_t seed = 1, RenderScene scene = RenderScene::kRoom) {
   RenderOptions options = DefaultRenderOptions(320, 240);
@@ -371,6 +371,49 @@ TEST(TrajectoryTest, ViewsKeepTheirDistance) {
       EXPECT_GT(ranges.front(), 0.5) << "frame " << i;
       EXPECT_GT(ranges[ranges.size() / 2], 1.0) << "frame " << i;
     }
+  }
+}
+
+// The kidnap: smooth and free but for one jump, after the first quarter, to views the first
+// quarter never had (every view direction over 80 degrees from each of its, beyond the
+// 71-degree horizontal field of view), and back: the last
+// quarter repeats the first's poses, and the half turn before it ends where they start.
+TEST(TrajectoryTest, KidnapJumpsOnceToAnUnseenPlaceAndComesBack) {
+  const SyntheticRoom room(SmallOptions());
+  const Trajectory trajectory = MakeTrajectory(RenderScenario::kKidnap);
+  ASSERT_EQ(trajectory.size(), 480u);
+  EXPECT_EQ(DefaultFrameCount(RenderScenario::kKidnap), 480);
+  EXPECT_EQ(ScenarioScene(RenderScenario::kKidnap), RenderScene::kRoom);
+  EXPECT_EQ(ScenarioFrameRate(RenderScenario::kKidnap), 30.0);
+  std::vector<int> jumps;
+  for (size_t i = 0; i < trajectory.size(); ++i) {
+    const Rigid3d& T = trajectory[i].T_world_camera;
+    EXPECT_DOUBLE_EQ(trajectory[i].timestamp, i / 30.0);
+    EXPECT_TRUE(room.IsFree(T.t, 0.3)) << "frame " << i << " at " << T.t.transpose();
+    if (i == 0) continue;
+    const Rigid3d& previous = trajectory[i - 1].T_world_camera;
+    const double step = (T.t - previous.t).norm();
+    if (step > 0.03) {
+      jumps.push_back(static_cast<int>(i));
+      EXPECT_GT(step, 1.0);
+      continue;
+    }
+    EXPECT_GT(step, 0.001) << "frame " << i;
+    EXPECT_LT(RotationAngle(previous.R.transpose() * T.R), 3.5 * kPi / 180) << "frame " << i;
+  }
+  EXPECT_EQ(jumps, std::vector<int>{120});
+  for (int i = 120; i < 240; ++i) {  // The walk along the unseen wall.
+    const Eigen::Vector3d forward = trajectory[i].T_world_camera.R.col(2);
+    for (int j = 0; j < 120; ++j) {
+      EXPECT_LT(forward.dot(trajectory[j].T_world_camera.R.col(2)), std::cos(80 * kPi / 180))
+          << i << " " << j;
+    }
+  }
+  for (int i = 0; i < 120; ++i) {
+    const Rigid3d& start = trajectory[i].T_world_camera;
+    const Rigid3d& back = trajectory[360 + i].T_world_camera;
+    EXPECT_LT((back.t - start.t).norm(), 1e-12) << i;
+    EXPECT_LT(RotationAngle(start.R.transpose() * back.R), 1e-9) << i;
   }
 }
 
