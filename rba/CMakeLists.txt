@@ -12,6 +12,7 @@ add_library(rba
   map_file.cc
   pose_cache.cc
   se3.cc
+  sim3_ransac.cc
   text_io.cc
   synthetic_scene.cc
   trajectory_io.cc

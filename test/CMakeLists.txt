@@ -23,6 +23,7 @@ rba_test(synthetic_scene_test rba/synthetic_scene_test.cc)
 rba_test(scale_anchor_manifold_test rba/scale_anchor_manifold_test.cc)
 rba_test(map_adjuster_test rba/map_adjuster_test.cc)
 rba_test(map_file_test rba/map_file_test.cc)
+rba_test(sim3_ransac_test rba/sim3_ransac_test.cc)
 if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   rba_test(svg_plot_test tools/svg_plot_test.cc)
   target_link_libraries(svg_plot_test PRIVATE rba_tools_common)
