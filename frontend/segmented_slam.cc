@@ -93,7 +93,9 @@ SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double tim
     return out;
   }
   if (segments_[current_].slam->initialised() &&
-      timestamp - last_placed_timestamp_ >= options_.new_segment_after_seconds) {
+      // To a microsecond: timestamps read from files are rounded (30 frames at 30 Hz may add
+      // up to 0.9999999 s).
+      timestamp - last_placed_timestamp_ >= options_.new_segment_after_seconds - 1e-6) {
     LOG(INFO) << "frame " << frame_index << ": nothing placed for "
               << timestamp - last_placed_timestamp_ << " s; segment " << segments_.size()
               << " starts";
