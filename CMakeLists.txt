@@ -49,6 +49,7 @@ if(RBA_WERROR)
 endif()
 
 include(GNUInstallDirs)
+include(cmake/RbaInstall.cmake)
 add_subdirectory(rba)
 add_subdirectory(frontend)
 add_subdirectory(split_map)
@@ -72,12 +73,12 @@ if(RBA_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()
 
-# Installation with an exported package: find_package(rba) then link rba::rba.
+# The package's configuration: find_package(rba) then link rba::rba; the components' export
+# sets are installed beside it by rba_install_component (cmake/RbaInstall.cmake).
 include(CMakePackageConfigHelpers)
-install(EXPORT rbaTargets NAMESPACE rba:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
 configure_package_config_file(cmake/rbaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+  INSTALL_DESTINATION ${RBA_INSTALL_CMAKEDIR})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+  DESTINATION ${RBA_INSTALL_CMAKEDIR})

@@ -24,12 +24,10 @@ add_library(rba::frontend ALIAS rba_frontend)
 set_target_properties(rba_frontend PROPERTIES EXPORT_NAME frontend)
 target_include_directories(rba_frontend PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<INSTALL_INTERFACE:${RBA_INSTALL_INCLUDEDIR}>)
+# OpenCV's imported targets carry their include directories (as system ones for us and for a
+# consumer), so no path of this machine is written into the installed package.
 target_link_libraries(rba_frontend PUBLIC rba::rba ${OpenCV_LIBS})
-target_include_directories(rba_frontend SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
-install(TARGETS rba_frontend EXPORT rbaTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/frontend
-  FILES_MATCHING PATTERN "*.h")
+# The component `frontend` of the package: find_package(rba COMPONENTS frontend) finds OpenCV.
+rba_install_component(rba_frontend frontend)

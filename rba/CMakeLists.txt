@@ -19,12 +19,9 @@ add_library(rba
 add_library(rba::rba ALIAS rba)
 target_include_directories(rba PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<INSTALL_INTERFACE:${RBA_INSTALL_INCLUDEDIR}>)
 target_link_libraries(rba PUBLIC Ceres::ceres Eigen3::Eigen glog::glog)
 target_compile_features(rba PUBLIC cxx_std_17)
 
-install(TARGETS rba EXPORT rbaTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/rba
-  FILES_MATCHING PATTERN "*.h")
+# The solver's own export set: it needs Ceres, Eigen and glog, nothing of OpenCV.
+rba_install_component(rba rba)

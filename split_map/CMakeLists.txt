@@ -11,12 +11,9 @@ add_library(rba::split_map ALIAS rba_split_map)
 set_target_properties(rba_split_map PROPERTIES EXPORT_NAME split_map)
 target_include_directories(rba_split_map PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<INSTALL_INTERFACE:${RBA_INSTALL_INCLUDEDIR}>)
 find_package(Threads REQUIRED)
 target_link_libraries(rba_split_map PUBLIC rba::rba Threads::Threads)
 
-install(TARGETS rba_split_map EXPORT rbaTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/split_map
-  FILES_MATCHING PATTERN "*.h")
+# The component `split_map` of the package (needs Threads, not OpenCV).
+rba_install_component(rba_split_map split_map)

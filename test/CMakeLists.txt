@@ -64,12 +64,12 @@ frontend_test(relocaliser_test frontend/relocaliser_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 
-# The installed package works for another CMake project (find_package(rba), rba::rba).
-# A sanitized build's consumer links with the same sanitizer flags.
+# The installed package works for another CMake project: its components, and examples/ built
+# against it and run. A sanitized build's consumers link with the same sanitizer flags.
 string(REPLACE ";" " " RBA_CONSUMER_FLAGS "${RBA_SANITIZER_FLAGS}")
-add_test(NAME package_find_and_link
+add_test(NAME package_examples
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/run.sh ${PROJECT_BINARY_DIR}
-                 "${RBA_CONSUMER_FLAGS}")
+                 "${RBA_CONSUMER_FLAGS}" "${PROJECT_SOURCE_DIR}/../shared/data")
 
 rba_test(partition_test split_map/partition_test.cc)
 target_link_libraries(partition_test PRIVATE rba_split_map)
@@ -85,3 +85,4 @@ target_link_libraries(scism_adjuster_test PRIVATE rba_split_map)
 
 rba_test(submap_adjuster_test split_map/submap_adjuster_test.cc)
 target_link_libraries(submap_adjuster_test PRIVATE rba_split_map)
+
