@@ -107,11 +107,38 @@ bool ParseInteger(std::string_view token, long long* value) {
   return end == token.data() + token.size() && errno != ERANGE;
 }
 
-struct Observation {
-  uint32_t camera;
-  uint32_t point;
-  Eigen::Vector2d pixel;
-};
+// The scene of checked numbers (ReadBal's parser and MakeBalScene check them first).
+BalScene BuildBalScene(const std::vector<double>& cameras, const std::vector<double>& points,
+                       const std::vector<BalObservation>& observations) {
+  std::vector<Rigid3d> T_world_camera(cameras.size() / 9);
+  for (size_t k = 0; k < T_world_camera.size(); ++k) {
+    const double* c = &cameras[9 * k];
+    Rigid3d T_camera_world;
+    T_camera_world.R = ExpSO3(Eigen::Vector3d(c[0], c[1], c[2]));
+    T_camera_world.t = Eigen::Vector3d(c[3], c[4], c[5]);
+    T_world_camera[k] = T_camera_world.Inverse();
+  }
+  BalScene out;
+  out.T_world_root = T_world_camera[0];
+  const Rigid3d T_root_world = out.T_world_root.Inverse();
+  for (size_t k = 0; k < T_world_camera.size(); ++k) {
+    const double* c = &cameras[9 * k];
+    const CameraId camera = out.map.AddCamera(Camera::Bal(c[6], c[7], c[8]));
+    if (k == 0) {
+      out.map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero(), camera);
+    } else {
+      out.map.AddKeyframe(0, LogSE3(T_root_world * T_world_camera[k]), camera);
+    }
+  }
+  for (size_t i = 0; i < points.size() / 3; ++i) {
+    const double* x = &points[3 * i];
+    out.map.AddLandmark(0, T_root_world * Eigen::Vector3d(x[0], x[1], x[2]));
+  }
+  for (const BalObservation& obs : observations) {
+    out.map.AddMeasurement(obs.point, obs.camera, obs.pixel, 1.0);
+  }
+  return out;
+}
 
 class BalParser {
  public:
@@ -231,7 +258,7 @@ class BalParser {
                               "; expected 4 fields " + kObservationFields);
       }
       scanner_.NextLine();
-      Observation obs;
+      BalObservation obs;
       if (!ParseIndex(line, j, kNames[0], num_cameras_, tokens[0], &obs.camera) ||
           !ParseIndex(line, j, kNames[1], num_points_, tokens[1], &obs.point)) {
         return false;
@@ -322,34 +349,7 @@ class BalParser {
   }
 
   void Build(BalScene* scene) const {
-    std::vector<Rigid3d> T_world_camera(static_cast<size_t>(num_cameras_));
-    for (size_t k = 0; k < T_world_camera.size(); ++k) {
-      const double* c = &camera_values_[9 * k];
-      Rigid3d T_camera_world;
-      T_camera_world.R = ExpSO3(Eigen::Vector3d(c[0], c[1], c[2]));
-      T_camera_world.t = Eigen::Vector3d(c[3], c[4], c[5]);
-      T_world_camera[k] = T_camera_world.Inverse();
-    }
-    BalScene out;
-    out.T_world_root = T_world_camera[0];
-    const Rigid3d T_root_world = out.T_world_root.Inverse();
-    for (size_t k = 0; k < T_world_camera.size(); ++k) {
-      const double* c = &camera_values_[9 * k];
-      const CameraId camera = out.map.AddCamera(Camera::Bal(c[6], c[7], c[8]));
-      if (k == 0) {
-        out.map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero(), camera);
-      } else {
-        out.map.AddKeyframe(0, LogSE3(T_root_world * T_world_camera[k]), camera);
-      }
-    }
-    for (long long i = 0; i < num_points_; ++i) {
-      const double* x = &point_values_[3 * static_cast<size_t>(i)];
-      out.map.AddLandmark(0, T_root_world * Eigen::Vector3d(x[0], x[1], x[2]));
-    }
-    for (const Observation& obs : observations_) {
-      out.map.AddMeasurement(obs.point, obs.camera, obs.pixel, 1.0);
-    }
-    *scene = std::move(out);
+    *scene = BuildBalScene(camera_values_, point_values_, observations_);
   }
 
   const std::string& path_;
@@ -359,7 +359,7 @@ class BalParser {
   long long num_cameras_ = 0;
   long long num_points_ = 0;
   long long num_observations_ = 0;
-  std::vector<Observation> observations_;
+  std::vector<BalObservation> observations_;
   std::vector<double> camera_values_;
   std::vector<double> point_values_;
 };
@@ -435,6 +435,48 @@ bool ReadBal(const std::string& path, BalScene* scene, std::string* error) {
   if (!ReadBoundedText(path, &text, error)) return false;
   BalParser parser(path, text);
   if (!parser.Parse(scene)) return SetError(error, parser.error());
+  return true;
+}
+
+bool MakeBalScene(const std::vector<double>& cameras, const std::vector<double>& points,
+                  const std::vector<BalObservation>& observations, BalScene* scene,
+                  std::string* error) {
+  CHECK(scene != nullptr);
+  if (cameras.empty() || cameras.size() % 9 != 0) {
+    return SetError(error, "cameras: " + std::to_string(cameras.size()) +
+                               " numbers; expected 9 per camera and at least one camera");
+  }
+  if (points.size() % 3 != 0) {
+    return SetError(error,
+                    "points: " + std::to_string(points.size()) + " numbers; expected 3 per point");
+  }
+  const std::pair<const char*, const std::vector<double>*> arrays[] = {{"cameras", &cameras},
+                                                                       {"points", &points}};
+  for (const auto& [name, values] : arrays) {
+    const size_t width = values == &cameras ? 9 : 3;
+    for (size_t i = 0; i < values->size(); ++i) {
+      if (!std::isfinite((*values)[i])) {
+        return SetError(error, std::string(name) + " row " + std::to_string(i / width) +
+                                   " column " + std::to_string(i % width) + ": " +
+                                   std::to_string((*values)[i]) + " is not finite");
+      }
+    }
+  }
+  const size_t num_cameras = cameras.size() / 9, num_points = points.size() / 3;
+  for (size_t m = 0; m < observations.size(); ++m) {
+    const BalObservation& obs = observations[m];
+    const std::string row = "observations row " + std::to_string(m) + ": ";
+    if (obs.camera >= num_cameras) {
+      return SetError(error, row + "camera index " + std::to_string(obs.camera) +
+                                 " out of range (" + std::to_string(num_cameras) + " cameras)");
+    }
+    if (obs.point >= num_points) {
+      return SetError(error, row + "point index " + std::to_string(obs.point) + " out of range (" +
+                                 std::to_string(num_points) + " points)");
+    }
+    if (!obs.pixel.allFinite()) return SetError(error, row + "the pixel is not finite");
+  }
+  *scene = BuildBalScene(cameras, points, observations);
   return true;
 }
 

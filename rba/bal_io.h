@@ -12,7 +12,10 @@
 #ifndef RBA_BAL_IO_H_
 #define RBA_BAL_IO_H_
 
+#include <Eigen/Core>
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "rba/map.h"
 #include "rba/se3.h"
@@ -36,6 +39,22 @@ struct BalScene {
 // negative, non-numeric or non-finite numbers, trailing content after the last point.
 // Points with no observation are allowed.
 bool ReadBal(const std::string& path, BalScene* scene, std::string* error);
+
+// One BAL observation: point `point` seen by camera `camera` at `pixel` (x, y).
+struct BalObservation {
+  uint32_t camera = 0;
+  uint32_t point = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+};
+
+// A BAL problem given as numbers instead of a file (bindings, generated problems): `cameras`
+// holds 9 numbers per camera in the file's order (R, t, f, k1, k2), `points` 3 per point. The
+// scene is the one ReadBal makes of the same numbers. Returns false and sets *error (if not
+// null) naming the array, its row and the value at fault: sizes that are no multiple of 9 or 3,
+// no camera, a number that is not finite, an index out of range. *scene is set only on success.
+bool MakeBalScene(const std::vector<double>& cameras, const std::vector<double>& points,
+                  const std::vector<BalObservation>& observations, BalScene* scene,
+                  std::string* error);
 
 // Writes a map with any keyframe tree and any landmark references as a BAL file in the world
 // frame given by T_world_root (world <- root keyframe): one BAL camera per keyframe (in id

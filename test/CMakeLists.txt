@@ -86,3 +86,19 @@ target_link_libraries(scism_adjuster_test PRIVATE rba_split_map)
 rba_test(submap_adjuster_test split_map/submap_adjuster_test.cc)
 target_link_libraries(submap_adjuster_test PRIVATE rba_split_map)
 
+# pyrba from Python with numpy (python/CMakeLists.txt builds it when pybind11 is found).
+if(TARGET pyrba)
+  add_test(NAME pyrba_test
+           COMMAND ${RBA_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/pyrba_test.py
+                   $<TARGET_FILE_DIR:pyrba> ${PROJECT_SOURCE_DIR}/../shared/data)
+  if(RBA_SANITIZER STREQUAL "address")
+    # An instrumented module in an uninstrumented interpreter: the sanitizers' runtimes must be
+    # loaded first, and the interpreter's own allocations at exit are not ours to report.
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                    OUTPUT_VARIABLE RBA_LIBASAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so
+                    OUTPUT_VARIABLE RBA_LIBUBSAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set_tests_properties(pyrba_test PROPERTIES ENVIRONMENT
+      "LD_PRELOAD=${RBA_LIBASAN}:${RBA_LIBUBSAN};ASAN_OPTIONS=halt_on_error=1 detect_leaks=0 exitcode=66 verify_asan_link_order=0")
+  endif()
+endif()

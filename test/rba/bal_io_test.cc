@@ -17,6 +17,7 @@
 #include "rba/map.h"
 #include "rba/se3.h"
 #include "test/support/data_dir.h"
+#include "test/support/map_compare.h"
 #include "test/support/temp_dir_test.h"
 
 namespace rba {
@@ -588,6 +589,67 @@ TEST_F(BalIoTest, WriterReplacesAtomically) {
   EXPECT_EQ(scene.map.camera(1).params, map.camera(1).params);
   EXPECT_EQ(scene.map.measurements()[1].pixel, map.measurements()[1].pixel);
   EXPECT_EQ(scene.map.measurements()[1].keyframe, 1u);
+}
+
+// The same numbers as arrays give the scene that ReadBal makes of the file, bit for bit.
+TEST_F(BalIoTest, MakeBalSceneMatchesReadBal) {
+  const std::vector<double> cameras = {0.01,  -0.02, 0.03, 0.1, -0.2, -3.0, 400.0, 0.01,  -0.001,
+                                       -0.02, 0.04,  0.01, 0.5, 0.1,  -3.2, 420.0, -0.02, 0.002};
+  const std::vector<double> points = {0.1, 0.2, 0.3, -0.4, 0.5, 0.6};
+  const std::vector<BalObservation> observations = {{0, 0, Eigen::Vector2d(12.5, -3.25)},
+                                                    {1, 0, Eigen::Vector2d(-4.0, 8.0)},
+                                                    {0, 1, Eigen::Vector2d(30.0, 2.0)},
+                                                    {1, 1, Eigen::Vector2d(7.75, -1.5)}};
+  std::ostringstream text;
+  text.precision(17);
+  text << "2 2 4\n";
+  for (const BalObservation& obs : observations) {
+    text << obs.camera << " " << obs.point << " " << obs.pixel.x() << " " << obs.pixel.y() << "\n";
+  }
+  for (double v : cameras) text << v << "\n";
+  for (double v : points) text << v << "\n";
+  BalScene from_file, from_arrays;
+  std::string error;
+  ASSERT_TRUE(ReadBal(WriteText("arrays.txt", text.str()), &from_file, &error)) << error;
+  ASSERT_TRUE(MakeBalScene(cameras, points, observations, &from_arrays, &error)) << error;
+  EXPECT_TRUE(test::BitwiseEqual(from_file.map, from_arrays.map));
+  ASSERT_EQ(from_arrays.map.num_measurements(), observations.size());
+  for (size_t m = 0; m < observations.size(); ++m) {
+    EXPECT_EQ(from_arrays.map.measurements()[m].pixel, from_file.map.measurements()[m].pixel);
+    EXPECT_EQ(from_arrays.map.measurements()[m].keyframe, observations[m].camera);
+  }
+  for (CameraId c = 0; c < 2; ++c) {
+    EXPECT_EQ(from_arrays.map.camera(c).params, from_file.map.camera(c).params);
+  }
+  EXPECT_EQ(from_file.T_world_root.R, from_arrays.T_world_root.R);
+  EXPECT_EQ(from_file.T_world_root.t, from_arrays.T_world_root.t);
+}
+
+TEST(MakeBalSceneTest, RefusesBadArraysNamingTheValue) {
+  const std::vector<double> camera = {0, 0, 0, 0, 0, -3, 400, 0, 0};
+  const std::vector<double> point = {0.1, 0.2, 0.3};
+  const std::vector<BalObservation> seen = {{0, 0, Eigen::Vector2d(1, 2)}};
+  auto expect_error = [](const std::vector<double>& cameras, const std::vector<double>& points,
+                         const std::vector<BalObservation>& observations, const std::string& what) {
+    BalScene scene;
+    std::string error;
+    EXPECT_FALSE(MakeBalScene(cameras, points, observations, &scene, &error)) << what;
+    EXPECT_EQ(error, what);
+    EXPECT_EQ(scene.map.num_keyframes(), 0u);
+  };
+  expect_error({}, point, {}, "cameras: 0 numbers; expected 9 per camera and at least one camera");
+  expect_error({1, 2, 3}, point, {},
+               "cameras: 3 numbers; expected 9 per camera and at least one camera");
+  expect_error(camera, {1, 2}, {}, "points: 2 numbers; expected 3 per point");
+  std::vector<double> bad_point = point;
+  bad_point[2] = std::nan("");
+  expect_error(camera, bad_point, seen, "points row 0 column 2: nan is not finite");
+  expect_error(camera, point, {{1, 0, Eigen::Vector2d(1, 2)}},
+               "observations row 0: camera index 1 out of range (1 cameras)");
+  expect_error(camera, point, {seen[0], {0, 5, Eigen::Vector2d(1, 2)}},
+               "observations row 1: point index 5 out of range (1 points)");
+  expect_error(camera, point, {{0, 0, Eigen::Vector2d(1, INFINITY)}},
+               "observations row 0: the pixel is not finite");
 }
 
 }  // namespace
