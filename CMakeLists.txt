@@ -17,6 +17,7 @@ endif()
 option(RBA_BUILD_TESTS "Build the tests" ON)
 option(RBA_BUILD_TOOLS "Build the command-line tools" ON)
 option(RBA_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(RBA_BUILD_PYTHON "Build the Python module pyrba when pybind11 is found" ON)
 # scripts/fuzz.sh builds the parsers' libFuzzer targets (clang only) with RBA_BUILD_FUZZERS=ON.
 option(RBA_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
 # scripts/tsan.sh builds the threaded tests with RBA_SANITIZER=thread, scripts/asan.sh every test
@@ -49,9 +50,13 @@ if(RBA_WERROR)
 endif()
 
 include(GNUInstallDirs)
+include(cmake/RbaInstall.cmake)
 add_subdirectory(rba)
 add_subdirectory(frontend)
 add_subdirectory(split_map)
+if(RBA_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(RBA_BUILD_TOOLS)
   find_package(gflags REQUIRED)
   add_subdirectory(tools)
@@ -72,12 +77,12 @@ if(RBA_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()
 
-# Installation with an exported package: find_package(rba) then link rba::rba.
+# The package's configuration: find_package(rba) then link rba::rba; the components' export
+# sets are installed beside it by rba_install_component (cmake/RbaInstall.cmake).
 include(CMakePackageConfigHelpers)
-install(EXPORT rbaTargets NAMESPACE rba:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
 configure_package_config_file(cmake/rbaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+  INSTALL_DESTINATION ${RBA_INSTALL_CMAKEDIR})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rbaConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rbaConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rba)
+  DESTINATION ${RBA_INSTALL_CMAKEDIR})

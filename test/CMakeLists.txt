@@ -78,12 +78,12 @@ frontend_test(segmented_slam_test frontend/segmented_slam_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 
-# The installed package works for another CMake project (find_package(rba), rba::rba).
-# A sanitized build's consumer links with the same sanitizer flags.
+# The installed package works for another CMake project: its components, and examples/ built
+# against it and run. A sanitized build's consumers link with the same sanitizer flags.
 string(REPLACE ";" " " RBA_CONSUMER_FLAGS "${RBA_SANITIZER_FLAGS}")
-add_test(NAME package_find_and_link
+add_test(NAME package_examples
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/run.sh ${PROJECT_BINARY_DIR}
-                 "${RBA_CONSUMER_FLAGS}")
+                 "${RBA_CONSUMER_FLAGS}" "${PROJECT_SOURCE_DIR}/../shared/data")
 
 rba_test(partition_test split_map/partition_test.cc)
 target_link_libraries(partition_test PRIVATE rba_split_map)
@@ -99,3 +99,20 @@ target_link_libraries(scism_adjuster_test PRIVATE rba_split_map)
 
 rba_test(submap_adjuster_test split_map/submap_adjuster_test.cc)
 target_link_libraries(submap_adjuster_test PRIVATE rba_split_map)
+
+# pyrba from Python with numpy (python/CMakeLists.txt builds it when pybind11 is found).
+if(TARGET pyrba)
+  add_test(NAME pyrba_test
+           COMMAND ${RBA_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/pyrba_test.py
+                   $<TARGET_FILE_DIR:pyrba> ${PROJECT_SOURCE_DIR}/../shared/data)
+  if(RBA_SANITIZER STREQUAL "address")
+    # An instrumented module in an uninstrumented interpreter: the sanitizers' runtimes must be
+    # loaded first, and the interpreter's own allocations at exit are not ours to report.
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                    OUTPUT_VARIABLE RBA_LIBASAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so
+                    OUTPUT_VARIABLE RBA_LIBUBSAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set_tests_properties(pyrba_test PROPERTIES ENVIRONMENT
+      "LD_PRELOAD=${RBA_LIBASAN}:${RBA_LIBUBSAN};ASAN_OPTIONS=halt_on_error=1 detect_leaks=0 exitcode=66 verify_asan_link_order=0")
+  endif()
+endif()
