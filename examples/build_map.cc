@@ -6,9 +6,9 @@
 //    expressed in its frame, so poses from another world are given relative to it;
 //  - a keyframe's twist [rho; phi] is exp() of T_parent_keyframe, camera to parent;
 //  - a landmark's position is in the coordinates of its reference keyframe;
-//  - the gauge: the root is held; keyframes listed in ProblemSelection::constant_keyframes are
-//    held too (known, metric poses); otherwise, with fix_scale, only the distance from the root
-//    to its first child is.
+//  - the gauge: the root is held; with BundleAdjusterOptions::known_first_keyframes = n the
+//    poses of keyframes 0 .. n-1 are held too (known, metric); otherwise, with fix_scale, only
+//    the distance from the root to its first child is.
 // Here the measurements are made up from the true scene with pixel noise, and the adjustment
 // starts from poses and points offset from the truth; it exits 1 unless it recovers them.
 #include <cmath>
@@ -78,14 +78,13 @@ int main() {
   };
 
   // Relative-frame BA: the same scene in a covisibility tree, landmarks in their first
-  // observers. Keyframe 1 (a child of the root in any tree) is held: with the root it fixes the
-  // metric scale, so fix_scale has nothing left to hold.
+  // observers. The poses of keyframes 0 and 1 are known: held, they fix the metric scale.
   rba::Map relative = rba::ToRelativeFrame(map);
-  rba::ProblemSelection selection;
-  selection.constant_keyframes = {1};
+  rba::BundleAdjusterOptions options;
+  options.known_first_keyframes = 2;
   rba::AdjustmentSummary summary;
   std::string error;
-  if (!rba::Adjust(rba::BundleAdjusterOptions(), selection, &relative, &summary, &error)) {
+  if (!rba::Adjust(options, rba::ProblemSelection(), &relative, &summary, &error)) {
     std::fprintf(stderr, "%s\n", error.c_str());
     return 1;
   }
