@@ -5,8 +5,9 @@
 #
 #   benchmarks/scism_figures.sh [scratch dir, default /tmp/rba_scism] [parts...]
 #
-# Parts (default: all): fig12a fig12b fig12b_threaded table1 fig12c real. Each prints the
-# numbers that BENCHMARKS.md quotes. Build first (scripts/build.sh). Long: fig12a alone takes
+# Parts (default: all): fig12a fig12b fig12b_threaded table1 fig12c real index. Each prints the
+# numbers that BENCHMARKS.md quotes; index (quick, also after any other part) gathers every SVG
+# and table in benchmarks/results/scism/ into one self-contained page there, index.html. Build first (scripts/build.sh). Long: fig12a alone takes
 # ~15 minutes on 2 cores.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -14,6 +15,7 @@ work="${1:-/tmp/rba_scism}"
 shift || true
 parts=("$@")
 [ ${#parts[@]} -eq 0 ] && parts=(fig12a fig12b fig12b_threaded table1 fig12c real)
+[ "${parts[*]}" = index ] || parts+=(index)
 bin="$root/build/tools"
 results="$root/benchmarks/results/scism"
 data="${RBA_DATA_DIR:-$root/../shared/data}"
@@ -192,6 +194,33 @@ for part in "${parts[@]}"; do
     for mapping in ptam full scism scism_both; do summary real_desk_$mapping; done
     for mapping in ptam full scism scism_both; do summary real_kitti_$mapping; done
     ;;
-  *) echo "unknown part '$part' (fig12a fig12b table1 fig12c real)" >&2; exit 1 ;;
+  index)
+    # The plots inline (their XML declaration dropped), the tables as text: no file beside it
+    # is needed to view it.
+    escape() { sed -e 's/&/\&amp;/g' -e 's/</\&lt;/g' -e 's/>/\&gt;/g' "$1"; }
+    {
+      echo '<!DOCTYPE html>'
+      echo '<html lang="en"><head><meta charset="utf-8"><title>SCISM figures</title>'
+      echo '<style>body { font-family: sans-serif; max-width: 1100px; margin: 1.5em auto; }'
+      echo 'svg { max-width: 100%; height: auto; border: 1px solid #ddd; } pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; }</style>'
+      echo '</head><body><h1>SCISM figures (benchmarks/scism_figures.sh)</h1>'
+      for svg in "$results"/*.svg; do
+        [ -f "$svg" ] || continue
+        name="$(basename "$svg" .svg)"
+        echo "<section><h2>$name</h2>"
+        sed '/^<?xml/d' "$svg"
+        [ -f "$results/$name.txt" ] && { echo "<pre>"; escape "$results/$name.txt"; echo "</pre>"; }
+        echo "</section>"
+      done
+      for txt in "$results"/*.txt; do
+        [ -f "$txt" ] && [ ! -f "${txt%.txt}.svg" ] || continue
+        echo "<section><h2>$(basename "$txt" .txt)</h2><pre>"; escape "$txt"; echo "</pre></section>"
+      done
+      echo '</body></html>'
+    } > "$results/index.html.tmp"
+    mv "$results/index.html.tmp" "$results/index.html"
+    echo "wrote $results/index.html"
+    ;;
+  *) echo "unknown part '$part' (fig12a fig12b fig12b_threaded table1 fig12c real index)" >&2; exit 1 ;;
   esac
 done

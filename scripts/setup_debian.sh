@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages the project needs, only those that are missing; arguments
 # name more packages (.ci/run adds clang and clang-format for the fuzzers and the format check,
-# colmap for the test that COLMAP reads our models).
+# colmap for the test that COLMAP reads our models, chromium for the test that renders
+# report.html).
 set -euo pipefail
 packages=(build-essential cmake ccache libceres-dev libeigen3-dev libsuitesparse-dev
           libgflags-dev libgoogle-glog-dev libgtest-dev libbenchmark-dev libopencv-dev "$@")

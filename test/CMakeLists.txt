@@ -30,6 +30,10 @@ if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   target_link_libraries(csv_table_test PRIVATE rba_tools_common)
   rba_test(output_set_test tools/output_set_test.cc)
   target_link_libraries(output_set_test PRIVATE rba_tools_common)
+  rba_test(html_report_test tools/html_report_test.cc)
+  target_link_libraries(html_report_test PRIVATE rba_tools_common)
+  rba_test(run_progress_test tools/run_progress_test.cc)
+  target_link_libraries(run_progress_test PRIVATE rba_tools_common)
 endif()
 if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
   rba_test(rba_reconstruct_test tools/rba_reconstruct_test.cc)
@@ -41,6 +45,12 @@ if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
   target_compile_definitions(tool_outputs_test PRIVATE
                              RBA_SOLVE_PATH="$<TARGET_FILE:rba_solve>"
                              RBA_RENDER_PATH="$<TARGET_FILE:rba_render>"
+                             RBA_BENCH_PATH="$<TARGET_FILE:rba_bench>")
+  # report.html in headless Chromium (skipped without chromium, except under CI).
+  rba_test(report_render_test tools/report_render_test.cc)
+  add_dependencies(report_render_test rba_reconstruct rba_bench)
+  target_compile_definitions(report_render_test PRIVATE
+                             RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>"
                              RBA_BENCH_PATH="$<TARGET_FILE:rba_bench>")
 endif()
 rba_test(camera_test rba/camera_test.cc)

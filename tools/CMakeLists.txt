@@ -1,5 +1,5 @@
 add_library(rba_tools_common STATIC input_flags.cc interrupt.cc json_report.cc output_set.cc
-            run_outputs.cc solver_flags.cc svg_plot.cc csv_table.cc)
+            run_outputs.cc solver_flags.cc svg_plot.cc csv_table.cc html_report.cc run_progress.cc)
 target_link_libraries(rba_tools_common PUBLIC rba::rba gflags)
 target_include_directories(rba_tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 

@@ -23,6 +23,8 @@ class JsonReport {
   void Set(const std::string& key, const std::vector<double>& values);
 
   std::string ToString() const;
+  // The keys in order, each with its value as JSON text (a string quoted and escaped).
+  const std::vector<std::pair<std::string, std::string>>& entries() const { return entries_; }
   // False with a message naming the path if it cannot be written.
   bool Write(const std::string& path, std::string* error) const;
 

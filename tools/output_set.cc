@@ -90,6 +90,7 @@ bool OutputSet::Add(const std::string& name, const std::string& contents, std::s
   AtomicFile file;
   if (!file.Write(path, contents.data(), contents.size(), error)) return false;
   pending_.push_back(std::move(file));
+  if (std::find(names_.begin(), names_.end(), name) == names_.end()) names_.push_back(name);
   return true;
 }
 

@@ -49,6 +49,8 @@ class OutputSet {
   void Discard() { pending_.clear(); }
 
   std::string PathOf(const std::string& name) const;
+  // The names added so far, each once, in the order first added (the report is not one).
+  const std::vector<std::string>& names() const { return names_; }
 
  private:
   // The earlier outputs and temporaries under the known names that this set does not hold;
@@ -59,6 +61,7 @@ class OutputSet {
   std::string directory_;
   std::vector<std::string> known_outputs_;
   std::vector<AtomicFile> pending_;
+  std::vector<std::string> names_;
 };
 
 }  // namespace rba

@@ -2,7 +2,8 @@
 // section 4 of Holmes and Murray (2013), "Monocular SLAM with conditionally independent split
 // mapping", does: total reprojection error (Fig. 5a/b), the normalized euclidean distance
 // between the keyframes of the two solutions (Fig. 5c/d), and the time and number of steps to
-// convergence (Fig. 6). Writes bench.csv, four SVG plots and summary.json to --out.
+// convergence (Fig. 6). Writes bench.csv, four SVG plots, report.html (the plots and the summary
+// on one page, tools/html_report.h) and summary.json to --out.
 //
 //   rba_bench --bal=problem.txt --mode=single --out=/tmp/bench
 //   rba_bench --synthetic=loop --keyframes=60 --max_children=2 --out=/tmp/bench_loop
@@ -31,6 +32,7 @@
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
 #include "rba/synthetic_scene.h"
+#include "tools/html_report.h"
 #include "tools/input_flags.h"
 #include "tools/json_report.h"
 #include "tools/output_set.h"
@@ -328,9 +330,9 @@ void PrintRow(const Row& r) {
 const char* const kGlobalColor = "#d62728";  // As in the paper: global red, relative blue.
 const char* const kRelativeColor = "#1f77b4";
 
-// Adds the four plots to the run's outputs; x is the number of keyframes.
+// Adds the four plots to the run's outputs and to its page; x is the number of keyframes.
 bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet* set,
-              std::string* error) {
+              HtmlPage* page, std::string* error) {
   std::vector<double> x, g_cost, r_cost, diff, dist, g_time, r_time, g_it, r_it;
   for (const Row& r : rows) {
     x.push_back(static_cast<double>(r.keyframes));
@@ -348,6 +350,7 @@ bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet*
   struct Output {
     std::string name;
     SvgPlot plot;
+    std::string caption;
   };
   std::vector<Output> outputs;
 
@@ -356,27 +359,32 @@ bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet*
   cost.AddSeries("global frame", x, g_cost, kGlobalColor, markers);
   cost.AddSeries("relative frame", x, r_cost, kRelativeColor, markers);
   error_plot.AddPanel("global - relative").AddSeries("difference", x, diff, "#333333", markers);
-  outputs.push_back({"reprojection_error.svg", error_plot});
+  outputs.push_back({"reprojection_error.svg", error_plot,
+                     "The final cost of each frame's solve, and their difference."});
 
   SvgPlot distance_plot("Normalized keyframe distance, global vs relative" + subtitle, "keyframes");
   distance_plot.AddPanel("mean |t_R - t_G| / |t_R|")
       .AddSeries("normalized distance", x, dist, "#2ca02c", markers);
-  outputs.push_back({"keyframe_distance.svg", distance_plot});
+  outputs.push_back({"keyframe_distance.svg", distance_plot,
+                     "How far apart the two solutions' keyframe positions are, relative to their "
+                     "distance from the origin."});
 
   SvgPlot time_plot("Time to convergence" + subtitle, "keyframes");
   SvgPanel& time = time_plot.AddPanel("ceres::Solve seconds");
   time.AddSeries("global frame", x, g_time, kGlobalColor, markers);
   time.AddSeries("relative frame", x, r_time, kRelativeColor, markers);
-  outputs.push_back({"time.svg", time_plot});
+  outputs.push_back({"time.svg", time_plot, "Wall time of ceres::Solve in each frame."});
 
   SvgPlot iteration_plot("Steps to convergence" + subtitle, "keyframes");
   SvgPanel& iterations = iteration_plot.AddPanel("LM iterations");
   iterations.AddSeries("global frame", x, g_it, kGlobalColor, markers);
   iterations.AddSeries("relative frame", x, r_it, kRelativeColor, markers);
-  outputs.push_back({"iterations.svg", iteration_plot});
+  outputs.push_back(
+      {"iterations.svg", iteration_plot, "Levenberg-Marquardt iterations of each frame's solve."});
 
   for (const Output& output : outputs) {
     if (!set->Add(output.name, output.plot.ToSvg(), error)) return false;
+    page->AddPlot(output.name, output.caption, output.plot);
   }
   return true;
 }
@@ -421,7 +429,7 @@ int Run() {
   }
   // Every file the tool writes into --out, summary.json (its report) last.
   OutputSet outputs(FLAGS_out, {"bench.csv", "reprojection_error.svg", "keyframe_distance.svg",
-                                "time.svg", "iterations.svg", "summary.json"});
+                                "time.svg", "iterations.svg", "report.html", "summary.json"});
   if (!outputs.CheckWritable(&error)) return Fail("--out: " + error);
   if (tree.max_children > 0) input_name += ", max_children " + std::to_string(tree.max_children);
 
@@ -461,7 +469,8 @@ int Run() {
   const double total_seconds = SecondsSince(run_start);
 
   if (!outputs.Add("bench.csv", Csv(rows, input_name, mode), &error)) return Fail(error);
-  if (!AddPlots(rows, input_name, &outputs, &error)) return Fail(error);
+  HtmlPage page("rba_bench: global vs relative frame (" + input_name + ", " + mode + ")");
+  if (!AddPlots(rows, input_name, &outputs, &page, &error)) return Fail(error);
 
   const Row& last = rows.back();
   JsonReport report;
@@ -509,10 +518,12 @@ int Run() {
   report.Set("max_children", tree.max_children);
   report.Set("min_shared_landmarks", tree.min_shared_landmarks);
   report.Set("total_seconds", total_seconds);
+  page.AddTable("Summary (summary.json)", report);
+  if (!outputs.Add("report.html", page.ToHtml(), &error)) return Fail(error);
   if (!outputs.Commit("summary.json", report, &error)) return Fail(error);
   std::printf(
       "%zu steps in %.2f s; wrote %s/{bench.csv,summary.json,reprojection_error.svg,"
-      "keyframe_distance.svg,time.svg,iterations.svg}\n",
+      "keyframe_distance.svg,time.svg,iterations.svg,report.html}\n",
       rows.size(), total_seconds, FLAGS_out.c_str());
   return 0;
 }

@@ -4,14 +4,18 @@
 //
 // Writes to --out: trajectory.txt (every tracked frame, TUM format, camera in world),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
-// checkpoints.csv (with --checkpoint_every) and report.json, as one set (tools/output_set.h):
+// checkpoints.csv (with --checkpoint_every), report.html (tools/html_report.h) and report.json
+// (fields in REPORT.md), as one set (tools/output_set.h):
 // report.json last, with "complete": true, and the files of an earlier run that this one does
 // not write removed. The first SIGINT or SIGTERM stops reading frames; the outputs for the
 // frames processed are written ("interrupted": true) and the exit status is 130 or 143. A second
 // one exits at once, the earlier outputs left as they were (tools/interrupt.h).
 // --mapping chooses the strategy that adjusts the map behind the frontend (rba/map_adjuster.h).
+// Progress and the closing summary go to stderr (tools/run_progress.h); stdout gets the line
+// naming the outputs, and the report with --print_report.
 #include <gflags/gflags.h>
 #include <glog/logging.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -33,10 +37,12 @@
 #include "rba/trajectory_io.h"
 #include "split_map/scism_adjuster.h"
 #include "split_map/submap_adjuster.h"
+#include "tools/html_report.h"
 #include "tools/interrupt.h"
 #include "tools/json_report.h"
 #include "tools/output_set.h"
 #include "tools/run_outputs.h"
+#include "tools/run_progress.h"
 #include "tools/solver_flags.h"
 
 DEFINE_string(dataset, "tum", "Dataset layout: tum, euroc, kitti, folder or video.");
@@ -97,8 +103,11 @@ DEFINE_bool(checkpoint_live, false,
             "--checkpoint_every with --threaded_mapping: measure the map as the mapping threads "
             "have it at that moment, without waiting for them to finish.");
 DEFINE_bool(stop_on_missing_image, false, "Stop at an unreadable image instead of skipping it.");
-DEFINE_bool(progress, true, "Print progress while running.");
-DEFINE_bool(verbose, false, "Print a line for every frame.");
+DEFINE_bool(progress, true,
+            "Progress on stderr: on a terminal one updating line, otherwise a line every 5 s; "
+            "and a summary at the end.");
+DEFINE_bool(verbose, false, "A line on stderr for every frame (instead of the progress line).");
+DEFINE_bool(print_report, false, "Also print report.json on stdout.");
 DEFINE_double(coarse_radius, 0.0,
               "Coarse tracking stage search radius, level-0 pixels (0: adaptive, from the "
               "last frames' prediction errors).");
@@ -142,8 +151,8 @@ const char* SignalName(int signal) { return signal == SIGINT ? "SIGINT" : "SIGTE
 // Every name this tool writes into --out (and removes when a run does not write it).
 std::vector<std::string> OutputNames() {
   std::vector<std::string> names = RunOutputNames();
-  names.insert(names.end(),
-               {"adjustments.csv", "checkpoints.csv", "relocalisations.csv", "report.json"});
+  names.insert(names.end(), {"adjustments.csv", "checkpoints.csv", "relocalisations.csv",
+                             "report.html", "report.json"});
   return names;
 }
 
@@ -273,7 +282,13 @@ int Run() {
   OutputSet output_set(FLAGS_out, OutputNames());
   if (!output_set.CheckWritable(&error)) return Fail("--out: " + error);
 
-  if (FLAGS_progress) std::printf("%s\n", dataset->description().c_str());
+  if (FLAGS_progress || FLAGS_verbose) {
+    std::fprintf(stderr, "%s\n", dataset->description().c_str());
+  }
+  ProgressLine progress(FLAGS_progress && !FLAGS_verbose ? stderr : nullptr,
+                        isatty(fileno(stderr)) != 0);
+  ReconstructionRecord record;  // For report.html.
+  RunTally tally;
   const auto wall_start = std::chrono::steady_clock::now();
   SlamSystem slam(dataset->camera(), options, adjuster_factory);
   Trajectory trajectory;
@@ -340,6 +355,14 @@ int Run() {
       ++frames_after_init;
       if (r.tracked) ++tracked_after_init;
     }
+    record.frames.push_back({i, r.tracked, r.state == TrackingState::kLost, r.new_keyframe, r.found,
+                             r.attempted, r.tracking_ms, r.mapping_ms});
+    // Sequential mapping only: the map is not being adjusted now.
+    if (r.new_keyframe && !FLAGS_threaded_mapping && ReprojectionDue(slam.map().num_keyframes())) {
+      record.reprojection_px.emplace_back(i, ComputeReprojectionStats(slam.map()).rms_px);
+    }
+    tally.lost_at_end = slam.initialised() && !r.tracked;
+    if (r.tracked) tally.last_tracked_frame = static_cast<int>(i);
     if (r.tracked) {
       ++tracked;
       trajectory.push_back({dataset->timestamp(i), r.T_world_camera});
@@ -348,6 +371,9 @@ int Run() {
       ++lost;
     }
     if (!r.message.empty()) last_message = r.message;
+    const auto elapsed = std::chrono::steady_clock::now() - wall_start;
+    progress.Update(std::chrono::duration<double>(elapsed).count(), i + 1, dataset->size(),
+                    TrackingStateName(r.state), slam.map_counts().keyframes);
     if (FLAGS_checkpoint_every > 0 && r.new_keyframe &&
         slam.map_counts().keyframes % FLAGS_checkpoint_every == 0) {
       AdjustmentSummary summary;
@@ -364,18 +390,19 @@ int Run() {
                     1e3 * (summary.setup_seconds + summary.solve_seconds));
       checkpoints += row;
     }
-    if (FLAGS_verbose ||
-        (FLAGS_progress && (r.new_keyframe || i % 50 == 0 || r.initialised_here))) {
+    if (FLAGS_verbose) {
       // Under the map's lock: with --threaded_mapping the mapping thread appends meanwhile.
       const SlamSystem::MapCounts counts = slam.map_counts();
-      std::printf(
-          "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
-          "%.1f ms cpu, %zu keyframes, %zu landmarks%s%s\n",
-          i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
-          r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms, r.tracking_cpu_ms,
-          counts.keyframes, counts.landmarks, r.message.empty() ? "" : ": ", r.message.c_str());
+      std::fprintf(stderr,
+                   "frame %zu/%zu %s: %d/%d found, radii %.0f/%.0f px, %.1f ms track, %.1f ms map, "
+                   "%.1f ms cpu, %zu keyframes, %zu landmarks%s%s\n",
+                   i + 1, dataset->size(), TrackingStateName(r.state), r.found, r.attempted,
+                   r.coarse_radius_px, r.fine_radius_px, r.tracking_ms, r.mapping_ms,
+                   r.tracking_cpu_ms, counts.keyframes, counts.landmarks,
+                   r.message.empty() ? "" : ": ", r.message.c_str());
     }
   }
+  progress.Finish();
   // The mapping's own account, once it has finished and before the final adjustment.
   slam.WaitForMapping();
   const MapAdjusterStats mapping = slam.mapping_stats();
@@ -435,7 +462,15 @@ int Run() {
   }
   report.Set("rms_reprojection_px",
              slam.initialised() ? ComputeReprojectionStats(slam.map()).rms_px : 0.0);
-  report.Set("message", last_message);
+  tally.frames = dataset->size();
+  tally.processed = frames_processed;
+  tally.tracked = tracked;
+  tally.lost = lost;
+  tally.initialised = slam.initialised();
+  tally.init_message = slam.init_message();
+  tally.last_message = last_message;
+  tally.interrupted = interrupt_signal != 0;
+  report.Set("message", RunOutcome(tally));
   if (slam.initialised()) {
     // The cost (1/2 sum of Huber-robustified squared residuals in sigma units, all inlier
     // measurements) of the map as the mapping left it, and after one complete adjustment
@@ -448,6 +483,8 @@ int Run() {
     ate_options.max_dt = FLAGS_max_dt;
     AteResult ate;
     if (ComputeAte(trajectory, dataset->ground_truth(), ate_options, &ate, &error)) {
+      record.has_alignment = true;
+      record.alignment = ate.alignment;
       report.Set("ate_rmse_m", ate.rmse);
       report.Set("ate_matched", ate.matched);
       report.Set("ate_scale", ate.scale);
@@ -490,6 +527,30 @@ int Run() {
     outputs.export_bal = FLAGS_export_bal;
   }
   if (!AddRunOutputs(outputs, &output_set, &error)) return Fail(error);
+  record.title = "rba_reconstruct: " + FLAGS_path;
+  record.description = dataset->description();
+  record.trajectory = trajectory;
+  record.ground_truth = dataset->ground_truth();
+  record.adjustment_ms = mapping.local_ms;
+  record.adjustment_map_keyframes = mapping.local_map_keyframes;
+  if (slam.initialised()) {
+    for (LandmarkId l = 0; l < slam.map().num_landmarks(); ++l) {
+      if (!slam.map().landmark(l).removed)
+        record.map_points.push_back(slam.map().PositionInRoot(l));
+    }
+    for (KeyframeId k = 0; k < slam.map().num_keyframes(); ++k) {
+      record.keyframe_centres.push_back(slam.map().T_root_keyframe(k).t);
+    }
+    if (!FLAGS_threaded_mapping && !record.frames.empty()) {
+      record.reprojection_px.emplace_back(record.frames.back().index,
+                                          ComputeReprojectionStats(slam.map()).rms_px);
+    }
+  }
+  record.reprojection_note = FLAGS_threaded_mapping
+                                 ? "Not measured with --threaded_mapping (the map is adjusted in "
+                                   "another thread while the frames are tracked)."
+                                 : "Not measured: no map.";
+
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
   std::string adjustments = "index,map_keyframes,local_ms,problem_keyframes\n";
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
@@ -509,14 +570,24 @@ int Run() {
   if (FLAGS_checkpoint_every > 0 && !output_set.Add("checkpoints.csv", checkpoints, &error)) {
     return Fail(error);
   }
+  if (!output_set.Add("report.html", ReconstructionPage(record, report), &error)) {
+    return Fail(error);
+  }
   {
     const InterruptCommitGuard guard;
     if (!output_set.Commit("report.json", report, &error)) return Fail(error);
   }
-  std::printf("%s", report.ToString().c_str());
+  if (FLAGS_print_report) std::printf("%s", report.ToString().c_str());
+  if (FLAGS_progress) {
+    std::fprintf(stderr, "rba_reconstruct: summary\n%s",
+                 ReportSummary(report, wall_seconds).c_str());
+  }
   if (!slam.initialised()) {
     std::printf("not initialised: %s\n", slam.init_message().c_str());
   }
+  std::string files;
+  for (const std::string& name : output_set.names()) files += " " + name;
+  std::printf("rba_reconstruct: wrote to %s:%s report.json\n", FLAGS_out.c_str(), files.c_str());
   if (interrupt_signal != 0) {
     std::fprintf(stderr,
                  "rba_reconstruct: interrupted by %s: wrote the outputs for %zu of %zu frames "

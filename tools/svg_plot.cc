@@ -91,13 +91,17 @@ void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>&
   Text(out, 16, mid, "middle", panel.y_label, " transform=\"rotate(-90 16 " + Num(mid) + ")\"");
 
   // Series: polylines through runs of finite points, dots where asked or where a run is a point.
-  for (const SvgSeries& s : panel.series) {
+  for (size_t index = 0; index < panel.series.size(); ++index) {
+    const SvgSeries& s = panel.series[index];
     const size_t n = Length(s);
+    out << "<g class=\"series\" data-series=\"" << index << "\">\n";
     std::vector<std::pair<double, double>> run;
     std::vector<std::pair<double, double>> dots;
     auto flush = [&]() {
-      if (run.size() == 1 && !s.markers) dots.push_back(run[0]);  // An isolated point.
-      if (run.size() >= 2) {
+      // A cloud's points, or an isolated point of a line (markers add every point below).
+      if (!s.markers && (!s.line || run.size() == 1))
+        dots.insert(dots.end(), run.begin(), run.end());
+      if (run.size() >= 2 && s.line) {
         out << "<polyline fill=\"none\" stroke=\"" << EscapeXml(s.color)
             << "\" stroke-width=\"1.6\" points=\"";
         for (size_t i = 0; i < run.size(); ++i) {
@@ -117,10 +121,23 @@ void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>&
       if (s.markers) dots.push_back(p);
     }
     flush();
-    for (const auto& p : dots) {
-      out << "<circle cx=\"" << Num(p.first) << "\" cy=\"" << Num(p.second) << "\" r=\"3\" fill=\""
-          << EscapeXml(s.color) << "\"/>\n";
+    if (s.marker_radius <= 1.5) {
+      if (!dots.empty()) {
+        const double side = 2 * s.marker_radius;
+        out << "<path fill=\"" << EscapeXml(s.color) << "\" d=\"";
+        for (const auto& p : dots) {
+          out << "M" << Num(p.first - s.marker_radius) << " " << Num(p.second - s.marker_radius)
+              << "h" << Num(side) << "v" << Num(side) << "h-" << Num(side) << "z";
+        }
+        out << "\"/>\n";
+      }
+    } else {
+      for (const auto& p : dots) {
+        out << "<circle cx=\"" << Num(p.first) << "\" cy=\"" << Num(p.second) << "\" r=\""
+            << Num(s.marker_radius) << "\" fill=\"" << EscapeXml(s.color) << "\"/>\n";
+      }
     }
+    out << "</g>\n";
   }
 
   // Legend, top left inside the plot area.
@@ -135,10 +152,12 @@ void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>&
   for (size_t i = 0; i < panel.series.size(); ++i) {
     const SvgSeries& s = panel.series[i];
     const double y = f.top + 8 + 4 + 18 * static_cast<double>(i) + 9;
+    out << "<g class=\"legend\" data-series=\"" << i << "\">\n";
     out << "<line x1=\"" << Num(f.left + 14) << "\" y1=\"" << Num(y) << "\" x2=\""
         << Num(f.left + 36) << "\" y2=\"" << Num(y) << "\" stroke=\"" << EscapeXml(s.color)
         << "\" stroke-width=\"2.5\"/>\n";
     Text(out, f.left + 42, y + 4, "start", s.name);
+    out << "</g>\n";
   }
 }
 
@@ -147,7 +166,13 @@ void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>&
 SvgSeries& SvgPanel::AddSeries(const std::string& name, const std::vector<double>& x,
                                const std::vector<double>& y, const std::string& color,
                                bool markers) {
-  series.push_back({name, x, y, color, markers});
+  SvgSeries s;
+  s.name = name;
+  s.x = x;
+  s.y = y;
+  s.color = color;
+  s.markers = markers;
+  series.push_back(std::move(s));
   return series.back();
 }
 
@@ -226,7 +251,9 @@ std::string SvgPlot::ToSvg() const {
       panel_x_ticks = inside(NiceTicks(frame.x0, frame.x1, 8), frame.x0, frame.x1);
       y_ticks[p] = inside(NiceTicks(frame.y0, frame.y1, 5), frame.y0, frame.y1);
     }
+    out << "<g class=\"panel\">\n";
     DrawPanel(panels_[p], frame, panel_x_ticks, y_ticks[p], out);
+    out << "</g>\n";
   }
   Text(out, margin_left + plot_width / 2, height - 10, "middle", x_label_);
   out << "</svg>\n";

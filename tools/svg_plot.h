@@ -2,6 +2,9 @@
 // vertically that share the x axis, each with named series (lines, with markers where asked or
 // where a series has a single point), automatic axis ranges with "nice" ticks, and a legend.
 // Non-finite points are skipped (a line breaks there), so the output never contains "nan".
+// Each panel is a <g class="panel">, each series in it a <g class="series" data-series="N"> and
+// its legend entry a <g class="legend" data-series="N"> (N its index in the panel), for a page's
+// script to toggle (tools/html_report.h).
 //
 //   SvgPlot plot("Reprojection error", "keyframes");
 //   SvgPanel& top = plot.AddPanel("final cost");
@@ -22,6 +25,10 @@ struct SvgSeries {
   std::vector<double> y;  // Same length as x (extra values of the longer one are ignored).
   std::string color = "#1f77b4";
   bool markers = false;  // A dot at every point (always drawn for a single point).
+  bool line = true;      // Lines between consecutive points (false: a cloud of dots).
+  // A dot's radius, pixels; dots of at most 1.5 px are drawn as squares in one path, so that a
+  // cloud of thousands of points stays small.
+  double marker_radius = 3.0;
 };
 
 struct SvgPanel {

@@ -32,22 +32,22 @@ Result RunReconstruct(const std::string& arguments) {
   return test::RunProgram(RBA_RECONSTRUCT_PATH, arguments);
 }
 
-// The program in a child process, its stdout line-buffered (stdbuf) into a pipe that the test
-// reads line by line and its stderr into a file, so that a test can signal it at a known point.
+// The program in a child process, its stderr (unbuffered: the --verbose frame lines and the
+// messages) into a pipe that the test reads line by line and its stdout into a file, so that a
+// test can signal it at a known point.
 class ReconstructProcess {
  public:
-  ReconstructProcess(const std::string& arguments, const std::string& stderr_path) {
+  ReconstructProcess(const std::string& arguments, const std::string& stdout_path) {
     int fds[2];
     if (pipe(fds) != 0) return;
-    const std::string command =
-        "exec stdbuf -oL " + std::string(RBA_RECONSTRUCT_PATH) + " " + arguments;
+    const std::string command = "exec " + std::string(RBA_RECONSTRUCT_PATH) + " " + arguments;
     pid_ = fork();
     if (pid_ == 0) {
-      dup2(fds[1], STDOUT_FILENO);
+      dup2(fds[1], STDERR_FILENO);
       close(fds[0]);
       close(fds[1]);
-      const int err = open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(err, STDERR_FILENO);
+      const int out = open(stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(out, STDOUT_FILENO);
       execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
       _exit(127);
     }
@@ -62,16 +62,19 @@ class ReconstructProcess {
     }
   }
 
-  // Reads stdout up to a line that starts with `prefix`; false at its end.
+  // Reads stderr up to a line that starts with `prefix`; false at its end.
   bool WaitForLine(const std::string& prefix) {
     char line[4096];
     while (out_ != nullptr && std::fgets(line, sizeof(line), out_) != nullptr) {
+      text_ += line;
       if (std::string(line).rfind(prefix, 0) == 0) return true;
     }
     return false;
   }
+  // Everything read from stderr so far.
+  const std::string& text() const { return text_; }
   void Signal(int signal) const { kill(pid_, signal); }
-  // Reads the rest of stdout and returns the exit status (-1 if killed by a signal).
+  // Reads the rest of stderr and returns the exit status (-1 if killed by a signal).
   int Wait() {
     while (WaitForLine("\n")) {
     }
@@ -85,6 +88,7 @@ class ReconstructProcess {
   pid_t pid_ = -1;
   FILE* out_ = nullptr;
   bool waited_ = false;
+  std::string text_;
 };
 
 // The value of a key in a report.json ("" if absent).
@@ -107,10 +111,10 @@ class RbaReconstructTest : public test::TempDirTest {
     return "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
            " --last_frame=99 --progress=false --out=" + TempPath("out");
   }
-  // All 736 desk frames, with the progress lines (one every 50 frames).
+  // All 736 desk frames, with a line on stderr for each.
   std::string WholeDeskArguments() const {
     return "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
-           " --progress=true --out=" + TempPath("out");
+           " --verbose --out=" + TempPath("out");
   }
   // Every file in out/, sorted.
   std::vector<std::string> OutputFiles() const {
@@ -126,11 +130,11 @@ class RbaReconstructTest : public test::TempDirTest {
   // the frames it processed, says so on stderr and exits 128 + signal.
   void ExpectInterruptKeepsTheWork(int signal, const char* name, int exit_status) {
     RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
-    ReconstructProcess run(WholeDeskArguments(), TempPath("stderr.txt"));
-    ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << ReadFile(TempPath("stderr.txt"));
+    ReconstructProcess run(WholeDeskArguments(), TempPath("stdout.txt"));
+    ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << run.text();
     run.Signal(signal);
     EXPECT_EQ(run.Wait(), exit_status);
-    const std::string messages = ReadFile(TempPath("stderr.txt"));
+    const std::string messages = run.text();
     EXPECT_NE(messages.find(std::string("rba_reconstruct: ") + name + ": stopping after "),
               std::string::npos)
         << messages;
@@ -148,9 +152,9 @@ class RbaReconstructTest : public test::TempDirTest {
     // The trajectory has every tracked frame (and its header line).
     EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))),
               std::stoi("0" + ReportValue(report, "frames_tracked")) + 1);
-    EXPECT_EQ(OutputFiles(),
-              (std::vector<std::string>{"adjustments.csv", "colmap", "keyframes.txt", "map.ply",
-                                        "map.rbamap", "report.json", "trajectory.txt"}));
+    EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "colmap", "keyframes.txt",
+                                                       "map.ply", "map.rbamap", "report.html",
+                                                       "report.json", "trajectory.txt"}));
   }
 };
 
@@ -187,8 +191,8 @@ TEST_F(RbaReconstructTest, RerunRemovesTheEarlierRunsOtherOutputs) {
       RunReconstruct("--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
                      " --last_frame=2 --progress=false --out=" + TempPath("out"));
   ASSERT_EQ(result.exit_status, 0) << result.output;
-  EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "notes.txt", "report.json",
-                                                     "trajectory.txt"}));
+  EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "notes.txt", "report.html",
+                                                     "report.json", "trajectory.txt"}));
   const std::string report = ReadFile(TempPath("out/report.json"));
   EXPECT_EQ(ReportValue(report, "initialised"), "false") << report;
   EXPECT_EQ(ReportValue(report, "interrupted"), "false") << report;
@@ -234,15 +238,15 @@ TEST_F(RbaReconstructTest, ASecondSignalExitsAtOnceAndLeavesTheEarlierSet) {
   const std::vector<std::string> earlier_files = OutputFiles();
   const std::string earlier_report = ReadFile(TempPath("out/report.json"));
   const std::string earlier_trajectory = ReadFile(TempPath("out/trajectory.txt"));
-  ReconstructProcess run(WholeDeskArguments(), TempPath("stderr.txt"));
-  ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << ReadFile(TempPath("stderr.txt"));
+  ReconstructProcess run(WholeDeskArguments(), TempPath("stdout.txt"));
+  ASSERT_TRUE(run.WaitForLine("frame 101/736 ")) << run.text();
   // Two different signals, so that both are delivered (a second SIGINT sent before the first
   // is delivered would merge with it); the exit status is the second one's.
   run.Signal(SIGTERM);
   run.Signal(SIGINT);
   const int status = run.Wait();
   EXPECT_TRUE(status == 130 || status == 143) << status;
-  const std::string messages = ReadFile(TempPath("stderr.txt"));
+  const std::string messages = run.text();
   EXPECT_NE(messages.find("rba_reconstruct: second signal, exiting at once"), std::string::npos)
       << messages;
   EXPECT_EQ(ReadFile(TempPath("out/report.json")), earlier_report);
@@ -305,7 +309,8 @@ TEST_F(RbaReconstructTest, MapIsWrittenForColmapAsAMapFileAndAsBal) {
   EXPECT_FALSE(ReadFile(TempPath("out/colmap/points3D.txt")).empty());
 }
 
-// A complete adjustment after every keyframe: "full", and no bulk adjustments.
+// A complete adjustment after every keyframe: "full", and no bulk adjustments. Without
+// --print_report and --progress, the only line is the one naming the outputs.
 TEST_F(RbaReconstructTest, FullRunReportsTheMapping) {
   RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
   const Result result = RunReconstruct(DeskArguments() + " --mapping=full");
@@ -313,6 +318,45 @@ TEST_F(RbaReconstructTest, FullRunReportsTheMapping) {
   const std::string report = ReadFile(TempPath("out/report.json"));
   EXPECT_NE(report.find("\"mapping\": \"full\""), std::string::npos) << report;
   EXPECT_NE(report.find("\"bulk_ba_count\": 0,"), std::string::npos) << report;
+  EXPECT_EQ(result.output, "rba_reconstruct: wrote to " + TempPath("out") +
+                               ": trajectory.txt keyframes.txt map.ply colmap/cameras.txt "
+                               "colmap/images.txt colmap/points3D.txt map.rbamap adjustments.csv "
+                               "report.html report.json\n");
+}
+
+// With --progress on a log (not a terminal): the dataset, progress lines, the summary table and
+// the outputs' line; --print_report adds the report on stdout; the report's message is the
+// run's outcome, not the tracker's last status.
+TEST_F(RbaReconstructTest, ProgressSummaryAndPrintedReport) {
+  RBA_REQUIRE_DATA_FILE(test::DataPath("vamr/desk_checkerboard_736/rgb.txt"));
+  // In a subshell, so that its stderr goes to a file of its own, not with stdout.
+  const test::ProgramResult result =
+      test::RunProgram(std::string("( ") + RBA_RECONSTRUCT_PATH,
+                       "--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
+                           " --last_frame=99 --print_report --out=" + TempPath("out") + " 2> " +
+                           TempPath("stderr.txt") + " )");
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string progress = ReadFile(TempPath("stderr.txt"));
+  EXPECT_EQ(progress.find('\r'), std::string::npos) << progress;  // Not a terminal.
+  EXPECT_NE(progress.find("\nframe 100/100, "), std::string::npos) << progress;
+  EXPECT_NE(progress.find(" keyframes\nrba_reconstruct: summary\n  frames tracked  "),
+            std::string::npos)
+      << progress;
+  for (const char* row :
+       {"\n  keyframes  ", "\n  landmarks  ", "\n  ATE  ", "\n  time  ", "\n  outcome  "}) {
+    EXPECT_NE(progress.find(row), std::string::npos) << row << " in\n" << progress;
+  }
+  const size_t outcome = progress.find("\n  outcome  ");
+  EXPECT_EQ(progress.find_first_not_of(' ', outcome + 10), progress.find("tracked ", outcome));
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  // stdout: the report as written (less "complete", added as it is committed), then the line.
+  const std::string printed = report.substr(0, report.rfind(",\n  \"complete\"")) + "\n}\n";
+  EXPECT_EQ(result.output.rfind(printed, 0), 0u) << result.output;
+  EXPECT_NE(result.output.find("\nrba_reconstruct: wrote to " + TempPath("out") + ": "),
+            std::string::npos);
+  const std::string message = ReportValue(report, "message");
+  EXPECT_EQ(message.rfind("\"tracked ", 0), 0u) << message;
+  EXPECT_EQ(message.find("lost:"), std::string::npos) << message;
 }
 
 // Bad mapping flags are refused with a message naming the value and exit status 1, before the
