@@ -16,4 +16,4 @@ if [ ! -f "$sequence/rgb.txt" ]; then
 fi
 "$root/build/tools/rba_reconstruct" --dataset=tum --path="$sequence" \
   --out="$out/reconstruction" "$@"
-echo "outputs: $out/reconstruction (trajectory.txt keyframes.txt map.ply report.json)"
+echo "open $out/reconstruction/report.html in a browser to see the run (fields: REPORT.md)"
