@@ -359,8 +359,10 @@ bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet*
   cost.AddSeries("global frame", x, g_cost, kGlobalColor, markers);
   cost.AddSeries("relative frame", x, r_cost, kRelativeColor, markers);
   error_plot.AddPanel("global - relative").AddSeries("difference", x, diff, "#333333", markers);
-  outputs.push_back({"reprojection_error.svg", error_plot,
-                     "The final cost of each frame's solve, and their difference."});
+  outputs.push_back(
+      {"reprojection_error.svg", error_plot,
+       "The final cost of each step's solve in the global and the relative frame, and "
+       "their difference."});
 
   SvgPlot distance_plot("Normalized keyframe distance, global vs relative" + subtitle, "keyframes");
   distance_plot.AddPanel("mean |t_R - t_G| / |t_R|")
@@ -373,14 +375,15 @@ bool AddPlots(const std::vector<Row>& rows, const std::string& input, OutputSet*
   SvgPanel& time = time_plot.AddPanel("ceres::Solve seconds");
   time.AddSeries("global frame", x, g_time, kGlobalColor, markers);
   time.AddSeries("relative frame", x, r_time, kRelativeColor, markers);
-  outputs.push_back({"time.svg", time_plot, "Wall time of ceres::Solve in each frame."});
+  outputs.push_back(
+      {"time.svg", time_plot, "Wall time of ceres::Solve at each step, in each frame."});
 
   SvgPlot iteration_plot("Steps to convergence" + subtitle, "keyframes");
   SvgPanel& iterations = iteration_plot.AddPanel("LM iterations");
   iterations.AddSeries("global frame", x, g_it, kGlobalColor, markers);
   iterations.AddSeries("relative frame", x, r_it, kRelativeColor, markers);
-  outputs.push_back(
-      {"iterations.svg", iteration_plot, "Levenberg-Marquardt iterations of each frame's solve."});
+  outputs.push_back({"iterations.svg", iteration_plot,
+                     "Levenberg-Marquardt iterations of each step's solve, in each frame."});
 
   for (const Output& output : outputs) {
     if (!set->Add(output.name, output.plot.ToSvg(), error)) return false;

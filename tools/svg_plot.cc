@@ -62,6 +62,39 @@ void Text(std::ostringstream& out, double x, double y, const std::string& anchor
       << extra << ">" << EscapeXml(text) << "</text>\n";
 }
 
+// The top left of the legend, in the corner of the plot area where a width x height box covers
+// the fewest points of the panel's series and of their lines (sampled every 4 px): top left,
+// top right, bottom left, bottom right, the first on a tie.
+std::pair<double, double> LegendCorner(const SvgPanel& panel, const Frame& f, double width,
+                                       double height) {
+  const double lefts[2] = {f.left + 8, f.left + f.width - 8 - width};
+  const double tops[2] = {f.top + 8, f.top + f.height - 8 - height};
+  size_t counts[4] = {0, 0, 0, 0};
+  auto count = [&](double x, double y) {
+    for (int c = 0; c < 4; ++c) {
+      const double l = lefts[c % 2], t = tops[c / 2];
+      if (x >= l && x <= l + width && y >= t && y <= t + height) ++counts[c];
+    }
+  };
+  for (const SvgSeries& s : panel.series) {
+    const size_t n = Length(s);
+    for (size_t i = 0; i < n; ++i) {
+      if (!Finite(s, i)) continue;
+      const double x = f.X(s.x[i]), y = f.Y(s.y[i]);
+      count(x, y);
+      if (!s.line || i + 1 >= n || !Finite(s, i + 1)) continue;
+      const double dx = f.X(s.x[i + 1]) - x, dy = f.Y(s.y[i + 1]) - y;
+      const int steps = std::min(1000, static_cast<int>(std::hypot(dx, dy) / 4.0));
+      for (int k = 1; k < steps; ++k) {
+        const double t = static_cast<double>(k) / steps;
+        count(x + t * dx, y + t * dy);
+      }
+    }
+  }
+  const int best = static_cast<int>(std::min_element(counts, counts + 4) - counts);
+  return {lefts[best % 2], tops[best / 2]};
+}
+
 void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>& x_ticks,
                const std::vector<double>& y_ticks, std::ostringstream& out) {
   const double right = f.left + f.width;
@@ -140,23 +173,24 @@ void DrawPanel(const SvgPanel& panel, const Frame& f, const std::vector<double>&
     out << "</g>\n";
   }
 
-  // Legend, top left inside the plot area.
+  // Legend, inside the plot area, in the corner that hides the fewest points.
   if (panel.series.empty()) return;
   size_t longest = 0;
   for (const SvgSeries& s : panel.series) longest = std::max(longest, s.name.size());
   const double width = 40 + kCharWidth * static_cast<double>(longest);
   const double height = 8 + 18 * static_cast<double>(panel.series.size());
-  out << "<rect x=\"" << Num(f.left + 8) << "\" y=\"" << Num(f.top + 8) << "\" width=\""
-      << Num(width) << "\" height=\"" << Num(height)
+  const auto [x0, top] = LegendCorner(panel, f, width, height);
+  out << "<rect x=\"" << Num(x0) << "\" y=\"" << Num(top) << "\" width=\"" << Num(width)
+      << "\" height=\"" << Num(height)
       << "\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#bbbbbb\"/>\n";
   for (size_t i = 0; i < panel.series.size(); ++i) {
     const SvgSeries& s = panel.series[i];
-    const double y = f.top + 8 + 4 + 18 * static_cast<double>(i) + 9;
+    const double y = top + 4 + 18 * static_cast<double>(i) + 9;
     out << "<g class=\"legend\" data-series=\"" << i << "\">\n";
-    out << "<line x1=\"" << Num(f.left + 14) << "\" y1=\"" << Num(y) << "\" x2=\""
-        << Num(f.left + 36) << "\" y2=\"" << Num(y) << "\" stroke=\"" << EscapeXml(s.color)
+    out << "<line x1=\"" << Num(x0 + 6) << "\" y1=\"" << Num(y) << "\" x2=\"" << Num(x0 + 28)
+        << "\" y2=\"" << Num(y) << "\" stroke=\"" << EscapeXml(s.color)
         << "\" stroke-width=\"2.5\"/>\n";
-    Text(out, f.left + 42, y + 4, "start", s.name);
+    Text(out, x0 + 34, y + 4, "start", s.name);
     out << "</g>\n";
   }
 }

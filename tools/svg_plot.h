@@ -1,6 +1,7 @@
 // A small self-contained SVG line-plot writer for the tools' reports: one or more panels stacked
 // vertically that share the x axis, each with named series (lines, with markers where asked or
-// where a series has a single point), automatic axis ranges with "nice" ticks, and a legend.
+// where a series has a single point), automatic axis ranges with "nice" ticks, and a legend in
+// the corner of the plot that hides the fewest points.
 // Non-finite points are skipped (a line breaks there), so the output never contains "nan".
 // Each panel is a <g class="panel">, each series in it a <g class="series" data-series="N"> and
 // its legend entry a <g class="legend" data-series="N"> (N its index in the panel), for a page's

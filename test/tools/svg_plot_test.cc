@@ -194,6 +194,40 @@ TEST(SvgPlotTest, EqualAspectGivesBothAxesTheSameScale) {
             2 * (stretched[1].first - stretched[0].first) / 10.0);
 }
 
+// The x of the legend's box (the white, translucent rect).
+double LegendX(const std::string& svg) {
+  const size_t at = svg.find("fill-opacity=\"0.85\"");
+  const size_t rect = svg.rfind("<rect x=\"", at);
+  return std::stod(svg.substr(rect + 9));
+}
+
+// The legend goes to the corner with the fewest points: top left unless the data fill it.
+TEST(SvgPlotTest, LegendAvoidsTheData) {
+  SvgPlot rising("rising", "x");
+  rising.AddPanel("y").AddSeries("line", {0, 5, 10}, {0, 5, 10}, SeriesColor(0));
+  SvgPlot falling("falling", "x");
+  falling.AddPanel("y").AddSeries("line", {0, 5, 10}, {10, 5, 0}, SeriesColor(0));
+  const double top_left = LegendX(rising.ToSvg());
+  const double top_right = LegendX(falling.ToSvg());
+  EXPECT_LT(top_left, 100.0);
+  EXPECT_GT(top_right, 500.0);  // The plot is 760 px wide; the box is narrow.
+}
+
+// A cloud: no line, one path of small squares.
+TEST(SvgPlotTest, CloudIsOnePathOfSquares) {
+  SvgPlot plot("cloud", "x");
+  SvgSeries& cloud = plot.AddPanel("y").AddSeries("points", {0, 1, 2, 3}, {3, 1, 2, 0}, "#777777");
+  cloud.line = false;
+  cloud.marker_radius = 1.0;
+  const std::string svg = plot.ToSvg();
+  EXPECT_EQ(Count(svg, "<polyline"), 0u);
+  EXPECT_EQ(Count(svg, "<circle"), 0u);
+  EXPECT_EQ(Count(svg, "<path fill=\"#777777\""), 1u);
+  EXPECT_EQ(Count(svg, "h2.00v2.00h-2.00z"), 4u);
+  EXPECT_EQ(Count(svg, "<g class=\"series\" data-series=\"0\">"), 1u);
+  EXPECT_EQ(Count(svg, "<g class=\"legend\" data-series=\"0\">"), 1u);
+}
+
 TEST(SvgPlotTest, SeriesColorsAreAllDifferent) {
   std::set<std::string> seen;
   for (size_t i = 0; i < 200; ++i) {
