@@ -28,6 +28,8 @@ class JsonReport {
   std::string ToString() const;
   // The object on one line: {"key": value, ...}.
   std::string ToLine() const;
+  // The keys in order, each with its value as JSON text (a string quoted and escaped).
+  const std::vector<std::pair<std::string, std::string>>& entries() const { return entries_; }
   // False with a message naming the path if it cannot be written.
   bool Write(const std::string& path, std::string* error) const;
 
