@@ -8,7 +8,9 @@ if ! command -v clang-format > /dev/null; then
   echo "format.sh: clang-format is not installed (apt-get install clang-format)" >&2
   exit 1
 fi
-mapfile -t files < <(git ls-files '*.cc' '*.h')
+# Tracked files and new ones not yet added (untracked, not ignored), so a new file is formatted
+# (and checked) before its first commit.
+mapfile -t files < <(git ls-files --cached --others --exclude-standard '*.cc' '*.h')
 if [ "${1:-}" = --check ]; then
   unformatted=()
   for f in "${files[@]}"; do
