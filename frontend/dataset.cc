@@ -361,6 +361,22 @@ cv::Mat ToGray8(const cv::Mat& image) {
   return gray;
 }
 
+// Converts a decoded image to 8-bit BGR.
+cv::Mat ToBgr8(const cv::Mat& image) {
+  cv::Mat bgr = image;
+  if (bgr.depth() == CV_16U) {
+    bgr.convertTo(bgr, CV_8U, 1.0 / 257.0);
+  } else if (bgr.depth() != CV_8U) {
+    bgr.convertTo(bgr, CV_8U);
+  }
+  if (bgr.channels() == 1) {
+    cv::cvtColor(bgr, bgr, cv::COLOR_GRAY2BGR);
+  } else if (bgr.channels() == 4) {
+    cv::cvtColor(bgr, bgr, cv::COLOR_BGRA2BGR);
+  }
+  return bgr;
+}
+
 // ---------------------------------------------------------------------------------------------
 // The datasets.
 
@@ -368,6 +384,14 @@ cv::Mat ToGray8(const cv::Mat& image) {
 class ImageFilesDataset : public Dataset {
  public:
   bool LoadImage(size_t i, cv::Mat* gray8, std::string* error) override {
+    return Load(i, /*colour=*/false, gray8, error);
+  }
+  bool LoadColourImage(size_t i, cv::Mat* bgr8, std::string* error) override {
+    return Load(i, /*colour=*/true, bgr8, error);
+  }
+
+ protected:
+  virtual bool Load(size_t i, bool colour, cv::Mat* out, std::string* error) {
     CHECK_LT(i, frames_.size());
     const std::string& path = frames_[i].path;
     if (!IsFile(path)) {
@@ -386,16 +410,19 @@ class ImageFilesDataset : public Dataset {
       SetError(error, frame + " is a truncated JPEG (no end-of-image marker after its last scan)");
       return false;
     }
-    cv::Mat image = cv::imdecode(bytes, cv::IMREAD_GRAYSCALE);
+    cv::Mat image =
+        cv::imdecode(bytes, colour ? cv::IMREAD_COLOR | cv::IMREAD_ANYDEPTH : cv::IMREAD_GRAYSCALE);
     if (image.empty()) {
       SetError(error, frame + " cannot be decoded");
       return false;
     }
-    return Finish(image, path, gray8, error);
+    return Finish(image, path, colour, out, error);
   }
 
-  // Checks the size of a decoded image (the size is taken from it when still unknown).
-  bool Finish(const cv::Mat& image, const std::string& path, cv::Mat* gray8, std::string* error) {
+  // Checks the size of a decoded image (the size is taken from it when still unknown) and
+  // converts it to 8-bit gray or BGR.
+  bool Finish(const cv::Mat& image, const std::string& path, bool colour, cv::Mat* out,
+              std::string* error) {
     if (width_ == 0) {
       width_ = image.cols;
       height_ = image.rows;
@@ -407,7 +434,7 @@ class ImageFilesDataset : public Dataset {
                           ") says");
       return false;
     }
-    *gray8 = ToGray8(image);
+    *out = colour ? ToBgr8(image) : ToGray8(image);
     return true;
   }
 
@@ -416,7 +443,7 @@ class ImageFilesDataset : public Dataset {
 
 class VideoDataset : public ImageFilesDataset {
  public:
-  bool LoadImage(size_t i, cv::Mat* gray8, std::string* error) override {
+  bool Load(size_t i, bool colour, cv::Mat* out, std::string* error) override {
     CHECK_LT(i, frames_.size());
     const int64_t target = frames_[i].index;
     if (!capture_.isOpened() || target < next_index_) {
@@ -429,7 +456,7 @@ class VideoDataset : public ImageFilesDataset {
     cv::Mat frame;
     if (!capture_.read(frame) || frame.empty()) return Ended(i, error);
     ++next_index_;
-    return Finish(frame, path_ + " frame " + std::to_string(target), gray8, error);
+    return Finish(frame, path_ + " frame " + std::to_string(target), colour, out, error);
   }
 
   bool Reopen(std::string* error) {

@@ -97,6 +97,8 @@ class Dataset {
   const std::string& name(size_t i) const { return frames_.at(i).name; }
   // Frame i as an 8-bit, single-channel image of width() x height() (colour is converted).
   virtual bool LoadImage(size_t i, cv::Mat* gray8, std::string* error) = 0;
+  // Frame i as 8-bit BGR (a grey image's three channels equal), for colouring the map.
+  virtual bool LoadColourImage(size_t i, cv::Mat* bgr8, std::string* error) = 0;
 
   const Camera& camera() const { return camera_; }
   int width() const { return width_; }

@@ -11,7 +11,7 @@ target_link_libraries(rba_solve PRIVATE rba_tools_common)
 add_executable(rba_bench rba_bench.cc)
 target_link_libraries(rba_bench PRIVATE rba_tools_common)
 
-add_executable(rba_reconstruct rba_reconstruct.cc segment_outputs.cc)
+add_executable(rba_reconstruct rba_reconstruct.cc segment_outputs.cc map_colours.cc)
 target_link_libraries(rba_reconstruct PRIVATE rba_tools_common rba_frontend rba_split_map)
 
 add_executable(rba_render rba_render.cc)

@@ -23,6 +23,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <iostream>
@@ -44,6 +45,7 @@
 #include "tools/html_report.h"
 #include "tools/interrupt.h"
 #include "tools/json_report.h"
+#include "tools/map_colours.h"
 #include "tools/output_set.h"
 #include "tools/run_outputs.h"
 #include "tools/run_progress.h"
@@ -323,6 +325,7 @@ int Run() {
       SegmentedSlam::Create(dataset->camera(), options, adjuster_factory, segment_options, &error);
   if (segmented == nullptr) return Fail(error);
   std::map<double, std::string> name_at;  // Every frame's name by its timestamp.
+  std::map<double, size_t> frame_at;      // And its index in the dataset.
   std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
   // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
   std::set<size_t> forget_at;
@@ -364,6 +367,7 @@ int Run() {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decode_start)
             .count());
     name_at[dataset->timestamp(i)] = dataset->name(i);
+    frame_at[dataset->timestamp(i)] = i;
     const bool forgotten = forget_at.count(i) != 0 && segmented->current_system()->initialised();
     if (forgotten) segmented->ForgetPose();
     const FrameResult r =
@@ -567,6 +571,15 @@ int Run() {
       std::memcpy(outputs.descriptors[i].data(), appearance.descriptor.bits.data(), 32);
     }
     outputs.export_bal = FLAGS_export_bal;
+    std::vector<size_t> keyframe_frames;
+    for (const Keyframe& kf : map.keyframes()) {
+      const auto it = frame_at.find(kf.timestamp);
+      keyframe_frames.push_back(it != frame_at.end() ? it->second : SIZE_MAX);
+    }
+    if (!LandmarkColours(map, *dataset, keyframe_frames, {255, 255, 255}, &outputs.landmark_colours,
+                         &error)) {
+      std::cerr << "rba_reconstruct: map.ply not fully coloured: " << error << "\n";
+    }
   }
   if (!AddRunOutputs(outputs, &output_set, &error) ||
       !AddSegmentTrajectories(*segmented, largest, &output_set, &error)) {

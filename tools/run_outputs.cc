@@ -1,5 +1,7 @@
 #include "tools/run_outputs.h"
 
+#include <glog/logging.h>
+
 #include <sstream>
 
 #include "rba/bal_export.h"
@@ -9,19 +11,25 @@
 
 namespace rba {
 
-std::string MapToPly(const Map& map) {
+std::string MapToPly(const Map& map, const std::vector<std::array<uint8_t, 3>>& colours) {
+  CHECK(colours.empty() || colours.size() == map.num_landmarks());
   size_t landmarks = 0;
   for (const Landmark& lm : map.landmarks()) landmarks += lm.removed ? 0 : 1;
   std::ostringstream out;
   out.precision(9);
-  out << "ply\nformat ascii 1.0\ncomment rba map: landmarks (white), keyframe centres (red)\n"
+  out << "ply\nformat ascii 1.0\ncomment rba map: landmarks ("
+      << (colours.empty() ? "white" : "their reference keyframe's colour")
+      << "), keyframe centres (red)\n"
       << "element vertex " << landmarks + map.num_keyframes() << "\n"
       << "property float x\nproperty float y\nproperty float z\n"
       << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
     if (map.landmark(i).removed) continue;
     const Eigen::Vector3d p = map.PositionInRoot(i);
-    out << p.x() << " " << p.y() << " " << p.z() << " 255 255 255\n";
+    const std::array<uint8_t, 3> rgb =
+        colours.empty() ? std::array<uint8_t, 3>{255, 255, 255} : colours[i];
+    out << p.x() << " " << p.y() << " " << p.z() << " " << int{rgb[0]} << " " << int{rgb[1]} << " "
+        << int{rgb[2]} << "\n";
   }
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
     const Eigen::Vector3d c = map.T_root_keyframe(k).t;
@@ -39,7 +47,9 @@ bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error
   if (!set->Add("trajectory.txt", TumTrajectoryToString(outputs.trajectory), error)) return false;
   if (outputs.map != nullptr) {
     if (!set->Add("keyframes.txt", TumTrajectoryToString(outputs.keyframes), error)) return false;
-    if (!set->Add("map.ply", MapToPly(*outputs.map), error)) return false;
+    if (!set->Add("map.ply", MapToPly(*outputs.map, outputs.landmark_colours), error)) {
+      return false;
+    }
     const Map& map = *outputs.map;
     std::vector<ColmapImageInfo> images;
     for (const std::string& name : outputs.keyframe_names) images.push_back({name});

@@ -1,8 +1,8 @@
 // The outputs of a reconstruction: trajectory.txt and keyframes.txt (TUM format, camera in
-// world), map.ply (landmarks and keyframe centres), the map as a COLMAP text model in colmap/
-// (rba/colmap_io.h), as a binary map file map.rbamap (rba/map_file.h) and, when asked, as a BAL
-// problem map_bal.txt (rba/bal_export.h), added to the run's OutputSet (tools/output_set.h),
-// which writes them with the report as one set.
+// world), map.ply (landmarks, coloured from the keyframe images, and keyframe centres), the map as
+// a COLMAP text model in colmap/ (rba/colmap_io.h), as a binary map file map.rbamap
+// (rba/map_file.h) and, when asked, as a BAL problem map_bal.txt (rba/bal_export.h), added to the
+// run's OutputSet (tools/output_set.h), which writes them with the report as one set.
 #ifndef TOOLS_RUN_OUTPUTS_H_
 #define TOOLS_RUN_OUTPUTS_H_
 
@@ -33,14 +33,16 @@ struct RunOutputs {
   std::vector<std::array<uint8_t, 32>> descriptors;
   std::vector<uint8_t> descriptor_valid;
   bool export_bal = false;  // map_bal.txt.
+  // Per landmark, its colour in map.ply (RGB; empty: every landmark white).
+  std::vector<std::array<uint8_t, 3>> landmark_colours;
 };
 
 // The names AddRunOutputs may add.
 std::vector<std::string> RunOutputNames();
 
-// A binary-free ASCII PLY of the non-removed landmarks (white) and keyframe centres (red), in
-// the map's root frame.
-std::string MapToPly(const Map& map);
+// An ASCII PLY of the non-removed landmarks (in `colours`, one RGB per landmark, or white when
+// it is empty) and the keyframe centres (red), in the map's root frame.
+std::string MapToPly(const Map& map, const std::vector<std::array<uint8_t, 3>>& colours = {});
 
 // Adds trajectory.txt, and with a map keyframes.txt, map.ply, colmap/*.txt, map.rbamap and
 // (export_bal) map_bal.txt; false with the output at fault in *error.

@@ -94,6 +94,29 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
   EXPECT_EQ(JsonNumber(report, "ate_matched"), tracked) << report;
   EXPECT_LT(JsonNumber(report, "ate_rmse_m"), 0.03) << report;
 
+  // map.ply: the landmarks coloured from their keyframes' frames (grey levels of the render,
+  // r = g = b, not the white of a map without images), the keyframe centres red.
+  std::istringstream ply(ReadFile(out + "/map.ply"));
+  std::string line;
+  while (std::getline(ply, line) && line != "end_header") {
+  }
+  int landmarks = 0, grey = 0, white = 0, red = 0;
+  while (std::getline(ply, line)) {
+    double x, y, z;
+    int r, g, b;
+    std::istringstream(line) >> x >> y >> z >> r >> g >> b;
+    if (r == 255 && g == 0 && b == 0) {
+      ++red;
+      continue;
+    }
+    ++landmarks;
+    white += r == 255 && g == 255 && b == 255;
+    grey += r == g && g == b && r < 250;
+  }
+  EXPECT_EQ(red, static_cast<int>(JsonNumber(report, "keyframes")));
+  EXPECT_EQ(landmarks, static_cast<int>(JsonNumber(report, "landmarks")));
+  EXPECT_GT(grey, 0.9 * landmarks) << grey << " grey, " << white << " white";
+
   // rba_eval on the same files: refused as they are, right with the video's clock.
   const std::string eval_args =
       "--estimate=" + out + "/trajectory.txt --groundtruth=" + groundtruth;
