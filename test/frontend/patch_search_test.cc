@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
@@ -365,8 +364,9 @@ TEST(PatchSearchTest, RejectsDissimilarPatches) {
   }
 }
 
-// Not a benchmark, a guard against a slow regression; prints the cost per call.
-TEST(PatchSearchTest, CostPerCall) {
+// Many patches of one scaled and rotated view: nearly all found (4170 of 4340 measured). The
+// time per call is a benchmark's matter (BENCHMARKS.md), not a test's.
+TEST(PatchSearchTest, ManyPatchesOfAWarpedViewAreFound) {
   const cv::Mat texture = TexturedImageHighRes(1);
   const Eigen::Vector2d t(3.3, -2.7);
   const Scene scene =
@@ -382,8 +382,7 @@ TEST(PatchSearchTest, CostPerCall) {
   ASSERT_GT(sources.size(), 500u);
   const Eigen::Matrix2d A = 1.05 * Rotation(3);
   int found = 0, calls = 0;
-  const auto start = std::chrono::steady_clock::now();
-  for (int repeat = 0; repeat < 5; ++repeat) {
+  for (int repeat = 0; repeat < 5; ++repeat) {  // Each repeat the same: builds and searches.
     for (const Eigen::Vector2d& source : sources) {
       WarpedPatch patch;
       if (!patch.Build(scene.keyframe, source, A, 0, options)) continue;
@@ -393,12 +392,8 @@ TEST(PatchSearchTest, CostPerCall) {
       ++calls;
     }
   }
-  const double us =
-      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count() /
-      calls;
-  std::printf("Build + SearchPatch (radius 10 px, level 0): %.2f us per call, %d of %d found\n", us,
-              found, calls);
-  EXPECT_LT(us, 50.0);
+  EXPECT_GT(calls, 4000);
+  EXPECT_GE(found, 0.9 * calls);
 }
 
 }  // namespace

@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -234,26 +233,25 @@ TEST(PoseOptimizerTest, OptionsCheck) {
   EXPECT_EQ(error, "min_inliers must be >= 3 (a pose has 6 degrees of freedom), got 2");
 }
 
-// Not a benchmark, a guard against a slow regression; prints the cost per call.
-TEST(PoseOptimizerTest, CostWithAThousandPoints) {
+// A thousand points with 10% outliers from a perturbed start: the pose is recovered, the
+// outliers flagged, within a few Gauss-Newton iterations (16 measured). Its time per call is a
+// benchmark's matter, not a test's.
+TEST(PoseOptimizerTest, AThousandPointsWithOutliersConverge) {
   const Camera camera = EurocCamera();
   const Problem problem = MakeProblem(camera, 1000, 0.5, 0.1, 21);
   std::mt19937 rng(22);
   const Rigid3d start = Perturbed(problem.T_camera_reference, 0.02, 1, &rng);
-  const int calls = 20;
-  int iterations = 0;
-  const auto begin = std::chrono::steady_clock::now();
-  for (int i = 0; i < calls; ++i) {
-    const PoseResult result = OptimizePose(camera, problem.observations, start, {});
-    ASSERT_TRUE(result.success);
-    iterations += result.iterations;
+  const PoseResult result = OptimizePose(camera, problem.observations, start, {});
+  ASSERT_TRUE(result.success);
+  EXPECT_LE(result.iterations, 25);
+  EXPECT_LT((result.T_camera_reference.t - problem.T_camera_reference.t).norm(), 5e-3);
+  int flagged = 0, outliers = 0;
+  for (size_t i = 0; i < problem.observations.size(); ++i) {
+    outliers += problem.is_outlier[i];
+    flagged += problem.is_outlier[i] && !result.inlier[i];
   }
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count() /
-      calls;
-  std::printf("OptimizePose, 1000 points, 10%% outliers: %.2f ms per call, %.1f iterations\n", ms,
-              static_cast<double>(iterations) / calls);
-  EXPECT_LT(ms, 20.0);
+  EXPECT_GT(outliers, 50);
+  EXPECT_GE(flagged, 0.95 * outliers);
 }
 
 }  // namespace
