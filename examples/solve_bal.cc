@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   // Poses and points come back in the root's (camera 0's) frame; BAL's world is T_world_root.
   const rba::KeyframeId last = static_cast<rba::KeyframeId>(map.num_keyframes() - 1);
   const Eigen::Vector3d centre = scene.T_world_root * map.T_root_keyframe(last).t;
-  std::printf("camera %u centre in the BAL world: %.6f %.6f %.6f\n", last, centre.x(), centre.y(),
-              centre.z());
+  std::printf("camera %u centre in the BAL world: %.6f %.6f %.6f\n", last.value(), centre.x(),
+              centre.y(), centre.z());
   return summary.final_cost < summary.initial_cost ? 0 : 1;
 }

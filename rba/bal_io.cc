@@ -529,8 +529,8 @@ bool FormatBal(const std::string& path, const Map& map, const Rigid3d& T_world_r
                 map.num_measurements());
   text += line;
   for (const Measurement& m : map.measurements()) {
-    std::snprintf(line, sizeof(line), "%u %u %.17g %.17g\n", m.keyframe, m.landmark, m.pixel.x(),
-                  m.pixel.y());
+    std::snprintf(line, sizeof(line), "%u %u %.17g %.17g\n", m.keyframe.value(), m.landmark.value(),
+                  m.pixel.x(), m.pixel.y());
     text += line;
   }
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {

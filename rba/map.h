@@ -9,20 +9,14 @@
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <limits>
 #include <string>
 #include <vector>
 
 #include "rba/camera.h"
+#include "rba/id.h"
 #include "rba/se3.h"
 
 namespace rba {
-
-using KeyframeId = uint32_t;
-using LandmarkId = uint32_t;
-using CameraId = uint32_t;
-inline constexpr KeyframeId kInvalidKeyframe = std::numeric_limits<KeyframeId>::max();
-inline constexpr LandmarkId kInvalidLandmark = std::numeric_limits<LandmarkId>::max();
 
 struct Keyframe {
   KeyframeId parent = kInvalidKeyframe;  // kInvalidKeyframe for the root.
@@ -62,7 +56,7 @@ class Map {
   // the measurements). Ids stay valid.
   void RemoveLandmarks(const std::vector<LandmarkId>& ids);
 
-  KeyframeId root() const { return keyframes_.empty() ? kInvalidKeyframe : 0; }
+  KeyframeId root() const { return keyframes_.empty() ? kInvalidKeyframe : KeyframeId(0); }
   size_t num_cameras() const { return cameras_.size(); }
   size_t num_keyframes() const { return keyframes_.size(); }
   size_t num_landmarks() const { return landmarks_.size(); }

@@ -619,7 +619,7 @@ bool GenerateSyntheticScene(const SyntheticSceneOptions& options, SyntheticScene
   global.AddCamera(camera);
   for (int k = 0; k < num_keyframes; ++k) {
     const KeyframeId id =
-        global.AddKeyframe(k == 0 ? kInvalidKeyframe : 0,
+        global.AddKeyframe(k == 0 ? kInvalidKeyframe : KeyframeId(0),
                            k == 0 ? Vector6d::Zero().eval() : LogSE3(T_world_keyframe[k]));
     global.mutable_timestamp(id) = k;
   }

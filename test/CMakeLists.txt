@@ -24,6 +24,19 @@ rba_test(scale_anchor_manifold_test rba/scale_anchor_manifold_test.cc)
 rba_test(map_adjuster_test rba/map_adjuster_test.cc)
 rba_test(map_file_test rba/map_file_test.cc)
 rba_test(sim3_ransac_test rba/sim3_ransac_test.cc)
+rba_test(id_test rba/id_test.cc)
+# The ids do not convert into each other: a ctest run of the compiler on id_compile_test.cc, with
+# rba's include directories and definitions (transitive: Eigen's, Ceres', glog's), that passes
+# only when the correct calls compile and each swapped or mistaken id is refused.
+set(RBA_ID_INCLUDES "$<TARGET_PROPERTY:rba,INTERFACE_INCLUDE_DIRECTORIES>")
+set(RBA_ID_DEFINES "$<TARGET_PROPERTY:rba,INTERFACE_COMPILE_DEFINITIONS>")
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/id_compile_test_flags.txt CONTENT
+     "$<$<BOOL:${RBA_ID_INCLUDES}>:\"-I$<JOIN:${RBA_ID_INCLUDES},\"\n\"-I>\"\n>$<$<BOOL:${RBA_ID_DEFINES}>:\"-D$<JOIN:${RBA_ID_DEFINES},\"\n\"-D>\"\n>")
+add_test(NAME id_compile_test
+         COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER}
+                 -DFLAGS_FILE=${CMAKE_CURRENT_BINARY_DIR}/id_compile_test_flags.txt
+                 -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/rba/id_compile_test.cc
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/rba/id_compile_test.cmake)
 if(TARGET rba_tools_common)  # Tests of the tools' helpers (RBA_BUILD_TOOLS).
   rba_test(svg_plot_test tools/svg_plot_test.cc)
   target_link_libraries(svg_plot_test PRIVATE rba_tools_common)

@@ -107,7 +107,7 @@ Map BuildSubMap(const Map& input, const SubMap& sub, const FrameState& state,
     const KeyframeId id = sub.keyframes[k];
     const Vector6d twist =
         k == 0 ? Vector6d::Zero() : LogSE3(T_sub_root * state.T_root_keyframe[id]);
-    star.AddKeyframe(k == 0 ? kInvalidKeyframe : 0, twist, input.keyframe(id).camera);
+    star.AddKeyframe(k == 0 ? kInvalidKeyframe : KeyframeId(0), twist, input.keyframe(id).camera);
     star.mutable_timestamp(static_cast<KeyframeId>(k)) = input.keyframe(id).timestamp;
   }
   for (LandmarkId id : sub.landmarks) star.AddLandmark(0, T_sub_root * state.p_root[id]);

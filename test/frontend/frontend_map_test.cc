@@ -27,7 +27,7 @@ class FrontendMapTest : public ::testing::Test {
     cv::RNG cv_rng(7);
     FeatureDetectorOptions detector;
     for (int k = 0; k < kKeyframes; ++k) {
-      map_.map().AddKeyframe(k == 0 ? kInvalidKeyframe : k - 1, Vector6d::Zero());
+      map_.map().AddKeyframe(k == 0 ? kInvalidKeyframe : KeyframeId(k - 1), Vector6d::Zero());
       cv_rng.fill(image, cv::RNG::UNIFORM, 0, 256);
       map_.AddKeyframeImage(image, detector);
     }

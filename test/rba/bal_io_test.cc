@@ -159,8 +159,8 @@ void ExpectCounts(const std::string& relative, size_t cameras, size_t points, si
     if (k > 0) {
       EXPECT_EQ(map.keyframe(k).parent, 0u);
     }
-    EXPECT_EQ(map.keyframe(k).camera, k);
-    EXPECT_EQ(map.camera(k).model, CameraModel::kBal);
+    EXPECT_EQ(map.keyframe(k).camera, CameraId(k));  // One camera per BAL keyframe.
+    EXPECT_EQ(map.camera(CameraId(k)).model, CameraModel::kBal);
   }
   for (const Landmark& landmark : map.landmarks()) EXPECT_EQ(landmark.reference, 0u);
   for (const Measurement& m : map.measurements()) EXPECT_EQ(m.sigma, 1.0);
