@@ -69,9 +69,10 @@ if(TARGET rba_reconstruct)  # The command line itself, run as a user runs it.
                              RBA_RECONSTRUCT_PATH="$<TARGET_FILE:rba_reconstruct>"
                              RBA_EVAL_PATH="$<TARGET_FILE:rba_eval>")
   rba_test(tool_cli_test tools/tool_cli_test.cc)
-  add_dependencies(tool_cli_test rba_solve rba_eval)
+  add_dependencies(tool_cli_test rba_solve rba_eval rba_plot)
   target_compile_definitions(tool_cli_test PRIVATE RBA_SOLVE_PATH="$<TARGET_FILE:rba_solve>"
-                             RBA_EVAL_PATH="$<TARGET_FILE:rba_eval>")
+                             RBA_EVAL_PATH="$<TARGET_FILE:rba_eval>"
+                             RBA_PLOT_PATH="$<TARGET_FILE:rba_plot>")
   # report.html in headless Chromium (skipped without chromium, except under CI).
   rba_test(report_render_test tools/report_render_test.cc)
   add_dependencies(report_render_test rba_reconstruct rba_bench)

@@ -8,6 +8,13 @@
 // separated by ';', each a '+'-separated list of columns drawn in it (one line per series and
 // column); --y_labels optionally names them, in the same order. A series without a panel's
 // column is left out of that panel; a column that no series has is an error.
+//
+// Trajectories from above: --trajectories lists TUM trajectory files (name:path, as
+// trajectory.txt, groundtruth.txt or rba_eval --aligned writes them), drawn in one panel with
+// equal axes in the --plane of their coordinates (x z: the ground plane of a camera looking
+// along z with y down).
+//   rba_eval --estimate=out/trajectory.txt --groundtruth=gt.txt --aligned=out/aligned.txt
+//   rba_plot --trajectories=truth:gt.txt,estimate:out/aligned.txt --out=path.svg
 #include <gflags/gflags.h>
 
 #include <iostream>
@@ -16,6 +23,7 @@
 #include <vector>
 
 #include "rba/atomic_file.h"
+#include "rba/trajectory_io.h"
 #include "tools/csv_table.h"
 #include "tools/json_report.h"
 #include "tools/svg_plot.h"
@@ -29,6 +37,10 @@ DEFINE_string(series, "", "Comma-separated name:path of the CSV tables.");
 DEFINE_string(panels, "", "';'-separated panels, each a '+'-separated list of columns.");
 DEFINE_string(y_labels, "", "';'-separated y-axis labels, one per panel (default: the columns).");
 DEFINE_bool(markers, false, "Draw a dot at every point.");
+DEFINE_string(trajectories, "",
+              "Comma-separated name:path of TUM trajectories to draw from above instead of CSV "
+              "columns (--x, --series, --panels not used).");
+DEFINE_string(plane, "xz", "With --trajectories: the two coordinates drawn (xz, xy or yz).");
 
 namespace rba {
 namespace {
@@ -46,8 +58,43 @@ std::vector<std::string> Split(const std::string& text, char separator) {
   return parts;
 }
 
+// --trajectories: one equal-aspect panel, a line per trajectory.
+int PlotTrajectories() {
+  if (FLAGS_plane.size() != 2 || FLAGS_plane.find_first_not_of("xyz") != std::string::npos ||
+      FLAGS_plane[0] == FLAGS_plane[1]) {
+    return Fail("--plane must be two of x, y, z (xz, xy, yz), got '" + FLAGS_plane + "'");
+  }
+  const int a = FLAGS_plane[0] - 'x', b = FLAGS_plane[1] - 'x';
+  SvgPlot plot(FLAGS_title,
+               FLAGS_x_label.empty() ? std::string(1, FLAGS_plane[0]) + " (m)" : FLAGS_x_label);
+  plot.set_equal_aspect(true);
+  SvgPanel& panel = plot.AddPanel(FLAGS_y_labels.empty() ? std::string(1, FLAGS_plane[1]) + " (m)"
+                                                         : FLAGS_y_labels);
+  size_t color = 0;
+  for (const std::string& item : Split(FLAGS_trajectories, ',')) {
+    const size_t colon = item.find(':');
+    if (colon == std::string::npos || colon == 0 || colon + 1 == item.size()) {
+      return Fail("--trajectories: expected name:path, got '" + item + "'");
+    }
+    Trajectory trajectory;
+    std::string error;
+    if (!ReadTumTrajectory(item.substr(colon + 1), &trajectory, &error)) return Fail(error);
+    if (trajectory.empty()) return Fail(item.substr(colon + 1) + ": no poses");
+    std::vector<double> u, v;
+    for (const StampedPose& pose : trajectory) {
+      u.push_back(pose.T_world_camera.t[a]);
+      v.push_back(pose.T_world_camera.t[b]);
+    }
+    panel.AddSeries(item.substr(0, colon), u, v, SeriesColor(color++), FLAGS_markers);
+  }
+  std::string error;
+  if (!WriteFileAtomically(FLAGS_out, plot.ToSvg(), &error)) return Fail(error);
+  return 0;
+}
+
 int Main() {
   if (FLAGS_out.empty()) return Fail("--out is required");
+  if (!FLAGS_trajectories.empty()) return PlotTrajectories();
   if (FLAGS_x.empty()) return Fail("--x is required");
   if (FLAGS_series.empty()) return Fail("--series is required");
   if (FLAGS_panels.empty()) return Fail("--panels is required");
@@ -103,8 +150,9 @@ int Main() {
 
 int main(int argc, char** argv) {
   rba::ParseToolFlags({"rba_plot",
-                       "Line plots (SVG) of CSV columns.\n"
-                       "  rba_plot --out=F.svg --x=COLUMN --series=name:a.csv,... --panels=...",
+                       "Line plots (SVG) of CSV columns, or trajectories from above.\n"
+                       "  rba_plot --out=F.svg --x=COLUMN --series=name:a.csv,... --panels=...\n"
+                       "  rba_plot --out=F.svg --trajectories=truth:gt.txt,estimate:aligned.txt",
                        ""},
                       &argc, &argv);
   return rba::Main();

@@ -110,5 +110,30 @@ TEST_F(RbaEvalTest, DisagreeingClocksAreRefusedAndTimeScaleOrIndexPairs) {
       << se3.output;
 }
 
+// rba_plot draws TUM trajectories from above (the ground truth and rba_eval's aligned estimate).
+TEST_F(RbaEvalTest, PlotDrawsTrajectoriesFromAbove) {
+  const std::string gt = Write("gt.txt", 30, 1.0, 1.0, 0.0);
+  const std::string est = Write("est.txt", 30, 1.0, 1.0, 0.05);
+  const std::string svg = TempPath("path.svg");
+  const test::ProgramResult plot =
+      RunProgram(RBA_PLOT_PATH,
+                 "--trajectories=truth:" + gt + ",estimate:" + est + " --plane=xy --out=" + svg);
+  ASSERT_EQ(plot.exit_status, 0) << plot.output;
+  const std::string text = test::ReadFile(svg);
+  EXPECT_EQ(text.rfind("<svg", 0), 0u);
+  EXPECT_NE(text.find(">truth</text>"), std::string::npos) << text.substr(0, 2000);
+  EXPECT_NE(text.find(">estimate</text>"), std::string::npos);
+  EXPECT_NE(text.find(">x (m)</text>"), std::string::npos);
+
+  const test::ProgramResult missing =
+      RunProgram(RBA_PLOT_PATH, "--trajectories=truth:" + TempPath("none.txt") + " --out=" + svg);
+  EXPECT_EQ(missing.exit_status, 1);
+  EXPECT_NE(missing.output.find(TempPath("none.txt")), std::string::npos) << missing.output;
+  const test::ProgramResult plane =
+      RunProgram(RBA_PLOT_PATH, "--trajectories=truth:" + gt + " --plane=xx --out=" + svg);
+  EXPECT_EQ(plane.exit_status, 1);
+  EXPECT_NE(plane.output.find("--plane must be two of x, y, z"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace rba
