@@ -71,7 +71,7 @@ TEST(CameraTest, ProjectionJacobiansMatchCentralDifferences) {
     const Eigen::Vector3d p =
         camera->model == CameraModel::kBal ? Eigen::Vector3d(-p_front) : p_front;
     const int n = static_cast<int>(camera->params.size());
-    double uv[2], J_p[6], J_k[16];
+    double uv[2], J_p[6], J_k[2 * PinholeRadTanModel::kNumParams];
     if (camera->model == CameraModel::kBal) {
       BalModel::ProjectWithJacobians(camera->params.data(), p, uv, J_p, J_k);
     } else {
