@@ -14,6 +14,7 @@ add_library(rba_frontend
   pose_optimizer.cc
   ptam_adjuster.cc
   relocaliser.cc
+  saved_map.cc
   segmented_slam.cc
   slam_options.cc
   slam_system.cc

@@ -1,6 +1,9 @@
 #include "frontend/frontend_map.h"
 
 #include <algorithm>
+#include <cmath>
+#include <iterator>
+#include <sstream>
 #include <utility>
 
 #include "frontend/geometry.h"
@@ -23,6 +26,63 @@ FrontendMap::FrontendMap(const Camera& camera, bool global_frame, const OrbDescr
 void FrontendMap::Reset() {
   map_ = Map();
   map_.AddCamera(camera_);
+}
+
+bool FrontendMap::Restore(Map map, const std::vector<cv::Mat>& keyframe_images,
+                          const FeatureDetectorOptions& detector, std::string* error) {
+  if (map.num_cameras() != 1 || map.camera(0).model != camera_.model ||
+      map.camera(0).params.size() != camera_.params.size()) {
+    *error = "the map has " + std::to_string(map.num_cameras()) +
+             " cameras or another camera model; the frontend needs its one pinhole camera";
+    return false;
+  }
+  static const char* const kNames[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  for (size_t i = 0; i < camera_.params.size(); ++i) {
+    const double a = map.camera(0).params[i], b = camera_.params[i];
+    if (std::abs(a - b) > 1e-6 * std::max({1.0, std::abs(a), std::abs(b)})) {
+      std::ostringstream message;
+      message.precision(9);
+      message << "the map's camera is not this sequence's: "
+              << (i < std::size(kNames) ? kNames[i] : "a parameter") << " is " << a
+              << " in the map, " << b << " here";
+      *error = message.str();
+      return false;
+    }
+  }
+  if (map.num_keyframes() == 0 || keyframe_images.size() != map.num_keyframes()) {
+    *error = "the map has " + std::to_string(map.num_keyframes()) + " keyframes and " +
+             std::to_string(keyframe_images.size()) + " keyframe images";
+    return false;
+  }
+  for (size_t k = 0; k < keyframe_images.size(); ++k) {
+    const cv::Mat& image = keyframe_images[k];
+    const cv::Mat& first = keyframe_images[0];
+    if (image.empty() || image.type() != CV_8UC1 || image.size() != first.size()) {
+      *error = "keyframe " + std::to_string(k) + "'s image is " + std::to_string(image.cols) + "x" +
+               std::to_string(image.rows) + " with " + std::to_string(image.channels()) +
+               " channels; keyframe 0's is " + std::to_string(first.cols) + "x" +
+               std::to_string(first.rows) + ", and all must be 8-bit grayscale";
+      return false;
+    }
+  }
+  map_ = std::move(map);
+  images_.clear();
+  sources_.clear();
+  appearances_.clear();
+  observers_.clear();
+  keyframe_landmarks_.clear();
+  for (const cv::Mat& image : keyframe_images) AddKeyframeImage(image, detector);
+  sources_.resize(map_.num_landmarks());
+  appearances_.resize(map_.num_landmarks());
+  observers_.resize(map_.num_landmarks());
+  keyframe_landmarks_.resize(map_.num_keyframes());
+  const int max_level = std::max(detector.num_levels - 1, 0);
+  for (const Measurement& z : map_.measurements()) {
+    // Measurements keep their level as sigma = 2^level.
+    const int level = std::clamp(static_cast<int>(std::lround(std::log2(z.sigma))), 0, max_level);
+    IndexMeasurement(z.landmark, z.keyframe, z.pixel, level);
+  }
+  return true;
 }
 
 void FrontendMap::AddKeyframeImage(const ImagePyramid& pyramid, std::vector<Corner> corners,
@@ -62,6 +122,11 @@ LandmarkId FrontendMap::AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& 
 void FrontendMap::AddMeasurement(LandmarkId landmark, KeyframeId keyframe,
                                  const Eigen::Vector2d& pixel, int level) {
   map_.AddMeasurement(landmark, keyframe, pixel, ImagePyramid::Scale(level));
+  IndexMeasurement(landmark, keyframe, pixel, level);
+}
+
+void FrontendMap::IndexMeasurement(LandmarkId landmark, KeyframeId keyframe,
+                                   const Eigen::Vector2d& pixel, int level) {
   observers_[landmark].push_back(keyframe);
   if (keyframe_landmarks_.size() <= keyframe) keyframe_landmarks_.resize(keyframe + 1);
   keyframe_landmarks_[keyframe].push_back(landmark);

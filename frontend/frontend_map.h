@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <string>
 #include <vector>
 
 #include "frontend/corner_grid.h"
@@ -85,6 +86,14 @@ class FrontendMap {
   const Map& map() const { return map_; }
   // An empty map with the camera (before an initial map is built into it).
   void Reset();
+  // Replaces the contents with a saved map (map.rbamap) and the image each of its keyframes
+  // was made from (8-bit grayscale, all of one size): the keyframes' pyramids, corners and
+  // descriptors are computed again with `detector`, and the landmarks' patch sources,
+  // descriptors and observers rebuilt by going through the measurements in their order, as
+  // they were built. False with the reason, the map unchanged, when the map's camera is not
+  // this one or the images do not fit it.
+  bool Restore(Map map, const std::vector<cv::Mat>& keyframe_images,
+               const FeatureDetectorOptions& detector, std::string* error);
 
   // The image data of the map's next keyframe (keyframes are added to the map by the caller);
   // computes the corners' descriptors unless given.
@@ -118,6 +127,10 @@ class FrontendMap {
                       std::vector<LandmarkId>* landmarks) const;
 
  private:
+  // The side data of a measurement already in the map (see AddMeasurement).
+  void IndexMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
+                        int level);
+
   Camera camera_;
   bool global_frame_;
   OrbDescriptorOptions orb_;

@@ -63,8 +63,23 @@ void SegmentedSlam::Place(int s, const FrameResult& result, double timestamp, in
   ++frames_placed_;
 }
 
+bool SegmentedSlam::LoadMap(Map map, const std::vector<cv::Mat>& keyframe_images,
+                            std::string* error) {
+  if (segments_.empty()) StartSegment();
+  if (first_frame_seen_ || segments_.size() != 1 || segments_[0].slam->initialised()) {
+    *error = "a saved map is loaded before the first frame";
+    return false;
+  }
+  return segments_[0].slam->LoadMap(std::move(map), keyframe_images, error);
+}
+
 SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double timestamp,
                                                  int frame_index) {
+  if (!first_frame_seen_) {
+    // A loaded map waits new_segment_after_seconds from the first frame for a relocalisation.
+    first_frame_seen_ = true;
+    last_placed_timestamp_ = timestamp;
+  }
   if (current_ < 0) StartSegment();
   SegmentedFrameResult out;
   out.frame = segments_[current_].slam->ProcessFrame(gray, timestamp);

@@ -64,6 +64,12 @@ class SegmentedSlam {
                                                const SegmentedSlamOptions& options,
                                                std::string* error);
 
+  // Before the first frame: the first segment starts from a saved map (SlamSystem::LoadMap)
+  // instead of initialising, and is lost until a frame relocalises in it; after
+  // new_segment_after_seconds without one, a new segment starts as after any loss, and the
+  // saved map is still offered every frame while the current segment is lost.
+  bool LoadMap(Map map, const std::vector<cv::Mat>& keyframe_images, std::string* error);
+
   // `frame_index` is the caller's number of the frame (recorded in the segments).
   SegmentedFrameResult ProcessFrame(const cv::Mat& gray, double timestamp, int frame_index);
 
@@ -94,7 +100,9 @@ class SegmentedSlam {
   SegmentedSlamOptions options_;
   std::vector<Segment> segments_;
   int current_ = -1;
-  double last_placed_timestamp_ = 0.0;  // Of the current segment's last placed frame.
+  // Of the current segment's last placed frame (of the first frame until one is placed).
+  double last_placed_timestamp_ = 0.0;
+  bool first_frame_seen_ = false;
   int frames_placed_ = 0;
 };
 

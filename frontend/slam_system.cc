@@ -195,6 +195,28 @@ bool SlamSystem::SeedMap(const cv::Mat& gray, double timestamp,
   return true;
 }
 
+bool SlamSystem::LoadMap(Map map, const std::vector<cv::Mat>& keyframe_images, std::string* error) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (initialised_) {
+    *error = "the system already has a map";
+    return false;
+  }
+  const size_t keyframes = map.num_keyframes();
+  if (!frontend_map_.Restore(std::move(map), keyframe_images, options_.detector, error)) {
+    return false;
+  }
+  size_t landmarks = 0;
+  for (const Landmark& landmark : map_.landmarks()) landmarks += landmark.removed ? 0 : 1;
+  initialised_ = true;
+  loaded_keyframes_ = keyframes;
+  init_message_ = "loaded a map of " + std::to_string(keyframes) + " keyframes and " +
+                  std::to_string(landmarks) + " landmarks";
+  // Lost from the start: the first frame is relocalised against the whole map.
+  tracker_.Start(static_cast<KeyframeId>(keyframes - 1), Rigid3d::Identity());
+  tracker_.ForgetPose();
+  return true;
+}
+
 void SlamSystem::AddKeyframe(const ImagePyramid& pyramid, std::vector<Corner> corners,
                              std::vector<CornerGrid> grids, const CornerDescriptors* descriptors,
                              const std::vector<FoundLandmark>& found, FrameResult* result) {

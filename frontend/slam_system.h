@@ -73,6 +73,16 @@ class SlamSystem {
   bool SeedMap(const cv::Mat& gray, double timestamp, const std::vector<Eigen::Vector2d>& pixels,
                const std::vector<Eigen::Vector3d>& points_camera);
 
+  // Starts from a saved map instead of initialising (rba_reconstruct --load_map): the map and
+  // the image each keyframe was made from (FrontendMap::Restore). The tracker starts lost, so
+  // the first frames are relocalised against the map (frontend/relocaliser.h); tracking and
+  // mapping then go on in the map's world frame and scale, the saved keyframes adjusted with
+  // the new ones. False with the reason, nothing changed, if the system is already
+  // initialised, the map's camera is not this system's or the images do not fit the map.
+  bool LoadMap(Map map, const std::vector<cv::Mat>& keyframe_images, std::string* error);
+  // The keyframes the map was loaded with (0: it was initialised or seeded), ids 0 to this - 1.
+  size_t loaded_keyframes() const { return loaded_keyframes_; }
+
   // Waits for the mapping (WaitForMapping), then makes a last full adjustment (call at the
   // end of a sequence); false with a message on failure.
   bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
@@ -148,6 +158,7 @@ class SlamSystem {
   int init_frame_ = -1;
   std::string init_message_ = "no frame yet";
   bool width_set_ = false;
+  size_t loaded_keyframes_ = 0;
   std::vector<double> ba_ms_;
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state

@@ -73,6 +73,26 @@ TrackedFrame Tracker::Track(const FrontendMap& map, const ImageFeatures& image,
     result->relocalisation_matches = relocalisation.relocalisation_matches;
     result->relocalisation_inliers = relocalisation.relocalisation_inliers;
   }
+  if (ok && was_lost) {
+    // A relocalised frame is tracked once more from the pose it was placed at: the first pass
+    // searched from a keyframe's pose (or the descriptors' PnP pose) and found what it could in
+    // its windows; from the refined pose it finds the frame's landmarks as any frame does. The
+    // motion models stay at rest across it.
+    const FrameResult first = *result;
+    ResetMotionModels(Rigid3d::Identity());
+    FrameResult refined;
+    TrackedFrame refined_tracked;
+    if (TrackAttempts(map, &current, keyframes_queued, &refined, &refined_tracked)) {
+      refined.relocalised_by_descriptors = first.relocalised_by_descriptors;
+      refined.relocalisation_ms = first.relocalisation_ms;
+      refined.relocalisation_matches = first.relocalisation_matches;
+      refined.relocalisation_inliers = first.relocalisation_inliers;
+      refined.tracking_attempts += first.tracking_attempts;
+      *result = refined;
+      tracked = std::move(refined_tracked);
+    }
+    ResetMotionModels(Rigid3d::Identity());
+  }
   result->relocalised = ok && was_lost;
   tracked.descriptors = current.descriptors;
   if (!ok) {

@@ -17,6 +17,7 @@ constexpr char kMagic[8] = {'R', 'B', 'A', 'M', 'A', 'P', '\r', '\n'};
 // error before it is an allocation.
 constexpr uint64_t kMaxCount = uint64_t{1} << 32;
 constexpr uint32_t kMaxNameBytes = 4096;
+constexpr uint64_t kMaxImageBytes = uint64_t{1} << 30;
 
 uint64_t Fnv1a(const char* data, size_t size) {
   uint64_t hash = 14695981039346656037ull;
@@ -137,6 +138,18 @@ bool EncodeMapFile(const MapFileContents& contents, std::string* bytes, std::str
     *error = "map file: descriptors must be none or one per landmark";
     return false;
   }
+  if (!contents.keyframe_images.empty() && contents.keyframe_images.size() != map.num_keyframes()) {
+    *error = "map file: " + std::to_string(contents.keyframe_images.size()) + " images for " +
+             std::to_string(map.num_keyframes()) + " keyframes";
+    return false;
+  }
+  for (const std::string& image : contents.keyframe_images) {
+    if (image.empty() || image.size() > kMaxImageBytes) {
+      *error = "map file: a keyframe image is empty or larger than " +
+               std::to_string(kMaxImageBytes) + " bytes";
+      return false;
+    }
+  }
   Writer w;
   w.Bytes(kMagic, sizeof(kMagic));
   w.U32(kMapFileVersion);
@@ -180,6 +193,11 @@ bool EncodeMapFile(const MapFileContents& contents, std::string* bytes, std::str
   for (size_t i = 0; i < contents.descriptors.size(); ++i) {
     w.U8(contents.descriptor_valid[i] ? 1 : 0);
     w.Bytes(contents.descriptors[i].data(), 32);
+  }
+  w.U64(contents.keyframe_images.size());
+  for (const std::string& image : contents.keyframe_images) {
+    w.U64(image.size());
+    w.Bytes(image.data(), image.size());
   }
   std::string& out = w.bytes();
   const uint64_t body_size = out.size() - body_start;
@@ -359,6 +377,26 @@ bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileCon
     if (out.descriptor_valid[i] > 1) {
       r.Fail("descriptor " + std::to_string(i) + " has a bad flag");
       return fail();
+    }
+  }
+  if (version >= 3) {
+    r.Section("keyframe images");
+    if (!r.Count(&count, 9, "keyframe image")) return fail();
+    if (count != 0 && count != map.num_keyframes()) {
+      r.Fail(std::to_string(count) + " images for " + std::to_string(map.num_keyframes()) +
+             " keyframes");
+      return fail();
+    }
+    for (uint64_t k = 0; k < count; ++k) {
+      uint64_t size = 0;
+      if (!r.U64(&size)) return fail();
+      if (size == 0 || size > kMaxImageBytes) {
+        r.Fail("image " + std::to_string(k) + " claims " + std::to_string(size) + " bytes");
+        return fail();
+      }
+      std::string image(size, '\0');
+      if (!r.Bytes(image.data(), size)) return fail();
+      out.keyframe_images.push_back(std::move(image));
     }
   }
   if (!r.AtEnd()) {

@@ -4,7 +4,8 @@
 //
 // Layout: the 8 bytes "RBAMAP\r\n", a uint32 format version (kMapFileVersion), a uint64 count
 // of the bytes that follow up to the checksum, the sections (cameras, keyframes, landmarks,
-// measurements, descriptors) as counts and fixed-width records, then an FNV-1a 64-bit checksum
+// measurements, keyframe names, descriptors, keyframe images) as counts and records, then an
+// FNV-1a 64-bit checksum
 // of everything before it. Doubles are stored bit for bit, so save, load, save gives the same
 // bytes. A file from a newer version, a truncated or corrupt one, or one whose contents break
 // the map's rules (a parent after its child, an index out of range, a non-finite value) is
@@ -22,7 +23,8 @@
 namespace rba {
 
 // Version 2: the pinhole camera gained k3 (9 parameters); version 1 files (8) are read with k3 = 0.
-inline constexpr uint32_t kMapFileVersion = 2;
+// Version 3: the keyframe images (version 1 and 2 files are read without them).
+inline constexpr uint32_t kMapFileVersion = 3;
 
 struct MapFileContents {
   Map map;
@@ -31,6 +33,9 @@ struct MapFileContents {
   // landmark i has one (ORB's 32 bytes in memory order).
   std::vector<std::array<uint8_t, 32>> descriptors;
   std::vector<uint8_t> descriptor_valid;
+  // Empty, or one encoded image per keyframe (the frontend stores PNG, which it needs to
+  // localise against the map again; rba keeps the bytes as they are and never decodes them).
+  std::vector<std::string> keyframe_images;
 };
 
 // The file's bytes; false with a message when the names or descriptors do not match the map.

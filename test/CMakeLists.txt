@@ -99,6 +99,7 @@ frontend_test(slam_drive_test frontend/slam_drive_test.cc)
 frontend_test(tracker_test frontend/tracker_test.cc)
 frontend_test(relocaliser_test frontend/relocaliser_test.cc)
 frontend_test(segmented_slam_test frontend/segmented_slam_test.cc)
+frontend_test(saved_map_test frontend/saved_map_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 

@@ -12,6 +12,7 @@
 // not write removed. The first SIGINT or SIGTERM stops reading frames; the outputs for the
 // frames processed are written ("interrupted": true) and the exit status is 130 or 143. A second
 // one exits at once, the earlier outputs left as they were (tools/interrupt.h).
+// --load_map starts from a saved map.rbamap (frontend/saved_map.h) instead of initialising.
 // --mapping chooses the strategy that adjusts the map behind the frontend (rba/map_adjuster.h).
 // Progress and the closing summary go to stderr (tools/run_progress.h); stdout gets the line
 // naming the outputs, and the report with --print_report.
@@ -25,7 +26,6 @@
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "frontend/dataset.h"
+#include "frontend/saved_map.h"
 #include "frontend/segmented_slam.h"
 #include "frontend/slam_system.h"
 #include "rba/map_adjuster.h"
@@ -153,6 +154,11 @@ DEFINE_double(
     new_segment_after, 1.0,
     "Seconds (of the frames' timestamps) without a frame placed, once lost, after which "
     "a new segment initialises again (the older ones still try to relocalise each frame).");
+DEFINE_string(load_map, "",
+              "A map.rbamap of an earlier run to start from instead of initialising: the "
+              "sequence is localised against it (its first frames relocalised, then tracked in "
+              "the saved map's world frame and scale) and the map grows with it. The camera "
+              "must be the map's.");
 DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
 DEFINE_bool(colmap_all_frames, false,
             "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
@@ -309,6 +315,16 @@ int Run() {
     }
     return Fail(error);
   }
+  SavedMap loaded_map;  // --load_map's (its names name the loaded keyframes in the outputs).
+  if (!FLAGS_load_map.empty()) {
+    if (!ReadSavedMap(FLAGS_load_map, &loaded_map, &error)) return Fail("--load_map: " + error);
+    const cv::Size size = loaded_map.keyframe_images[0].size();
+    if (size.width != dataset->width() || size.height != dataset->height()) {
+      return Fail("--load_map: " + FLAGS_load_map + " holds " + std::to_string(size.width) + "x" +
+                  std::to_string(size.height) + " keyframe images, the sequence's frames are " +
+                  std::to_string(dataset->width()) + "x" + std::to_string(dataset->height()));
+    }
+  }
   OutputSet output_set(FLAGS_out, OutputNames());
   if (!output_set.CheckWritable(&error)) return Fail("--out: " + error);
 
@@ -324,6 +340,13 @@ int Run() {
   const std::unique_ptr<SegmentedSlam> segmented =
       SegmentedSlam::Create(dataset->camera(), options, adjuster_factory, segment_options, &error);
   if (segmented == nullptr) return Fail(error);
+  if (!FLAGS_load_map.empty()) {
+    Map map = loaded_map.contents.map;
+    if (!segmented->LoadMap(std::move(map), loaded_map.keyframe_images, &error)) {
+      return Fail("--load_map: " + FLAGS_load_map + ": " + error);
+    }
+    loaded_map.keyframe_images.clear();  // Kept by the map now.
+  }
   std::map<double, std::string> name_at;  // Every frame's name by its timestamp.
   std::map<double, size_t> frame_at;      // And its index in the dataset.
   std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
@@ -471,6 +494,8 @@ int Run() {
   report.Set("initialised", first_slam.initialised());
   report.Set("init_frame", first_slam.init_frame());
   report.Set("init_message", first_slam.init_message());
+  report.Set("loaded_map", FLAGS_load_map);
+  report.Set("loaded_keyframes", first_slam.loaded_keyframes());
   report.Set("frames_after_init", frames_after_init);
   report.Set("tracked_after_init", tracked_after_init);
   size_t landmarks = 0;
@@ -542,17 +567,28 @@ int Run() {
   // A map built from noise is never written: without initialisation the outputs say so.
   RunOutputs outputs;
   outputs.trajectory = trajectory;
+  MapFileContents map_file;
   if (slam.initialised()) {
     const Map& map = slam.map();
     outputs.keyframes = slam.KeyframeTrajectory();
-    outputs.map = &map;
     outputs.image_width = dataset->width();
     outputs.image_height = dataset->height();
+    // The keyframes of a loaded map keep their names; the others are named by their frames.
+    const size_t loaded = slam.loaded_keyframes();
+    const std::vector<std::string>& saved_names = loaded_map.contents.keyframe_names;
+    std::vector<std::string> keyframe_names;
     for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
       const auto it = name_at.find(map.keyframe(k).timestamp);
-      outputs.keyframe_names.push_back(it != name_at.end() ? it->second
-                                                           : "keyframe_" + std::to_string(k));
+      if (k < loaded && k < saved_names.size()) {
+        keyframe_names.push_back(saved_names[k]);
+      } else if (k >= loaded && it != name_at.end()) {
+        keyframe_names.push_back(it->second);
+      } else {
+        keyframe_names.push_back("keyframe_" + std::to_string(k));
+      }
     }
+    map_file = SavedMapContents(slam.frontend_map(), std::move(keyframe_names));
+    outputs.map_file = &map_file;
     if (FLAGS_colmap_all_frames) {
       std::set<double> keyframe_times;
       for (const Keyframe& kf : map.keyframes()) keyframe_times.insert(kf.timestamp);
@@ -562,19 +598,11 @@ int Run() {
             {name_at[trajectory[f].timestamp], trajectory[f].T_world_camera, 0});
       }
     }
-    const FrontendMap& frontend = slam.frontend_map();
-    outputs.descriptors.resize(map.num_landmarks());
-    outputs.descriptor_valid.resize(map.num_landmarks());
-    for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
-      const LandmarkAppearance& appearance = frontend.appearance(i);
-      outputs.descriptor_valid[i] = appearance.valid ? 1 : 0;
-      std::memcpy(outputs.descriptors[i].data(), appearance.descriptor.bits.data(), 32);
-    }
     outputs.export_bal = FLAGS_export_bal;
     std::vector<size_t> keyframe_frames;
-    for (const Keyframe& kf : map.keyframes()) {
-      const auto it = frame_at.find(kf.timestamp);
-      keyframe_frames.push_back(it != frame_at.end() ? it->second : SIZE_MAX);
+    for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+      const auto it = frame_at.find(map.keyframe(k).timestamp);
+      keyframe_frames.push_back(it != frame_at.end() && k >= loaded ? it->second : SIZE_MAX);
     }
     if (!LandmarkColours(map, *dataset, keyframe_frames, {255, 255, 255}, &outputs.landmark_colours,
                          &error)) {

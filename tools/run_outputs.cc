@@ -45,14 +45,12 @@ std::vector<std::string> RunOutputNames() {
 
 bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error) {
   if (!set->Add("trajectory.txt", TumTrajectoryToString(outputs.trajectory), error)) return false;
-  if (outputs.map != nullptr) {
+  if (outputs.map_file != nullptr) {
+    const Map& map = outputs.map_file->map;
     if (!set->Add("keyframes.txt", TumTrajectoryToString(outputs.keyframes), error)) return false;
-    if (!set->Add("map.ply", MapToPly(*outputs.map, outputs.landmark_colours), error)) {
-      return false;
-    }
-    const Map& map = *outputs.map;
+    if (!set->Add("map.ply", MapToPly(map, outputs.landmark_colours), error)) return false;
     std::vector<ColmapImageInfo> images;
-    for (const std::string& name : outputs.keyframe_names) images.push_back({name});
+    for (const std::string& name : outputs.map_file->keyframe_names) images.push_back({name});
     const std::vector<ColmapCameraSize> sizes(map.num_cameras(),
                                               {outputs.image_width, outputs.image_height});
     ColmapModelText colmap;
@@ -62,13 +60,8 @@ bool AddRunOutputs(const RunOutputs& outputs, OutputSet* set, std::string* error
         !set->Add("colmap/points3D.txt", colmap.points3D, error)) {
       return false;
     }
-    MapFileContents contents;
-    contents.map = map;
-    contents.keyframe_names = outputs.keyframe_names;
-    contents.descriptors = outputs.descriptors;
-    contents.descriptor_valid = outputs.descriptor_valid;
     std::string bytes;
-    if (!EncodeMapFile(contents, &bytes, error) || !set->Add("map.rbamap", bytes, error)) {
+    if (!EncodeMapFile(*outputs.map_file, &bytes, error) || !set->Add("map.rbamap", bytes, error)) {
       return false;
     }
     if (outputs.export_bal) {

@@ -13,25 +13,24 @@
 
 #include "rba/colmap_io.h"
 #include "rba/map.h"
+#include "rba/map_file.h"
 #include "rba/stamped_pose.h"
 #include "tools/output_set.h"
 
 namespace rba {
 
 struct RunOutputs {
-  Trajectory trajectory;     // trajectory.txt (always written, possibly empty).
-  Trajectory keyframes;      // keyframes.txt, when a map exists.
-  const Map* map = nullptr;  // map.ply, colmap/ and map.rbamap, when not null.
-  // Per keyframe of the map, its image's name in the dataset (COLMAP's NAME, the map file's).
-  std::vector<std::string> keyframe_names;
+  Trajectory trajectory;  // trajectory.txt (always written, possibly empty).
+  Trajectory keyframes;   // keyframes.txt, when a map exists.
+  // map.rbamap, and its map for map.ply and colmap/, when not null: the map with, per
+  // keyframe, its image's name in the dataset (COLMAP's NAME) and whatever else the map file
+  // keeps (frontend/saved_map.h).
+  const MapFileContents* map_file = nullptr;
   int image_width = 0;  // The camera's image size (COLMAP's cameras.txt).
   int image_height = 0;
   // Tracked frames that are not keyframes, as COLMAP images without points (empty: keyframes
   // only).
   std::vector<ColmapFrame> colmap_frames;
-  // Per landmark, its descriptor (empty, or one per landmark with descriptor_valid).
-  std::vector<std::array<uint8_t, 32>> descriptors;
-  std::vector<uint8_t> descriptor_valid;
   bool export_bal = false;  // map_bal.txt.
   // Per landmark, its colour in map.ply (RGB; empty: every landmark white).
   std::vector<std::array<uint8_t, 3>> landmark_colours;

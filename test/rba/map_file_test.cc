@@ -30,6 +30,10 @@ MapFileContents Contents() {
     contents.descriptor_valid[i] = i % 3 != 0;
     for (int b = 0; b < 32; ++b) contents.descriptors[i][b] = static_cast<uint8_t>(i * 7 + b);
   }
+  // Bytes that are no image: rba stores them as they are and never decodes them.
+  for (KeyframeId k = 0; k < contents.map.num_keyframes(); ++k) {
+    contents.keyframe_images.push_back(std::string("\x89PNG\0", 5) + std::to_string(k * k));
+  }
   return contents;
 }
 
@@ -66,34 +70,71 @@ TEST(MapFileTest, SaveLoadSaveGivesTheSameBytesAndTheSameMap) {
   EXPECT_EQ(loaded.keyframe_names, contents.keyframe_names);
   EXPECT_EQ(loaded.descriptors, contents.descriptors);
   EXPECT_EQ(loaded.descriptor_valid, contents.descriptor_valid);
+  EXPECT_EQ(loaded.keyframe_images, contents.keyframe_images);
   EXPECT_EQ(b.camera(0).params, a.camera(0).params);
 }
 
-// Version 1 stored the pinhole camera with 8 parameters (no k3): such a file still loads, k3 = 0.
+// Sets a little-endian value in a file's bytes.
+void Put(std::string* bytes, size_t at, uint64_t value, int size) {
+  for (int i = 0; i < size; ++i) (*bytes)[at + i] = static_cast<char>(value >> (8 * i));
+}
+
+// Header: 8 bytes of signature, the version (4), the body's size (8).
+constexpr size_t kVersionAt = 8, kBodySizeAt = 12;
+
+// After an edit of the body: its size and the checksum (FNV-1a over everything before it).
+void Reseal(std::string* bytes, uint64_t body_size) {
+  Put(bytes, kBodySizeAt, body_size, 8);
+  uint64_t hash = 14695981039346656037ull;
+  for (size_t i = 0; i + 8 < bytes->size(); ++i) {
+    hash ^= static_cast<uint8_t>((*bytes)[i]);
+    hash *= 1099511628211ull;
+  }
+  Put(bytes, bytes->size() - 8, hash, 8);
+}
+
+uint64_t BodySize(const std::string& bytes) {
+  uint64_t body_size = 0;
+  for (int i = 0; i < 8; ++i)
+    body_size |= uint64_t{static_cast<uint8_t>(bytes[kBodySizeAt + i])} << (8 * i);
+  return body_size;
+}
+
+// A version 2 file is today's without the keyframe images section (its count, 8 bytes, when
+// there are none): it loads without images.
+TEST(MapFileTest, ReadsVersionTwoFilesWithoutImages) {
+  MapFileContents contents = Contents();
+  contents.keyframe_images.clear();
+  std::string bytes = Encode(contents);
+  const uint64_t body_size = BodySize(bytes);
+  Put(&bytes, kVersionAt, 2, 4);
+  bytes.erase(bytes.size() - 16, 8);
+  Reseal(&bytes, body_size - 8);
+  MapFileContents loaded;
+  std::string error;
+  ASSERT_TRUE(DecodeMapFile(bytes, "v2.rbamap", &loaded, &error)) << error;
+  EXPECT_TRUE(loaded.keyframe_images.empty());
+  EXPECT_EQ(loaded.map.num_measurements(), contents.map.num_measurements());
+  EXPECT_EQ(Encode(loaded), Encode(contents));  // Saved again: today's version.
+}
+
+// Version 1 stored the pinhole camera with 8 parameters (no k3) and had no images: such a file
+// still loads, k3 = 0.
 TEST(MapFileTest, ReadsVersionOneFilesWithoutK3) {
-  const MapFileContents contents = Contents();
+  MapFileContents contents = Contents();
+  contents.keyframe_images.clear();
   ASSERT_EQ(contents.map.camera(0).params.size(), 9u);
   ASSERT_EQ(contents.map.camera(0).params[8], 0.0);
   std::string bytes = Encode(contents);
-  // Header: 8 bytes of signature, the version (4), the body's size (8); the body opens with the
-  // camera count (8), the first camera's model (4), its parameter count (4), its parameters.
-  constexpr size_t kVersion = 8, kBodySize = 12, kNumParams = 32, kK3 = 36 + 8 * 8;
-  auto put = [&bytes](size_t at, uint64_t value, int size) {
-    for (int i = 0; i < size; ++i) bytes[at + i] = static_cast<char>(value >> (8 * i));
-  };
-  uint64_t body_size = 0;
-  for (int i = 0; i < 8; ++i)
-    body_size |= uint64_t{static_cast<uint8_t>(bytes[kBodySize + i])} << (8 * i);
-  put(kVersion, 1, 4);
-  put(kNumParams, 8, 4);
+  // The body opens with the camera count (8), the first camera's model (4), its parameter
+  // count (4), its parameters.
+  constexpr size_t kNumParams = 32, kK3 = 36 + 8 * 8;
+  const uint64_t body_size = BodySize(bytes);
+  Put(&bytes, kVersionAt, 1, 4);
+  Put(&bytes, kNumParams, 8, 4);
+  bytes.erase(bytes.size() - 16, 8);  // The images' count.
   bytes.erase(kK3, 8);
-  put(kBodySize, body_size - 8, 8);
-  uint64_t hash = 14695981039346656037ull;  // FNV-1a over everything before the checksum.
-  for (size_t i = 0; i + 8 < bytes.size(); ++i) {
-    hash ^= static_cast<uint8_t>(bytes[i]);
-    hash *= 1099511628211ull;
-  }
-  put(bytes.size() - 8, hash, 8);
+  Reseal(&bytes, body_size - 16);
 
   MapFileContents loaded;
   std::string error;
@@ -146,6 +187,26 @@ TEST(MapFileTest, MismatchedNamesOrDescriptorsAreNotWritten) {
   contents.descriptor_valid.pop_back();
   EXPECT_FALSE(EncodeMapFile(contents, &bytes, &error));
   EXPECT_EQ(error, "map file: descriptors must be none or one per landmark");
+  contents = Contents();
+  contents.keyframe_images.resize(3);
+  EXPECT_FALSE(EncodeMapFile(contents, &bytes, &error));
+  EXPECT_EQ(error, "map file: 3 images for 12 keyframes");
+}
+
+// An image that claims more bytes than the file holds is refused by name, not allocated.
+TEST(MapFileTest, AnImageLongerThanTheFileIsRefused) {
+  MapFileContents contents = Contents();
+  contents.keyframe_images.assign(contents.map.num_keyframes(), "");
+  for (std::string& image : contents.keyframe_images) image = "abc";
+  std::string bytes = Encode(contents);
+  // The last image: its size (8), its 3 bytes, then the checksum (8).
+  Put(&bytes, bytes.size() - 8 - 3 - 8, 1000, 8);
+  Reseal(&bytes, BodySize(bytes));
+  MapFileContents loaded;
+  std::string error;
+  EXPECT_FALSE(DecodeMapFile(bytes, "m.rbamap", &loaded, &error));
+  EXPECT_EQ(error, "m.rbamap: truncated at byte " + std::to_string(bytes.size() - 8 - 3) +
+                       " (in keyframe images)");
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 
 #include "rba/bal_io.h"
 #include "rba/map_file.h"
+#include "rba/trajectory_io.h"
 #include "test/support/data_dir.h"
 #include "test/support/run_program.h"
 #include "test/support/temp_dir_test.h"
@@ -237,6 +238,114 @@ TEST_F(RbaReconstructTest, BlankFramesStartASegmentOfItsOwn) {
   EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), frames[0] + 1);
   EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory_segment_1.txt"))), frames[1] + 1);
   EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_0.txt")));
+}
+
+// A map saved by one run is the start of the next (--load_map): the rendered room explored
+// (300 frames at 320 x 240), saved, then a second sequence of the same room along another path
+// (the ellipse of the loops, 300 frames) localised against it. The second run does not
+// initialise: it relocalises into the saved map and tracks in its world frame and scale, so the
+// two trajectories together fit their ground truths with one similarity.
+TEST_F(RbaReconstructTest, LoadMapLocalisesASecondSequenceInTheSavedMapsFrame) {
+  for (const char* scenario : {"explore", "loops"}) {
+    const Result render =
+        test::RunProgram(RBA_RENDER_PATH, std::string("--scenario=") + scenario +
+                                              " --frames=300 --width=320 --height=240 --out=" +
+                                              TempPath(std::string("seq/") + scenario));
+    ASSERT_EQ(render.exit_status, 0) << render.output;
+  }
+  const Result first = RunReconstruct("--dataset=tum --path=" + TempPath("seq/explore") +
+                                      " --progress=false --out=" + TempPath("out1"));
+  ASSERT_EQ(first.exit_status, 0) << first.output;
+  const std::string first_report = ReadFile(TempPath("out1/report.json"));
+  const Result second = RunReconstruct("--dataset=tum --path=" + TempPath("seq/loops") +
+                                       " --load_map=" + TempPath("out1/map.rbamap") +
+                                       " --progress=false --out=" + TempPath("out2"));
+  ASSERT_EQ(second.exit_status, 0) << second.output;
+  const std::string report = ReadFile(TempPath("out2/report.json"));
+  const std::string loaded = ReportValue(first_report, "keyframes");
+  EXPECT_EQ(ReportValue(report, "loaded_keyframes"), loaded) << report;
+  EXPECT_EQ(
+      ReportValue(report, "init_message").rfind("\"loaded a map of " + loaded + " keyframes", 0),
+      0u)
+      << report;
+  EXPECT_EQ(ReportValue(report, "segment_count"), "1") << report;
+  EXPECT_GE(std::stoi("0" + ReportValue(report, "frames_relocalised")), 1) << report;
+  EXPECT_GE(std::stoi("0" + ReportValue(report, "frames_tracked")), 250) << report;
+  EXPECT_GT(std::stoi("0" + ReportValue(report, "keyframes")), std::stoi(loaded)) << report;
+
+  // Both runs' frames (the second's a thousand seconds later) against both ground truths.
+  Trajectory estimate, truth;
+  for (int run = 0; run < 2; ++run) {
+    Trajectory part, part_truth;
+    std::string error;
+    ASSERT_TRUE(ReadTumTrajectory(
+        TempPath(run == 0 ? "out1/trajectory.txt" : "out2/trajectory.txt"), &part, &error))
+        << error;
+    ASSERT_TRUE(ReadTumTrajectory(
+        TempPath(run == 0 ? "seq/explore/groundtruth.txt" : "seq/loops/groundtruth.txt"),
+        &part_truth, &error))
+        << error;
+    for (StampedPose& pose : part)
+      estimate.push_back({pose.timestamp + 1000.0 * run, pose.T_world_camera});
+    for (StampedPose& pose : part_truth)
+      truth.push_back({pose.timestamp + 1000.0 * run, pose.T_world_camera});
+  }
+  AteResult ate;
+  std::string error;
+  ASSERT_TRUE(ComputeAte(estimate, truth, AteOptions(), &ate, &error)) << error;
+  EXPECT_EQ(ate.matched, static_cast<int>(estimate.size()));
+  EXPECT_LT(ate.rmse, 0.02);  // Metres; each run alone is under 1 cm.
+
+  // The saved map grows: the second map file holds the loaded keyframes first, names kept.
+  MapFileContents saved_first, saved_second;
+  ASSERT_TRUE(ReadMapFile(TempPath("out1/map.rbamap"), &saved_first, &error)) << error;
+  ASSERT_TRUE(ReadMapFile(TempPath("out2/map.rbamap"), &saved_second, &error)) << error;
+  ASSERT_GT(saved_second.map.num_keyframes(), saved_first.map.num_keyframes());
+  ASSERT_EQ(saved_second.keyframe_images.size(), saved_second.map.num_keyframes());
+  for (KeyframeId k = 0; k < saved_first.map.num_keyframes(); ++k) {
+    EXPECT_EQ(saved_second.keyframe_names[k], saved_first.keyframe_names[k]);
+    EXPECT_EQ(saved_second.keyframe_images[k], saved_first.keyframe_images[k]);
+  }
+}
+
+// A map that cannot be localised against is refused before anything is written, by name: a
+// missing file, one of another image size, one whose camera is not the sequence's.
+TEST_F(RbaReconstructTest, LoadMapRefusesAMapThatDoesNotFitTheSequence) {
+  for (const auto& [name, size] :
+       {std::pair<const char*, const char*>{"small", "160 --height=120"},
+        std::pair<const char*, const char*>{"big", "320 --height=240"}}) {
+    const Result render = test::RunProgram(
+        RBA_RENDER_PATH, std::string("--scenario=explore --frames=60 --width=") + size +
+                             " --out=" + TempPath(std::string("seq/") + name));
+    ASSERT_EQ(render.exit_status, 0) << render.output;
+  }
+  ASSERT_EQ(RunReconstruct("--dataset=tum --path=" + TempPath("seq/big") +
+                           " --progress=false --out=" + TempPath("saved"))
+                .exit_status,
+            0);
+  const std::string map = TempPath("saved/map.rbamap");
+  Result result = RunReconstruct("--dataset=tum --path=" + TempPath("seq/big") + " --load_map=" +
+                                 TempPath("none.rbamap") + " --out=" + TempPath("out"));
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_EQ(result.output, "rba_reconstruct: --load_map: " + TempPath("none.rbamap") +
+                               ": not a map file (missing, or not a regular file)\n");
+  result = RunReconstruct("--dataset=tum --path=" + TempPath("seq/small") + " --load_map=" + map +
+                          " --out=" + TempPath("out"));
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_EQ(result.output, "rba_reconstruct: --load_map: " + map +
+                               " holds 320x240 keyframe images, the sequence's frames are "
+                               "160x120\n");
+  std::string calibration = ReadFile(TempPath("seq/big/calibration.yaml"));
+  calibration.replace(calibration.find("fx: 225.0"), 9, "fx: 230.0");
+  WriteText("other_camera.yaml", calibration);
+  result = RunReconstruct("--dataset=tum --path=" + TempPath("seq/big") +
+                          " --calibration=" + TempPath("other_camera.yaml") + " --load_map=" + map +
+                          " --progress=false --out=" + TempPath("out"));
+  EXPECT_EQ(result.exit_status, 1);
+  EXPECT_EQ(result.output, "rba_reconstruct: --load_map: " + map +
+                               ": the map's camera is not this sequence's: fx is 225 in the map, "
+                               "230 here\n");
+  EXPECT_FALSE(std::filesystem::exists(TempPath("out/report.json")));
 }
 
 // An --out that cannot be made is refused at the start, by name, before a frame is read (the
