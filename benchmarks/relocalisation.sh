@@ -37,9 +37,9 @@ for entry in "${sequences[@]}"; do
   IFS='|' read -r name type path <<< "$entry"
   run "$name" "$type" "$path"
   run "${name}_forget" "$type" "$path" --forget_pose_frames=20
-  python3 - "$work/$name" "$work/${name}_forget" "$name" << 'PY'
-import json, math, sys
-normal, forget, name = sys.argv[1], sys.argv[2], sys.argv[3]
+  python3 - "$work/$name" "$work/${name}_forget" "$name" "$bin" << 'PY'
+import glob, json, math, subprocess, sys
+normal, forget, name, bin_dir = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 def poses(path):
     out = {}
     for line in open(path):
@@ -50,7 +50,15 @@ def poses(path):
 report = json.load(open(normal + '/report.json'))
 report_forget = json.load(open(forget + '/report.json'))
 scale = report.get('ate_scale', 1.0)
-a, b = poses(normal + '/trajectory.txt'), poses(forget + '/trajectory.txt')
+a = poses(normal + '/trajectory.txt')
+# Every segment of the forgetting run, aligned to the normal run's trajectory.
+b = {}
+for f in sorted(glob.glob(forget + '/trajectory*.txt')):
+    if f.endswith('_aligned.txt') or len(poses(f)) < 3: continue
+    aligned = f[:-4] + '_aligned.txt'
+    subprocess.run([bin_dir + '/rba_eval', '--estimate=' + f, '--groundtruth=' + normal + '/trajectory.txt',
+                    '--aligned=' + aligned], check=True, stdout=subprocess.DEVNULL)
+    b.update(poses(aligned))
 rows = [l.strip().split(',') for l in open(forget + '/relocalisations.csv')][1:]
 placed = [r for r in rows if r[2] == '1']
 by_descriptors = [r for r in placed if r[3] == '1']
