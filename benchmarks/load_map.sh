@@ -21,12 +21,7 @@ bin="$root/build/tools"
 data="${RBA_DATA_DIR:-$root/../shared/data}"
 mkdir -p "$work"
 
-run() {  # name dataset path [args...]
-  local name="$1" type="$2" path="$3"
-  shift 3
-  "$bin/rba_reconstruct" --dataset="$type" --path="$path" --out="$work/$name" --progress=false \
-    "$@" > "$work/$name.log" 2>&1 || { cat "$work/$name.log"; exit 1; }
-}
+source "$root/benchmarks/reconstruct_runs.sh"
 
 # The joint ATE of two runs' trajectories against one ground truth file.
 joint_ate() {  # first second groundtruth [rba_eval args...]

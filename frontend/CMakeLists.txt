@@ -9,6 +9,7 @@ add_library(rba_frontend
   keyframe_inserter.cc
   landmark_search.cc
   feature_detector.cc
+  frame_placer.cc
   orb_descriptors.cc
   patch_search.cc
   pose_optimizer.cc

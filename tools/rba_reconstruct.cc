@@ -4,7 +4,8 @@
 //
 // Frames are mapped in segments (frontend/segmented_slam.h): after --new_segment_after seconds
 // lost, a new map initialises. Writes to --out: trajectory.txt (every frame placed in the
-// largest map, TUM format, camera in world), trajectory_segment_N.txt (each other segment's),
+// largest map, TUM format, camera in world; frames no segment placed are placed in it after the
+// run, frontend/frame_placer.h), trajectory_segment_N.txt (each other segment's),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
 // checkpoints.csv (with --checkpoint_every), report.html (tools/html_report.h) and report.json
 // (fields in REPORT.md), as one set (tools/output_set.h):
@@ -36,6 +37,7 @@
 #include <vector>
 
 #include "frontend/dataset.h"
+#include "frontend/frame_placer.h"
 #include "frontend/saved_map.h"
 #include "frontend/segmented_slam.h"
 #include "frontend/slam_system.h"
@@ -159,6 +161,10 @@ DEFINE_string(load_map, "",
               "sequence is localised against it (its first frames relocalised, then tracked in "
               "the saved map's world frame and scale) and the map grows with it. The camera "
               "must be the map's.");
+DEFINE_bool(place_unplaced, true,
+            "After the run, place the frames no segment placed (before the initialisation, or "
+            "lost) in the largest map by their descriptors, the map left as it is; they join "
+            "trajectory.txt (frames_placed_afterwards in the report).");
 DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
 DEFINE_bool(colmap_all_frames, false,
             "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
@@ -463,7 +469,7 @@ int Run() {
   const int largest = std::max(segmented->Largest(), 0);
   SlamSystem& slam = *segmented->segments()[largest].slam;
   const SlamSystem& first_slam = *segmented->segments()[0].slam;
-  const Trajectory& trajectory = segmented->segments()[largest].trajectory;
+  Trajectory trajectory = segmented->segments()[largest].trajectory;
   progress.Finish();
   slam.WaitForMapping();
   const MapAdjusterStats mapping = slam.mapping_stats();
@@ -472,6 +478,28 @@ int Run() {
     std::cerr << "rba_reconstruct: final adjustment failed: " << error << "\n";
   }
   const AdjustmentSummary& final_summary = final_summaries[largest];
+  // Frames no segment placed (before the initialisation, lost), placed now in the largest map
+  // as it is after its final adjustment (frontend/frame_placer.h).
+  int placed_afterwards = 0;
+  if (FLAGS_place_unplaced && slam.initialised() && InterruptSignal() == 0) {
+    std::set<int> placed;
+    for (const Segment& segment : segmented->segments()) {
+      placed.insert(segment.frame_indices.begin(), segment.frame_indices.end());
+    }
+    FramePlacer placer(options);
+    for (size_t i = 0; i < frames_processed && InterruptSignal() == 0; ++i) {
+      if (placed.count(static_cast<int>(i)) != 0 || !dataset->LoadImage(i, &image, &error)) {
+        continue;
+      }
+      Rigid3d T_world_camera;
+      if (!placer.Place(slam.frontend_map(), image, &T_world_camera)) continue;
+      trajectory.push_back({dataset->timestamp(i), T_world_camera});
+      ++placed_afterwards;
+    }
+    std::stable_sort(
+        trajectory.begin(), trajectory.end(),
+        [](const StampedPose& a, const StampedPose& b) { return a.timestamp < b.timestamp; });
+  }
   const double wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
 
@@ -490,6 +518,7 @@ int Run() {
   report.Set("frames_tracked", tracked);
   report.Set("frames_lost", lost);
   report.Set("frames_relocalised", frames_relocalised);
+  report.Set("frames_placed_afterwards", placed_afterwards);
   report.Set("largest_map_frames", trajectory.size());
   report.Set("initialised", first_slam.initialised());
   report.Set("init_frame", first_slam.init_frame());

@@ -11,38 +11,26 @@
 #include "frontend/slam_system.h"
 #include "frontend/synthetic_renderer.h"
 #include "rba/trajectory_io.h"
+#include "test/support/explored_room.h"
 #include "test/support/temp_dir_test.h"
 
 namespace rba {
 namespace {
 
-constexpr int kWidth = 320, kHeight = 240;
-constexpr int kFrames = 120;
+constexpr int kFrames = test::ExploredRoom::kFrames;
 
-// The rendered exploration at 320 x 240, mapped by a SlamSystem; its map saved.
+// The exploration and its map saved.
 struct Explored {
-  RenderOptions render;
-  Trajectory truth;
-  Trajectory tracked;  // The frames the run placed, in its world frame.
-  std::unique_ptr<SlamSystem> slam;
-  std::string bytes;  // Its map file.
+  const test::ExploredRoom& room = test::Exploration();
+  const RenderOptions& render = room.render;
+  const Trajectory& truth = room.truth;
+  const SlamSystem* slam = room.slam.get();
+  std::string bytes;
 };
 
 const Explored& Exploration() {
   static const Explored* explored = [] {
     auto* e = new Explored;
-    e->render = DefaultRenderOptions(kWidth, kHeight);
-    e->render.noise_sigma = 1.0;
-    const SyntheticRoom room(e->render);
-    e->slam = std::make_unique<SlamSystem>(e->render.camera, SlamOptions());
-    for (const StampedPose& pose : MakeTrajectory(RenderScenario::kExplore, kFrames)) {
-      const int i = static_cast<int>(e->truth.size());
-      e->truth.push_back(pose);
-      const FrameResult r =
-          e->slam->ProcessFrame(room.Render(pose.T_world_camera, i), pose.timestamp);
-      if (r.tracked) e->tracked.push_back({pose.timestamp, r.T_world_camera});
-    }
-    e->slam->WaitForMapping();
     std::string error;
     EXPECT_TRUE(EncodeMapFile(SavedMapContents(e->slam->frontend_map(), {}), &e->bytes, &error))
         << error;

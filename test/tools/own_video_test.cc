@@ -89,9 +89,12 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
                                 " --groundtruth=" + groundtruth + " --out=" + out);
   ASSERT_EQ(run.exit_status, 0) << run.output;
   const std::string report = ReadFile(out + "/report.json");
+  // Every frame placed: tracked, or (before the initialisation) placed in the map afterwards.
   const double tracked = JsonNumber(report, "frames_tracked");
   EXPECT_GE(tracked, 100) << report;
-  EXPECT_EQ(JsonNumber(report, "ate_matched"), tracked) << report;
+  const double placed = tracked + JsonNumber(report, "frames_placed_afterwards");
+  EXPECT_EQ(placed, 120) << report;
+  EXPECT_EQ(JsonNumber(report, "ate_matched"), placed) << report;
   EXPECT_LT(JsonNumber(report, "ate_rmse_m"), 0.03) << report;
 
   // map.ply: the landmarks coloured from their keyframes' frames (grey levels of the render,
@@ -123,7 +126,7 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
   EXPECT_EQ(RunProgram(RBA_EVAL_PATH, eval_args).exit_status, 1);
   const test::ProgramResult eval = RunProgram(RBA_EVAL_PATH, eval_args + " --time_scale=30");
   ASSERT_EQ(eval.exit_status, 0) << eval.output;
-  EXPECT_NE(eval.output.find("matched: " + std::to_string(static_cast<int>(tracked)) + "\n"),
+  EXPECT_NE(eval.output.find("matched: " + std::to_string(static_cast<int>(placed)) + "\n"),
             std::string::npos)
       << eval.output;
   const size_t at = eval.output.find("ate_rmse_m: ");

@@ -234,8 +234,13 @@ TEST_F(RbaReconstructTest, BlankFramesStartASegmentOfItsOwn) {
   EXPECT_GE(first_frame[1], 135);
   EXPECT_EQ(last_frame[1], 209);
   EXPECT_EQ(ReportValue(report, "frames_tracked"), std::to_string(frames[0] + frames[1]));
-  EXPECT_EQ(ReportValue(report, "largest_map_frames"), std::to_string(frames[0]));
-  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), frames[0] + 1);
+  // The frames before the first initialisation are placed in the largest map afterwards; the
+  // blank ones cannot be, and the second segment's frames stay in their own.
+  const int afterwards = std::stoi("0" + ReportValue(report, "frames_placed_afterwards"));
+  EXPECT_GE(afterwards, 1) << report;
+  EXPECT_LE(afterwards, first_frame[0]) << report;
+  EXPECT_EQ(ReportValue(report, "largest_map_frames"), std::to_string(frames[0] + afterwards));
+  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), frames[0] + afterwards + 1);
   EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory_segment_1.txt"))), frames[1] + 1);
   EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_0.txt")));
 }
