@@ -8,6 +8,7 @@ add_library(rba_frontend
   initializer.cc
   keyframe_inserter.cc
   landmark_search.cc
+  map_join.cc
   feature_detector.cc
   orb_descriptors.cc
   patch_search.cc

@@ -128,6 +128,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   std::vector<cv::Point3d> points;
   std::vector<cv::Point2d> normalized;
   std::vector<PoseObservation> observations;
+  std::vector<const Match*> observed;  // The match of each observation.
   for (const Match& match : matches) {
     const std::vector<KeyframeId>& observers = map.observers(match.landmark);
     if (std::none_of(observers.begin(), observers.end(),
@@ -142,6 +143,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
     points.emplace_back(p.x(), p.y(), p.z());
     normalized.emplace_back(x.x(), x.y());
     observations.push_back({p, pixel, ImagePyramid::Scale(corner.level)});
+    observed.push_back(&match);
   }
   if (static_cast<int>(points.size()) < options_.min_inliers) return false;
   cv::Mat rvec, tvec;
@@ -169,6 +171,13 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   result->T_root_camera = refined.T_camera_reference.Inverse();
   result->keyframe = candidate;
   result->inliers = refined.num_inliers;
+  result->inlier_matches.clear();
+  for (size_t i = 0; i < observations.size(); ++i) {
+    if (refined.inlier[i]) {
+      result->inlier_matches.push_back(
+          {observed[i]->landmark, observed[i]->corner, observations[i].point});
+    }
+  }
   return true;
 }
 

@@ -16,6 +16,7 @@
 #ifndef FRONTEND_RELOCALISER_H_
 #define FRONTEND_RELOCALISER_H_
 
+#include <Eigen/Core>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
@@ -45,12 +46,22 @@ struct RelocaliserOptions {
   bool Check(std::string* error) const;
 };
 
+// A landmark of the map matched to a corner of the frame, an inlier of the placed pose.
+struct RelocalisationInlier {
+  LandmarkId landmark = kInvalidLandmark;
+  int corner = -1;                                   // Index into the frame's corners.
+  Eigen::Vector3d p_root = Eigen::Vector3d::Zero();  // The landmark in the map's root frame.
+};
+
 struct Relocalisation {
   bool success = false;
   Rigid3d T_root_camera;                   // The camera in the map's root frame.
   KeyframeId keyframe = kInvalidKeyframe;  // The candidate that placed it (nearest in view).
   int matches = 0;                         // Descriptor matches over the whole map.
   int inliers = 0;                         // Of the refined pose.
+  // The landmark-corner pairs of those inliers (when success): what two maps that place the
+  // same frame have in common (frontend/map_join.h).
+  std::vector<RelocalisationInlier> inlier_matches;
   int candidates_tried = 0;
   double milliseconds = 0.0;
 };

@@ -2,8 +2,12 @@
 
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
+
+#include "frontend/feature_detector.h"
+#include "frontend/orb_descriptors.h"
 
 namespace rba {
 
@@ -13,7 +17,11 @@ bool SegmentedSlamOptions::Check(std::string* error) const {
              std::to_string(new_segment_after_seconds);
     return false;
   }
-  return true;
+  if (join_every_frames < 1) {
+    *error = "join_every_frames must be >= 1, got " + std::to_string(join_every_frames);
+    return false;
+  }
+  return join.Check(error);
 }
 
 SegmentedSlam::SegmentedSlam(const Camera& camera, const SlamOptions& slam_options,
@@ -71,11 +79,12 @@ SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double tim
   out.segment = current_;
   if (out.frame.tracked) {
     Place(current_, out.frame, timestamp, frame_index);
+    JoinIfDue(gray, frame_index, out.frame.new_keyframe, &out);
     return out;
   }
   // Lost or initialising: the older segments try to relocalise the frame, newest first.
   for (int s = static_cast<int>(segments_.size()) - 1; s >= 0; --s) {
-    if (s == current_ || !segments_[s].slam->initialised()) continue;
+    if (s == current_ || !Joinable(s)) continue;
     FrameResult r = segments_[s].slam->ProcessFrame(gray, timestamp);
     if (!r.tracked) continue;
     LOG(INFO) << "frame " << frame_index << ": relocalised in segment " << s << " (current "
@@ -90,6 +99,7 @@ SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double tim
     out.segment = s;
     out.relocalised_in_older_segment = true;
     Place(s, out.frame, timestamp, frame_index);
+    JoinIfDue(gray, frame_index, /*due=*/true, &out);
     return out;
   }
   if (segments_[current_].slam->initialised() &&
@@ -109,6 +119,99 @@ SegmentedFrameResult SegmentedSlam::ProcessFrame(const cv::Mat& gray, double tim
   return out;
 }
 
+bool SegmentedSlam::Joinable(int s) const {
+  return segments_[s].joined_to < 0 && segments_[s].slam->initialised();
+}
+
+void SegmentedSlam::JoinIfDue(const cv::Mat& gray, int frame_index, bool due,
+                              SegmentedFrameResult* out) {
+  ++frames_since_join_try_;
+  if (!due && frames_since_join_try_ < options_.join_every_frames) return;
+  frames_since_join_try_ = 0;
+  const int placed_in = current_;
+  out->joined = TryJoin(gray, frame_index);
+  if (current_ != placed_in) {  // Joined into an older segment: the frame in its world now.
+    out->frame.T_world_camera =
+        MovePose(segments_[placed_in].join.older_from_newer, out->frame.T_world_camera);
+    out->segment = current_;
+  }
+}
+
+int SegmentedSlam::TryJoin(const cv::Mat& gray, int frame_index) {
+  if (!options_.join_segments || slam_options_.global_frame) return -1;
+  SlamSystem& current = *segments_[current_].slam;
+  Relocalisation in_current;
+  std::vector<Corner> corners;
+  CornerDescriptors descriptors;
+  // The oldest first: the run's largest maps are usually the oldest.
+  for (int s = 0; s < static_cast<int>(segments_.size()); ++s) {
+    if (s == current_ || !Joinable(s)) continue;
+    if (corners.empty()) {
+      const ImagePyramid pyramid = ImagePyramid::Build(gray, slam_options_.detector.num_levels);
+      corners = DetectCorners(pyramid, slam_options_.detector);
+      descriptors = ComputeDescriptors(pyramid, corners, slam_options_.orb);
+      in_current = current.PlaceFrame(corners, descriptors);
+      VLOG(1) << "frame " << frame_index << ": placed in current segment " << current_ << ": "
+              << in_current.success << " (" << in_current.matches << " matches, "
+              << in_current.inliers << " inliers)";
+      if (!in_current.success) return -1;
+    }
+    const Relocalisation in_other = segments_[s].slam->PlaceFrame(corners, descriptors);
+    VLOG(1) << "frame " << frame_index << ": placed in segment " << s << ": " << in_other.success
+            << " (" << in_other.matches << " matches, " << in_other.inliers << " inliers)";
+    if (!in_other.success) continue;
+    const int older = std::min(s, current_), newer = std::max(s, current_);
+    MapJoin join;
+    std::string why;
+    if (!EstimateJoin(older == s ? in_other : in_current, older == s ? in_current : in_other,
+                      options_.join, &join, &why)) {
+      LOG(INFO) << "frame " << frame_index << ": segments " << older << " and " << newer
+                << " not joined: " << why;
+      continue;
+    }
+    LOG(INFO) << "frame " << frame_index << ": segment " << newer << " joined into " << older
+              << ": " << why;
+    Join(older, newer, join, frame_index);
+    return s;
+  }
+  return -1;
+}
+
+void SegmentedSlam::Join(int older, int newer, const MapJoin& join, int frame_index) {
+  Segment& into = segments_[older];
+  Segment& from = segments_[newer];
+  from.slam->WaitForMapping();
+  into.slam->WaitForMapping();
+  AdjustmentSummary summary;
+  std::string error;
+  if (!into.slam->Absorb(from.slam.get(), join, /*continue_from_newer=*/current_ == newer, &summary,
+                         &error)) {
+    LOG(WARNING) << "the adjustment of joined segment " << older << " failed: " << error;
+  }
+  // The newer segment's frames, moved into the older's world, among the older's in frame order.
+  std::vector<std::pair<int, StampedPose>> frames;
+  for (size_t i = 0; i < into.trajectory.size(); ++i) {
+    frames.emplace_back(into.frame_indices[i], into.trajectory[i]);
+  }
+  for (size_t i = 0; i < from.trajectory.size(); ++i) {
+    frames.emplace_back(from.frame_indices[i], join.older_from_newer * from.trajectory[i]);
+  }
+  std::stable_sort(frames.begin(), frames.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  into.trajectory.clear();
+  into.frame_indices.clear();
+  for (const auto& [index, pose] : frames) {
+    into.frame_indices.push_back(index);
+    into.trajectory.push_back(pose);
+  }
+  into.first_frame = into.frame_indices.front();
+  into.last_frame = into.frame_indices.back();
+  from.joined_to = older;
+  from.joined_at_frame = frame_index;
+  from.join = join;
+  current_ = older;
+}
+
 void SegmentedSlam::ForgetPose() {
   if (current_ >= 0) segments_[current_].slam->ForgetPose();
 }
@@ -119,7 +222,8 @@ bool SegmentedSlam::FinalAdjustment(std::vector<AdjustmentSummary>* summaries, s
   for (size_t s = 0; s < segments_.size(); ++s) {
     SlamSystem& slam = *segments_[s].slam;
     slam.WaitForMapping();
-    if (!slam.initialised()) continue;
+    // A joined segment's map lives on in the one it was joined into.
+    if (!slam.initialised() || segments_[s].joined_to >= 0) continue;
     std::string segment_error;
     if (!slam.FinalAdjustment(&(*summaries)[s], &segment_error) && ok) {
       ok = false;
@@ -133,7 +237,7 @@ int SegmentedSlam::Largest() const {
   int largest = -1;
   size_t most = 0;
   for (size_t s = 0; s < segments_.size(); ++s) {
-    if (segments_[s].trajectory.size() > most) {
+    if (segments_[s].joined_to < 0 && segments_[s].trajectory.size() > most) {
       most = segments_[s].trajectory.size();
       largest = static_cast<int>(s);
     }

@@ -9,6 +9,16 @@
 // (frontend/relocaliser.h); the first that places it becomes the current segment again (a
 // segment that never initialised is dropped then). A segment keeps its own map, world frame and
 // scale; the segments' frames are recorded as they were tracked.
+//
+// Segments are joined (frontend/map_join.h) when they meet: now and then (join_every_frames)
+// a frame placed in the current segment is placed in the current map and in every other segment's
+// by their own relocalisers (neither tracker is disturbed), and when both place it the corners the
+// two placements share give the Sim(3) between the maps. If it passes MapJoinOptions' checks the
+// newer map is moved into the older one (its root hung under the older keyframe that placed the
+// frame), the duplicate landmarks fused and the joined map adjusted; the run goes on in the
+// older segment, whose trajectory then holds the newer one's frames too (moved by the
+// similarity, as tracked). The newer segment keeps its own record (joined_to, joined_at_frame)
+// and processes no more frames.
 #ifndef FRONTEND_SEGMENTED_SLAM_H_
 #define FRONTEND_SEGMENTED_SLAM_H_
 
@@ -17,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "frontend/map_join.h"
 #include "frontend/slam_options.h"
 #include "frontend/slam_system.h"
 #include "rba/camera.h"
@@ -29,6 +40,12 @@ struct SegmentedSlamOptions {
   // A new segment starts after this long (seconds of timestamps) without a placed frame in the
   // current one, once it is initialised.
   double new_segment_after_seconds = 1.0;
+  // Segments are joined when they meet (see above); not with SlamOptions::global_frame.
+  bool join_segments = true;
+  // A join is tried at each keyframe of the current segment, when it relocalises in an older
+  // one, and otherwise every this many frames placed.
+  int join_every_frames = 15;
+  MapJoinOptions join;
   bool Check(std::string* error) const;
 };
 
@@ -40,8 +57,9 @@ struct Segment {
   Trajectory trajectory;  // Every frame placed, as tracked, in the segment's world frame.
   // The caller's frame indices of `trajectory`.
   std::vector<int> frame_indices;
-  int joined_to = -1;        // The segment it was joined to (-1: none).
+  int joined_to = -1;        // The segment it was joined into (-1: none).
   int joined_at_frame = -1;  // The frame at which it was.
+  MapJoin join;              // How (when joined_to >= 0).
 };
 
 struct SegmentedFrameResult {
@@ -50,6 +68,7 @@ struct SegmentedFrameResult {
   bool new_segment = false;  // A new segment was started at this frame.
   // Placed by an older segment than the current one was (the current segment switched back).
   bool relocalised_in_older_segment = false;
+  int joined = -1;  // The segment joined with the current one at this frame (-1: none).
 };
 
 class SegmentedSlam {
@@ -87,6 +106,15 @@ class SegmentedSlam {
   void StartSegment();
   // Records a placed frame in segment s.
   void Place(int s, const FrameResult& result, double timestamp, int frame_index);
+  // After a placed frame: TryJoin when due (see join_every_frames), and the frame moved into
+  // the joined segment's world.
+  void JoinIfDue(const cv::Mat& gray, int frame_index, bool due, SegmentedFrameResult* out);
+  // Joins the current segment with the first other segment that places the frame consistently;
+  // the segment joined (-1: none).
+  int TryJoin(const cv::Mat& gray, int frame_index);
+  // Moves segment `newer` into `older` (see above).
+  void Join(int older, int newer, const MapJoin& join, int frame_index);
+  bool Joinable(int s) const;
 
   Camera camera_;
   SlamOptions slam_options_;
@@ -96,6 +124,7 @@ class SegmentedSlam {
   int current_ = -1;
   double last_placed_timestamp_ = 0.0;  // Of the current segment's last placed frame.
   int frames_placed_ = 0;
+  int frames_since_join_try_ = 0;
 };
 
 }  // namespace rba

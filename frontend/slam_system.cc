@@ -330,6 +330,41 @@ void SlamSystem::ForgetPose() {
   if (initialised_) tracker_.ForgetPose();
 }
 
+Relocalisation SlamSystem::PlaceFrame(const std::vector<Corner>& corners,
+                                      const CornerDescriptors& descriptors) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!initialised_) return Relocalisation();
+  if (place_relocaliser_ == nullptr) {
+    place_relocaliser_ = std::make_unique<Relocaliser>(options_.relocaliser);
+  }
+  return place_relocaliser_->Relocalise(frontend_map_, corners, descriptors);
+}
+
+bool SlamSystem::Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer,
+                        AdjustmentSummary* summary, std::string* error) {
+  CHECK(newer != this && newer->initialised_ && initialised_);
+  CHECK(!options_.global_frame) << "only relative-frame maps are joined";
+  std::unique_lock<std::mutex> lock(mutex_, std::defer_lock);
+  std::unique_lock<std::mutex> newer_lock(newer->mutex_, std::defer_lock);
+  std::lock(lock, newer_lock);
+  CHECK(queue_.empty() && newer->queue_.empty()) << "Absorb with keyframes waiting to be mapped";
+  const JoinedIds ids = AppendJoinedMap(newer->frontend_map_, join, &frontend_map_);
+  if (continue_from_newer) {
+    // The camera where newer's tracker has it, in this map's scale; the motion models at rest.
+    Rigid3d T_camera_latest = newer->tracker_.T_camera_latest();
+    T_camera_latest.t *= join.older_from_newer.scale;
+    tracker_.Start(ids.keyframes[newer->tracker_.latest()], Rigid3d(), T_camera_latest);
+  }
+  newer_lock.unlock();
+  BundleAdjusterOptions options = options_.ba;
+  options.solver.max_num_iterations = std::max(options_.full_ba_iterations, 30);
+  const auto start = std::chrono::steady_clock::now();
+  const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);
+  ba_ms_.push_back(MillisecondsSince(start));
+  FlagOutliersAndCull(camera_, &map_);
+  return ok;
+}
+
 Trajectory SlamSystem::KeyframeTrajectory() const {
   Trajectory out;
   for (KeyframeId k = 0; k < map_.num_keyframes(); ++k) {

@@ -35,6 +35,8 @@
 #include "frontend/frontend_map.h"
 #include "frontend/initializer.h"
 #include "frontend/keyframe_inserter.h"
+#include "frontend/map_join.h"
+#include "frontend/relocaliser.h"
 #include "frontend/slam_options.h"
 #include "frontend/tracker.h"
 #include "frontend/two_view_initializer.h"
@@ -88,6 +90,19 @@ class SlamSystem {
   // finish (MapAdjuster::Flush), so that every result is in the map. The accessors below are
   // for when no frame is being processed and the mapping is idle (after this call).
   void WaitForMapping();
+
+  // Joining segments (frontend/map_join.h, frontend/segmented_slam.h). PlaceFrame places a
+  // frame in this map by its corners' descriptors alone, with a relocaliser of its own: the
+  // tracker is not disturbed. Takes the map's mutex.
+  Relocalisation PlaceFrame(const std::vector<Corner>& corners,
+                            const CornerDescriptors& descriptors);
+  // Appends `newer`'s map to this one as `join` says (AppendJoinedMap), then adjusts the joined
+  // map completely. With continue_from_newer the tracker goes on from where newer's tracker
+  // has the camera (the frame just joined); otherwise it keeps its own pose.
+  // Call with both systems' mapping idle (WaitForMapping); `newer` processes no frame after.
+  // False with a message if the adjustment fails (the map is joined all the same).
+  bool Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer,
+              AdjustmentSummary* summary, std::string* error);
 
   bool initialised() const { return initialised_; }
   // The tracker forgets its pose: the next frame is relocalised as after a loss (a test hook,
@@ -149,6 +164,7 @@ class SlamSystem {
   std::string init_message_ = "no frame yet";
   bool width_set_ = false;
   std::vector<double> ba_ms_;
+  std::unique_ptr<Relocaliser> place_relocaliser_;  // PlaceFrame's, made at its first call.
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
   // above (the frontend map, the tracker's, the inserter's); the tracker holds it while it

@@ -20,9 +20,11 @@ void Tracker::SetImageWidth(double width) {
   fine_radius_ = MaxFineRadius();
 }
 
-void Tracker::Start(KeyframeId latest, const Rigid3d& velocity) {
+void Tracker::Start(KeyframeId latest, const Rigid3d& velocity, const Rigid3d& T_camera_latest) {
   latest_ = latest;
-  T_camera_latest_ = Rigid3d::Identity();
+  tracking_seed_ = latest;
+  peak_found_ = 0;
+  T_camera_latest_ = T_camera_latest;
   ResetMotionModels(velocity);
   state_ = TrackingState::kTracking;
   frames_since_keyframe_ = 0;

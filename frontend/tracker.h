@@ -38,9 +38,10 @@ class Tracker {
 
   // Before the first frame: the adaptive radii start at their widest for this image width.
   void SetImageWidth(double width);
-  // Starts tracking on a new map from the pose of keyframe `latest`, with `velocity`
-  // (T_current_previous per frame) for both motion models.
-  void Start(KeyframeId latest, const Rigid3d& velocity);
+  // Starts tracking on a new map from keyframe `latest` (the camera at T_camera_latest from it),
+  // with `velocity` (T_current_previous per frame) for both motion models.
+  void Start(KeyframeId latest, const Rigid3d& velocity,
+             const Rigid3d& T_camera_latest = Rigid3d::Identity());
   // Tracks a frame; fills the result's tracking fields (state, attempts, radii, counts,
   // message). keyframes_queued: keyframes waiting for the mapping thread (no keyframe while
   // three wait).
