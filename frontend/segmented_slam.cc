@@ -10,6 +10,28 @@
 #include "frontend/orb_descriptors.h"
 
 namespace rba {
+namespace {
+
+// A frame of a joined segment in the joined map: its pose relative to the keyframe nearest in
+// time, as tracked (translation scaled into the joined map's units), composed with that
+// keyframe's pose in the joined map after its adjustment. Keyframes before and after are
+// KeyframeTrajectory()s of the segment's map and of the joined one; joined[k] is keyframe k's id
+// in the joined map.
+StampedPose MoveFrame(const StampedPose& frame, double scale, const Trajectory& before,
+                      const Trajectory& after, const std::vector<KeyframeId>& joined) {
+  size_t nearest = 0;
+  for (size_t k = 1; k < before.size(); ++k) {
+    if (std::abs(before[k].timestamp - frame.timestamp) <
+        std::abs(before[nearest].timestamp - frame.timestamp)) {
+      nearest = k;
+    }
+  }
+  Rigid3d T_keyframe_frame = before[nearest].T_world_camera.Inverse() * frame.T_world_camera;
+  T_keyframe_frame.t *= scale;
+  return {frame.timestamp, after[joined[nearest]].T_world_camera * T_keyframe_frame};
+}
+
+}  // namespace
 
 bool SegmentedSlamOptions::Check(std::string* error) const {
   if (!(new_segment_after_seconds > 0.0) || !std::isfinite(new_segment_after_seconds)) {
@@ -182,19 +204,24 @@ void SegmentedSlam::Join(int older, int newer, const MapJoin& join, int frame_in
   Segment& from = segments_[newer];
   from.slam->WaitForMapping();
   into.slam->WaitForMapping();
+  const Trajectory keyframes_before = from.slam->KeyframeTrajectory();
+  JoinedIds ids;
   AdjustmentSummary summary;
   std::string error;
-  if (!into.slam->Absorb(from.slam.get(), join, /*continue_from_newer=*/current_ == newer, &summary,
-                         &error)) {
+  if (!into.slam->Absorb(from.slam.get(), join, /*continue_from_newer=*/current_ == newer, &ids,
+                         &summary, &error)) {
     LOG(WARNING) << "the adjustment of joined segment " << older << " failed: " << error;
   }
-  // The newer segment's frames, moved into the older's world, among the older's in frame order.
+  const Trajectory keyframes_after = into.slam->KeyframeTrajectory();
+  // The newer segment's frames in the older's world, among the older's in frame order.
   std::vector<std::pair<int, StampedPose>> frames;
   for (size_t i = 0; i < into.trajectory.size(); ++i) {
     frames.emplace_back(into.frame_indices[i], into.trajectory[i]);
   }
   for (size_t i = 0; i < from.trajectory.size(); ++i) {
-    frames.emplace_back(from.frame_indices[i], join.older_from_newer * from.trajectory[i]);
+    frames.emplace_back(from.frame_indices[i],
+                        MoveFrame(from.trajectory[i], join.older_from_newer.scale, keyframes_before,
+                                  keyframes_after, ids.keyframes));
   }
   std::stable_sort(frames.begin(), frames.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });

@@ -341,19 +341,19 @@ Relocalisation SlamSystem::PlaceFrame(const std::vector<Corner>& corners,
 }
 
 bool SlamSystem::Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer,
-                        AdjustmentSummary* summary, std::string* error) {
+                        JoinedIds* ids, AdjustmentSummary* summary, std::string* error) {
   CHECK(newer != this && newer->initialised_ && initialised_);
   CHECK(!options_.global_frame) << "only relative-frame maps are joined";
   std::unique_lock<std::mutex> lock(mutex_, std::defer_lock);
   std::unique_lock<std::mutex> newer_lock(newer->mutex_, std::defer_lock);
   std::lock(lock, newer_lock);
   CHECK(queue_.empty() && newer->queue_.empty()) << "Absorb with keyframes waiting to be mapped";
-  const JoinedIds ids = AppendJoinedMap(newer->frontend_map_, join, &frontend_map_);
+  *ids = AppendJoinedMap(newer->frontend_map_, join, &frontend_map_);
   if (continue_from_newer) {
     // The camera where newer's tracker has it, in this map's scale; the motion models at rest.
     Rigid3d T_camera_latest = newer->tracker_.T_camera_latest();
     T_camera_latest.t *= join.older_from_newer.scale;
-    tracker_.Start(ids.keyframes[newer->tracker_.latest()], Rigid3d(), T_camera_latest);
+    tracker_.Start(ids->keyframes[newer->tracker_.latest()], Rigid3d(), T_camera_latest);
   }
   newer_lock.unlock();
   BundleAdjusterOptions options = options_.ba;

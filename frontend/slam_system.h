@@ -101,7 +101,8 @@ class SlamSystem {
   // has the camera (the frame just joined); otherwise it keeps its own pose.
   // Call with both systems' mapping idle (WaitForMapping); `newer` processes no frame after.
   // False with a message if the adjustment fails (the map is joined all the same).
-  bool Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer,
+  // *ids: where newer's keyframes and landmarks are in this map.
+  bool Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer, JoinedIds* ids,
               AdjustmentSummary* summary, std::string* error);
 
   bool initialised() const { return initialised_; }

@@ -7,6 +7,7 @@
 
 #include "frontend/synthetic_renderer.h"
 #include "rba/trajectory_io.h"
+#include "test/support/join_error.h"
 
 namespace rba {
 namespace {
@@ -60,6 +61,19 @@ const BlankSequence& Blank() {
   return *sequence;
 }
 
+// Every join brings the segments' ground-truth-aligned trajectories within 5% of the path
+// length of each other (the "no wrong join").
+void ExpectJoinsRight(const SegmentedSlam& slam, const Trajectory& truth) {
+  const double length = test::PathLength(truth);
+  for (size_t s = 0; s < slam.segments().size(); ++s) {
+    if (slam.segments()[s].joined_to < 0) continue;
+    double rmse = 0.0;
+    std::string error;
+    ASSERT_TRUE(test::JoinError(slam, static_cast<int>(s), truth, &rmse, &error)) << error;
+    EXPECT_LT(rmse, 0.05 * length) << "segment " << s << ", path " << length << " m";
+  }
+}
+
 TEST(SegmentedSlamTest, CreateRefusesBadOptions) {
   const RenderOptions render;
   SegmentedSlamOptions options;
@@ -67,6 +81,14 @@ TEST(SegmentedSlamTest, CreateRefusesBadOptions) {
   std::string error;
   EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
   EXPECT_EQ(error, "new_segment_after_seconds must be finite and > 0, got 0.000000");
+  options = SegmentedSlamOptions();
+  options.join_every_frames = 0;
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
+  EXPECT_EQ(error, "join_every_frames must be >= 1, got 0");
+  options = SegmentedSlamOptions();
+  options.join.min_pairs = 2;
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
+  EXPECT_EQ(error, "map join min_pairs must be >= 3, got 2");
   SlamOptions slam;
   slam.max_verify_distance = 300;
   EXPECT_EQ(SegmentedSlam::Create(render.camera, slam, nullptr, SegmentedSlamOptions(), &error),
@@ -164,6 +186,114 @@ TEST(SegmentedSlamTest, KidnappedCameraGetsASegmentAndReturnsToTheFirst) {
     ASSERT_TRUE(ComputeAte(segment.trajectory, truth, AteOptions(), &ate, &error)) << error;
     EXPECT_LT(ate.rmse, 0.03);
   }
+  // No wrong join: the two maps share no view here (the second loses the camera in the half
+  // turn before the first can place it), so none is joined; a join would have to be right.
+  ExpectJoinsRight(*slam, truth);
+}
+
+// The rendered exploration at 320 x 240 (1 grey level of noise), cut and played out of order:
+// its second half (frames 150-299), a second and a half of black frames, then the whole of it
+// from the start (frames 0-299), at 30 Hz throughout. The first segment maps the second half;
+// a second starts in the black frames and initialises on the first half, which the first never
+// saw, and tracks on into the second half.
+struct SplitSequence {
+  RenderOptions render;
+  Trajectory truth;
+  std::vector<cv::Mat> images;
+  std::vector<double> timestamps;
+};
+
+const SplitSequence& Split() {
+  static const SplitSequence* sequence = [] {
+    auto* s = new SplitSequence;
+    s->render = DefaultRenderOptions(kWidth, kHeight);
+    s->render.noise_sigma = 1.0;
+    const SyntheticRoom room(s->render);
+    const Trajectory explore = MakeTrajectory(RenderScenario::kExplore, 300);
+    std::vector<int> frames;
+    for (int i = 150; i < 300; ++i) frames.push_back(i);
+    for (int i = 0; i < kBlank; ++i) frames.push_back(-1);
+    for (int i = 0; i < 300; ++i) frames.push_back(i);
+    for (size_t k = 0; k < frames.size(); ++k) {
+      const double t = k / 30.0;
+      s->timestamps.push_back(t);
+      if (frames[k] < 0) {
+        s->images.push_back(cv::Mat::zeros(kHeight, kWidth, CV_8UC1));
+      } else {
+        s->images.push_back(room.Render(explore[frames[k]].T_world_camera, frames[k]));
+        s->truth.push_back({t, explore[frames[k]].T_world_camera});
+      }
+    }
+    return s;
+  }();
+  return *sequence;
+}
+
+// Once the second segment's camera reaches the places the first mapped, the two are joined:
+// one map at the end (the first), holding every frame either placed, in the first's world, and
+// the second's join puts it where it belongs. The joined trajectory's ATE is within twice that
+// of a run over the same 300 frames played straight.
+TEST(SegmentedSlamTest, SegmentsThatMeetAreJoined) {
+  const SplitSequence& sequence = Split();
+  std::string error;
+  std::unique_ptr<SegmentedSlam> slam = SegmentedSlam::Create(
+      sequence.render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  ASSERT_NE(slam, nullptr) << error;
+  int joined_at = -1;
+  for (size_t i = 0; i < sequence.images.size(); ++i) {
+    const SegmentedFrameResult r =
+        slam->ProcessFrame(sequence.images[i], sequence.timestamps[i], static_cast<int>(i));
+    if (r.joined >= 0) {
+      EXPECT_EQ(joined_at, -1) << "joined again at frame " << i;
+      joined_at = static_cast<int>(i);
+      EXPECT_EQ(r.segment, 0);
+    }
+    EXPECT_EQ(r.segment, slam->current());
+  }
+  ASSERT_EQ(slam->segments().size(), 2u);
+  const Segment& first = slam->segments()[0];
+  const Segment& second = slam->segments()[1];
+  EXPECT_EQ(second.joined_to, 0);
+  EXPECT_EQ(second.joined_at_frame, joined_at);
+  EXPECT_EQ(first.joined_to, -1);
+  EXPECT_EQ(slam->current(), 0);
+  EXPECT_EQ(slam->Largest(), 0);
+  // The second segment starts in the black frames and is joined in the second half.
+  EXPECT_GE(second.first_frame, 150 + kBlank);
+  EXPECT_GE(joined_at, 150 + kBlank + 150);
+  // The first segment's trajectory holds both segments' frames, once each, in order, and the
+  // frames after the join.
+  EXPECT_EQ(static_cast<int>(first.trajectory.size()), slam->frames_placed());
+  for (size_t i = 1; i < first.frame_indices.size(); ++i) {
+    EXPECT_LT(first.frame_indices[i - 1], first.frame_indices[i]);
+  }
+  EXPECT_EQ(first.last_frame, static_cast<int>(sequence.images.size()) - 1);
+  EXPECT_GE(slam->frames_placed(), 400);
+
+  AteResult joined;
+  ASSERT_TRUE(ComputeAte(first.trajectory, sequence.truth, AteOptions(), &joined, &error)) << error;
+  // The same places played straight.
+  std::unique_ptr<SegmentedSlam> straight = SegmentedSlam::Create(
+      sequence.render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  const Trajectory explore = MakeTrajectory(RenderScenario::kExplore, 300);
+  const SyntheticRoom room(sequence.render);
+  for (int i = 0; i < 300; ++i) {
+    straight->ProcessFrame(room.Render(explore[i].T_world_camera, i), explore[i].timestamp, i);
+  }
+  ASSERT_EQ(straight->segments().size(), 1u);
+  AteResult reference;
+  ASSERT_TRUE(
+      ComputeAte(straight->segments()[0].trajectory, explore, AteOptions(), &reference, &error))
+      << error;
+  EXPECT_LT(joined.rmse, 2.0 * reference.rmse)
+      << "joined " << joined.rmse << " m, straight " << reference.rmse << " m";
+  ExpectJoinsRight(*slam, sequence.truth);
+
+  // The final adjustment adjusts the joined map, not the segment joined into it.
+  std::vector<AdjustmentSummary> summaries;
+  ASSERT_TRUE(slam->FinalAdjustment(&summaries, &error)) << error;
+  EXPECT_GT(summaries[0].num_residuals, 0);
+  EXPECT_EQ(summaries[1].num_residuals, 0);
 }
 
 }  // namespace

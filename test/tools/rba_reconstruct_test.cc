@@ -239,6 +239,86 @@ TEST_F(RbaReconstructTest, BlankFramesStartASegmentOfItsOwn) {
   EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_0.txt")));
 }
 
+// The rendered exploration (320 x 240) cut and played out of order: its second half (frames
+// 150-299), 45 black frames, then all of it from the start. The second segment starts on the
+// first half, which the first never saw, and is joined into the first once its camera reaches
+// the second half: report.json says so, trajectory.txt holds every frame placed, in one world,
+// no trajectory_segment_1.txt is written, and the joined trajectory's ATE is within twice that
+// of the exploration played straight.
+TEST_F(RbaReconstructTest, SegmentsThatMeetAreJoined) {
+  const Result render = test::RunProgram(
+      RBA_RENDER_PATH, "--scenario=explore --width=320 --height=240 --out=" + TempPath("explore"));
+  ASSERT_EQ(render.exit_status, 0) << render.output;
+  WriteText("seq/blank.pgm", "P5\n320 240\n255\n" + std::string(320 * 240, '\0'));
+  WriteText("seq/calibration.yaml", ReadFile(TempPath("explore/calibration.yaml")));
+  std::vector<std::string> truth;
+  std::istringstream lines(ReadFile(TempPath("explore/groundtruth.txt")));
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (!line.empty() && line[0] != '#') truth.push_back(line.substr(line.find(' ')));
+  }
+  ASSERT_EQ(truth.size(), 300u);
+  std::vector<int> frames;
+  for (int i = 150; i < 300; ++i) frames.push_back(i);
+  frames.insert(frames.end(), 45, -1);
+  for (int i = 0; i < 300; ++i) frames.push_back(i);
+  std::string rgb = "# timestamp filename\n", groundtruth = "# timestamp tx ty tz qx qy qz qw\n";
+  for (size_t k = 0; k < frames.size(); ++k) {
+    char stamp[32];
+    std::snprintf(stamp, sizeof(stamp), "%.6f", k / 30.0);
+    char image[64];
+    if (frames[k] < 0) {
+      std::snprintf(image, sizeof(image), "blank.pgm");
+    } else {
+      std::snprintf(image, sizeof(image), "../explore/rgb/%06d.png", frames[k]);
+      groundtruth += stamp + truth[frames[k]] + "\n";
+    }
+    rgb += std::string(stamp) + " " + image + "\n";
+  }
+  WriteText("seq/rgb.txt", rgb);
+  WriteText("seq/groundtruth.txt", groundtruth);
+
+  const Result result = RunReconstruct("--dataset=tum --path=" + TempPath("seq") +
+                                       " --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "segment_count"), "2") << report;
+  EXPECT_EQ(ReportValue(report, "largest_segment"), "0") << report;
+  size_t at = report.find("\"segments\": [");
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", at + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", at + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  int first_frame, last_frame, frames_placed, keyframes, joined_to, joined_at_frame;
+  ASSERT_EQ(std::sscanf(report.c_str() + at,
+                        "{\"first_frame\": %d, \"last_frame\": %d, \"frames\": %d, "
+                        "\"keyframes\": %d, \"joined_to\": %d, \"joined_at_frame\": %d",
+                        &first_frame, &last_frame, &frames_placed, &keyframes, &joined_to,
+                        &joined_at_frame),
+            6)
+      << report;
+  EXPECT_EQ(joined_to, 0);
+  EXPECT_GE(first_frame, 150 + 45);
+  EXPECT_EQ(joined_at_frame, last_frame);
+  EXPECT_GE(joined_at_frame, 150 + 45 + 150);
+  const int tracked = std::stoi("0" + ReportValue(report, "frames_tracked"));
+  EXPECT_GE(tracked, 400);
+  EXPECT_EQ(ReportValue(report, "largest_map_frames"), std::to_string(tracked));
+  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), tracked + 1);
+  EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_1.txt")));
+  const double joined_ate = std::stod("0" + ReportValue(report, "ate_rmse_m"));
+
+  const Result straight = RunReconstruct("--dataset=tum --path=" + TempPath("explore") +
+                                         " --progress=false --out=" + TempPath("straight"));
+  ASSERT_EQ(straight.exit_status, 0) << straight.output;
+  const double straight_ate =
+      std::stod("0" + ReportValue(ReadFile(TempPath("straight/report.json")), "ate_rmse_m"));
+  EXPECT_GT(joined_ate, 0.0);
+  EXPECT_LT(joined_ate, 2.0 * straight_ate)
+      << "joined " << joined_ate << ", straight " << straight_ate;
+}
+
 // An --out that cannot be made is refused at the start, by name, before a frame is read (the
 // run used to process every frame first and fail at the end).
 TEST_F(RbaReconstructTest, UnwritableOutIsRefusedAtTheStart) {
