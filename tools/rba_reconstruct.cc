@@ -153,6 +153,9 @@ DEFINE_double(
     new_segment_after, 1.0,
     "Seconds (of the frames' timestamps) without a frame placed, once lost, after which "
     "a new segment initialises again (the older ones still try to relocalise each frame).");
+DEFINE_bool(join_segments, true,
+            "Segments that meet are joined into one map (frontend/segmented_slam.h); false keeps "
+            "every segment apart.");
 DEFINE_bool(export_bal, false, "Also write the map as a BAL problem, map_bal.txt.");
 DEFINE_bool(colmap_all_frames, false,
             "The COLMAP model in colmap/ holds every tracked frame as an image (without points), "
@@ -291,6 +294,7 @@ int Run() {
   if (!MappingFromFlags(options, &adjuster_factory, &error)) return Fail(error);
   SegmentedSlamOptions segment_options;
   segment_options.new_segment_after_seconds = FLAGS_new_segment_after;
+  segment_options.join_segments = FLAGS_join_segments;
   if (!segment_options.Check(&error)) return Fail("--new_segment_after: " + error);
 
   DatasetOptions dataset_options;

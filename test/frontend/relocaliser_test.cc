@@ -70,9 +70,11 @@ class RelocaliserTest : public ::testing::Test {
     }
   }
 
-  Relocalisation RelocaliseFrame(Relocaliser* relocaliser, const cv::Mat& image) const {
+  Relocalisation RelocaliseFrame(Relocaliser* relocaliser, const cv::Mat& image,
+                                 std::vector<Corner>* corners_out = nullptr) const {
     const ImagePyramid pyramid = ImagePyramid::Build(image, options_.detector.num_levels);
     const std::vector<Corner> corners = DetectCorners(pyramid, options_.detector);
+    if (corners_out != nullptr) *corners_out = corners;
     const CornerDescriptors descriptors = ComputeDescriptors(pyramid, corners, options_.orb);
     return relocaliser->Relocalise(*map_, corners, descriptors);
   }
@@ -109,6 +111,34 @@ TEST_F(RelocaliserTest, PlacesFramesBetweenKeyframesFromTheirImageAlone) {
   EXPECT_LT(worst_angle, 0.5);
   std::printf("placed %d frames, worst %.2f mm, %.3f deg, slowest %.1f ms\n", placed,
               1e3 * worst_position, worst_angle, worst_ms);
+}
+
+// The inliers' landmark-corner pairs (what a join of two maps pairs landmarks by): one per
+// inlier, each corner once, each landmark where the map has it, and projecting at the placed
+// pose onto its corner.
+TEST_F(RelocaliserTest, InlierMatchesAreTheLandmarksAtTheirCorners) {
+  Relocaliser relocaliser{RelocaliserOptions()};
+  std::vector<Corner> corners;
+  const Relocalisation r = RelocaliseFrame(&relocaliser, room_->Render(truth(37), 1037), &corners);
+  ASSERT_TRUE(r.success);
+  ASSERT_EQ(static_cast<int>(r.inlier_matches.size()), r.inliers);
+  std::vector<char> seen(corners.size(), 0);
+  const Rigid3d T_camera_root = r.T_root_camera.Inverse();
+  int near = 0;
+  for (const RelocalisationInlier& m : r.inlier_matches) {
+    ASSERT_GE(m.corner, 0);
+    ASSERT_LT(m.corner, static_cast<int>(corners.size()));
+    EXPECT_FALSE(seen[m.corner]) << "corner " << m.corner << " twice";
+    seen[m.corner] = 1;
+    EXPECT_EQ(m.p_root, map_->map().PositionInRoot(m.landmark));
+    Eigen::Vector2d pixel;
+    ASSERT_TRUE(render_.camera.Project(T_camera_root * m.p_root, &pixel));
+    if ((pixel - corners[m.corner].Level0()).norm() <
+        3.0 * ImagePyramid::Scale(corners[m.corner].level)) {
+      ++near;
+    }
+  }
+  EXPECT_GE(near, 0.95 * r.inliers);
 }
 
 // An image of nothing the map holds (pure noise) is not placed.
