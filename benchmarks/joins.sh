@@ -51,7 +51,7 @@ for run in "explore $out/explore" "split $out/split" "split_nojoin $out/split --
   set -- $run
   name=$1 path=$2
   shift 2
-  "$bin/rba_reconstruct" --dataset=tum --path="$path" --out="$out/$name" --progress=false "$@" \
-    > "$out/$name.log" 2>&1
+  "$bin/rba_reconstruct" --dataset=tum --path="$path" --out="$out/$name" --progress=false \
+    --logtostderr=1 "$@" > "$out/$name.log" 2>&1   # the log says why segments were joined or not
   report "$name" "$out/$name/report.json"
 done

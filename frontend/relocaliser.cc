@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -172,13 +174,86 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   result->keyframe = candidate;
   result->inliers = refined.num_inliers;
   result->inlier_matches.clear();
+  std::unordered_map<LandmarkId, int> paired;  // Two corners matched to one landmark: the first.
   for (size_t i = 0; i < observations.size(); ++i) {
-    if (refined.inlier[i]) {
+    if (refined.inlier[i] && paired.emplace(observed[i]->landmark, 0).second) {
       result->inlier_matches.push_back(
           {observed[i]->landmark, observed[i]->corner, observations[i].point});
     }
   }
   return true;
+}
+
+void Relocaliser::AddProjectedMatches(const FrontendMap& map, const std::vector<Corner>& corners,
+                                      const CornerDescriptors& descriptors,
+                                      Relocalisation* result) const {
+  // The corners by level-0 position, in cells of kCell pixels.
+  constexpr double kCell = 16.0;
+  auto cell_key = [](int x, int y) { return (static_cast<int64_t>(x) << 32) ^ (y & 0xffffffff); };
+  std::unordered_map<int64_t, std::vector<int>> cells;
+  int top_level = 0;
+  for (size_t c = 0; c < corners.size(); ++c) {
+    if (!descriptors.valid[c]) continue;
+    const Eigen::Vector2d p = corners[c].Level0();
+    cells[cell_key(static_cast<int>(std::floor(p.x() / kCell)),
+                   static_cast<int>(std::floor(p.y() / kCell)))]
+        .push_back(static_cast<int>(c));
+    top_level = std::max(top_level, corners[c].level);
+  }
+  const double max_radius = options_.ransac_threshold_px * ImagePyramid::Scale(top_level);
+  const int reach = static_cast<int>(std::ceil(max_radius / kCell));
+  std::vector<char> corner_taken(corners.size(), 0);
+  std::unordered_map<LandmarkId, int> taken;  // Landmarks paired already.
+  for (const RelocalisationInlier& m : result->inlier_matches) {
+    corner_taken[m.corner] = 1;
+    taken[m.landmark] = m.corner;
+  }
+  // Each landmark of the place, at its best corner; a corner claimed twice goes to the closer
+  // descriptor.
+  CovisibilityScratch scratch;
+  std::vector<LandmarkId> landmarks;
+  map.LocalLandmarks(result->keyframe, options_.covisible_keyframes, &scratch, &landmarks);
+  const Rigid3d T_camera_root = result->T_root_camera.Inverse();
+  struct Claim {
+    LandmarkId landmark = kInvalidLandmark;
+    int distance = kOrbDescriptorBits + 1;
+    Eigen::Vector3d p_root;
+  };
+  std::unordered_map<int, Claim> claims;  // By corner.
+  for (LandmarkId l : landmarks) {
+    if (taken.count(l) != 0 || !map.appearance(l).valid) continue;
+    const Eigen::Vector3d p_root = map.map().PositionInRoot(l);
+    const Eigen::Vector3d p = T_camera_root * p_root;
+    Eigen::Vector2d pixel;
+    if (p.z() <= 0.0 || !map.camera().Project(p, &pixel)) continue;
+    const int cx = static_cast<int>(std::floor(pixel.x() / kCell));
+    const int cy = static_cast<int>(std::floor(pixel.y() / kCell));
+    int best = options_.max_distance + 1, best_corner = -1;
+    for (int dy = -reach; dy <= reach; ++dy) {
+      for (int dx = -reach; dx <= reach; ++dx) {
+        const auto it = cells.find(cell_key(cx + dx, cy + dy));
+        if (it == cells.end()) continue;
+        for (int c : it->second) {
+          if (corner_taken[c] ||
+              (corners[c].Level0() - pixel).norm() >
+                  options_.ransac_threshold_px * ImagePyramid::Scale(corners[c].level)) {
+            continue;
+          }
+          const int d = HammingDistance(descriptors.descriptors[c], map.appearance(l).descriptor);
+          if (d < best) {
+            best = d;
+            best_corner = c;
+          }
+        }
+      }
+    }
+    if (best_corner < 0) continue;
+    Claim& claim = claims[best_corner];
+    if (best < claim.distance) claim = {l, best, p_root};
+  }
+  for (const auto& [corner, claim] : claims) {
+    result->inlier_matches.push_back({claim.landmark, corner, claim.p_root});
+  }
 }
 
 Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector<Corner>& corners,
@@ -200,7 +275,10 @@ Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector
     if (result.candidates_tried >= options_.candidate_keyframes) break;
     if (-negative_votes < options_.min_inliers / 2) break;  // Too few to hold a pose.
     ++result.candidates_tried;
-    if (TryCandidate(map, candidate, corners, matches, &result)) break;
+    if (TryCandidate(map, candidate, corners, matches, &result)) {
+      if (options_.project_landmarks) AddProjectedMatches(map, corners, descriptors, &result);
+      break;
+    }
   }
   result.milliseconds =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

@@ -43,6 +43,11 @@ struct RelocaliserOptions {
   double ransac_threshold_px = 4.0;
   int ransac_iterations = 300;
   int min_inliers = 30;  // Of the refined pose, for a relocalisation to count.
+  // After a pose is found, the landmarks of the place are projected at it and each is paired
+  // with the corner nearest its projection (within ransac_threshold_px at the corner's level)
+  // that matches its descriptor (max_distance): Relocalisation::inlier_matches then holds
+  // those too (for joining maps, which pair landmarks by corner).
+  bool project_landmarks = false;
   bool Check(std::string* error) const;
 };
 
@@ -59,8 +64,10 @@ struct Relocalisation {
   KeyframeId keyframe = kInvalidKeyframe;  // The candidate that placed it (nearest in view).
   int matches = 0;                         // Descriptor matches over the whole map.
   int inliers = 0;                         // Of the refined pose.
-  // The landmark-corner pairs of those inliers (when success): what two maps that place the
-  // same frame have in common (frontend/map_join.h).
+  // The landmark-corner pairs of those inliers (when success; a landmark matched at two corners
+  // once), then, with project_landmarks,
+  // those found at the pose: what two maps that place the same frame have in common
+  // (frontend/map_join.h). One pair per corner and per landmark.
   std::vector<RelocalisationInlier> inlier_matches;
   int candidates_tried = 0;
   double milliseconds = 0.0;
@@ -89,6 +96,9 @@ class Relocaliser {
   bool TryCandidate(const FrontendMap& map, KeyframeId candidate,
                     const std::vector<Corner>& corners, const std::vector<Match>& matches,
                     Relocalisation* result) const;
+  // project_landmarks: the landmarks of the candidate's place found at the pose, appended.
+  void AddProjectedMatches(const FrontendMap& map, const std::vector<Corner>& corners,
+                           const CornerDescriptors& descriptors, Relocalisation* result) const;
 
   RelocaliserOptions options_;
   cv::Mat indexed_descriptors_;  // One 32-byte row per indexed landmark.

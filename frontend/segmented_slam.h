@@ -16,9 +16,9 @@
 // two placements share give the Sim(3) between the maps. If it passes MapJoinOptions' checks the
 // newer map is moved into the older one (its root hung under the older keyframe that placed the
 // frame), the duplicate landmarks fused and the joined map adjusted; the run goes on in the
-// older segment, whose trajectory then holds the newer one's frames too (moved by the
-// similarity, as tracked). The newer segment keeps its own record (joined_to, joined_at_frame)
-// and processes no more frames.
+// older segment, whose trajectory then holds the newer one's frames too (each as tracked
+// relative to its nearest keyframe, that keyframe as the joined adjustment left it). The newer
+// segment keeps its own record (joined_to, joined_at_frame) and processes no more frames.
 #ifndef FRONTEND_SEGMENTED_SLAM_H_
 #define FRONTEND_SEGMENTED_SLAM_H_
 

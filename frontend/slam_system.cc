@@ -335,7 +335,10 @@ Relocalisation SlamSystem::PlaceFrame(const std::vector<Corner>& corners,
   std::lock_guard<std::mutex> lock(mutex_);
   if (!initialised_) return Relocalisation();
   if (place_relocaliser_ == nullptr) {
-    place_relocaliser_ = std::make_unique<Relocaliser>(options_.relocaliser);
+    RelocaliserOptions options = options_.relocaliser;
+    options.project_landmarks =
+        true;  // Every landmark at its corner, for pairing with another map.
+    place_relocaliser_ = std::make_unique<Relocaliser>(options);
   }
   return place_relocaliser_->Relocalise(frontend_map_, corners, descriptors);
 }

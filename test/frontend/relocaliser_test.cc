@@ -6,6 +6,7 @@
 #include <cmath>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <set>
 #include <vector>
 
 #include "frontend/slam_options.h"
@@ -114,31 +115,46 @@ TEST_F(RelocaliserTest, PlacesFramesBetweenKeyframesFromTheirImageAlone) {
 }
 
 // The inliers' landmark-corner pairs (what a join of two maps pairs landmarks by): one per
-// inlier, each corner once, each landmark where the map has it, and projecting at the placed
-// pose onto its corner.
+// inlier (a landmark matched at two corners once), each corner and each landmark once, each
+// landmark where the map has it and projecting at the placed pose onto its corner. With
+// project_landmarks, the landmarks found at the pose are added, so that many more corners are
+// paired.
 TEST_F(RelocaliserTest, InlierMatchesAreTheLandmarksAtTheirCorners) {
-  Relocaliser relocaliser{RelocaliserOptions()};
-  std::vector<Corner> corners;
-  const Relocalisation r = RelocaliseFrame(&relocaliser, room_->Render(truth(37), 1037), &corners);
-  ASSERT_TRUE(r.success);
-  ASSERT_EQ(static_cast<int>(r.inlier_matches.size()), r.inliers);
-  std::vector<char> seen(corners.size(), 0);
-  const Rigid3d T_camera_root = r.T_root_camera.Inverse();
-  int near = 0;
-  for (const RelocalisationInlier& m : r.inlier_matches) {
-    ASSERT_GE(m.corner, 0);
-    ASSERT_LT(m.corner, static_cast<int>(corners.size()));
-    EXPECT_FALSE(seen[m.corner]) << "corner " << m.corner << " twice";
-    seen[m.corner] = 1;
-    EXPECT_EQ(m.p_root, map_->map().PositionInRoot(m.landmark));
-    Eigen::Vector2d pixel;
-    ASSERT_TRUE(render_.camera.Project(T_camera_root * m.p_root, &pixel));
-    if ((pixel - corners[m.corner].Level0()).norm() <
-        3.0 * ImagePyramid::Scale(corners[m.corner].level)) {
-      ++near;
+  size_t pairs[2] = {0, 0};
+  for (bool project : {false, true}) {
+    RelocaliserOptions options;
+    options.project_landmarks = project;
+    Relocaliser relocaliser{options};
+    std::vector<Corner> corners;
+    const Relocalisation r =
+        RelocaliseFrame(&relocaliser, room_->Render(truth(37), 1037), &corners);
+    ASSERT_TRUE(r.success);
+    pairs[project] = r.inlier_matches.size();
+    // A landmark matched at two corners is paired once.
+    if (!project) {
+      EXPECT_LE(static_cast<int>(r.inlier_matches.size()), r.inliers);
+      EXPECT_GE(static_cast<int>(r.inlier_matches.size()), 0.9 * r.inliers);
     }
+    std::vector<char> seen(corners.size(), 0);
+    std::set<LandmarkId> landmarks;
+    const Rigid3d T_camera_root = r.T_root_camera.Inverse();
+    int near = 0;
+    for (const RelocalisationInlier& m : r.inlier_matches) {
+      ASSERT_GE(m.corner, 0);
+      ASSERT_LT(m.corner, static_cast<int>(corners.size()));
+      EXPECT_FALSE(seen[m.corner]) << "corner " << m.corner << " twice";
+      seen[m.corner] = 1;
+      EXPECT_TRUE(landmarks.insert(m.landmark).second) << "landmark " << m.landmark << " twice";
+      EXPECT_EQ(m.p_root, map_->map().PositionInRoot(m.landmark));
+      Eigen::Vector2d pixel;
+      ASSERT_TRUE(render_.camera.Project(T_camera_root * m.p_root, &pixel));
+      const double radius = 3.0 * ImagePyramid::Scale(corners[m.corner].level);
+      if ((pixel - corners[m.corner].Level0()).norm() < radius) ++near;
+    }
+    EXPECT_GE(near, 0.95 * r.inlier_matches.size());
   }
-  EXPECT_GE(near, 0.95 * r.inliers);
+  EXPECT_GT(pairs[1], pairs[0] + pairs[0] / 4);
+  std::printf("pairs: %zu inliers, %zu with the projected landmarks\n", pairs[0], pairs[1]);
 }
 
 // An image of nothing the map holds (pure noise) is not placed.
