@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -16,8 +17,11 @@ bool MapJoinOptions::Check(std::string* error) const {
     *error = "map join min_pairs must be >= 3, got " + std::to_string(min_pairs);
   } else if (!(min_inlier_share > 0.0 && min_inlier_share <= 1.0)) {
     *error = "map join min_inlier_share must be in (0, 1]";
-  } else if (!(max_rms_share > 0.0) || !(max_rotation_deg > 0.0) || !(max_position_share > 0.0)) {
-    *error = "map join max_rms_share, max_rotation_deg and max_position_share must be > 0";
+  } else if (!(max_rms_share > 0.0) || !(max_rotation_deg > 0.0) || !(max_position_share > 0.0) ||
+             !(max_scale_change > 0.0)) {
+    *error =
+        "map join max_rms_share, max_rotation_deg, max_position_share and max_scale_change must "
+        "be > 0";
   } else {
     return ransac.Check(error);
   }
@@ -98,8 +102,9 @@ bool EstimateJoin(const Relocalisation& in_older, const Relocalisation& in_newer
   join->older_from_newer = S;
   join->rms = fit.rms;
   join->rotation_deg = Eigen::AngleAxisd(placed.R.transpose() * moved.R).angle() * 180.0 / M_PI;
-  join->position_share =
-      (placed.t - moved.t).norm() / std::max(MedianDistance(inlier_points, placed.t), 1e-12);
+  join->depth = std::max(MedianDistance(inlier_points, placed.t), 1e-12);
+  join->position_share = (placed.t - moved.t).norm() / join->depth;
+  join->T_newer_root_camera = in_newer.T_root_camera;
   char detail[200];
   std::snprintf(detail, sizeof(detail),
                 "%zu of %d pairs, rms %.3g of size %.3g, cameras %.2f deg and %.3f of the depth "
@@ -117,6 +122,25 @@ bool EstimateJoin(const Relocalisation& in_older, const Relocalisation& in_newer
   for (int i : fit.inliers) join->fused.push_back(landmarks[i]);
   *why_not = detail;
   return true;
+}
+
+bool JoinsAgree(const MapJoin& first, const MapJoin& second, const MapJoinOptions& options,
+                std::string* why_not) {
+  const Similarity3& a = first.older_from_newer;
+  const Similarity3& b = second.older_from_newer;
+  const Rigid3d by_first = MovePose(a, second.T_newer_root_camera);
+  const Rigid3d by_second = MovePose(b, second.T_newer_root_camera);
+  const double rotation_deg =
+      Eigen::AngleAxisd(by_first.R.transpose() * by_second.R).angle() * 180.0 / M_PI;
+  const double position_share = (by_first.t - by_second.t).norm() / second.depth;
+  const double scale_change = std::abs(b.scale / a.scale - 1.0);
+  char detail[160];
+  std::snprintf(detail, sizeof(detail),
+                "the camera %.2f deg and %.3f of the depth apart, scales %.3g and %.3g",
+                rotation_deg, position_share, a.scale, b.scale);
+  *why_not = detail;
+  return rotation_deg <= options.max_rotation_deg && position_share <= options.max_position_share &&
+         scale_change <= options.max_scale_change;
 }
 
 JoinedIds AppendJoinedMap(const FrontendMap& newer, const MapJoin& join, FrontendMap* older) {

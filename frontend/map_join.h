@@ -29,17 +29,20 @@ namespace rba {
 
 struct MapJoinOptions {
   // Landmark pairs (corners placed in both maps), and of them Sim(3) inliers, at least.
-  int min_pairs = 40;
+  int min_pairs = 30;
   // Sim(3) inliers over the pairs, at least.
   double min_inlier_share = 0.7;
   // The inliers' rms residual over the target points' median distance from their centroid, at
   // most.
-  double max_rms_share = 0.02;
+  double max_rms_share = 0.03;
   // The camera placed in the older map and in the newer one moved by the similarity: at most
   // this far apart in rotation, and in position as a share of the median distance from the
   // camera to the inlier landmarks.
   double max_rotation_deg = 3.0;
   double max_position_share = 0.05;
+  // Two joins of the same maps agree (JoinsAgree) when their scales differ by at most this
+  // share, besides the rotation and position bounds above.
+  double max_scale_change = 0.05;
   Sim3RansacOptions ransac;
   bool Check(std::string* error) const;
 };
@@ -54,6 +57,8 @@ struct MapJoin {
   double rms = 0.0;           // Of the inliers, older map units.
   double rotation_deg = 0.0;  // The cameras' disagreement (see MapJoinOptions).
   double position_share = 0.0;
+  Rigid3d T_newer_root_camera;  // The frame's camera in the newer map,
+  double depth = 0.0;           // and its median distance to the inliers, older map units.
 };
 
 // The join from one frame placed in both maps (`in_older`, `in_newer`: their relocalisations
@@ -61,6 +66,13 @@ struct MapJoin {
 // check fails.
 bool EstimateJoin(const Relocalisation& in_older, const Relocalisation& in_newer,
                   const MapJoinOptions& options, MapJoin* join, std::string* why_not);
+
+// Whether `second`, a join of the same two maps at another frame, confirms `first`: its camera
+// moved by either similarity lands in the same place (within max_rotation_deg and
+// max_position_share of its depth), and their scales differ by at most max_scale_change. False
+// with the disagreement in *why_not.
+bool JoinsAgree(const MapJoin& first, const MapJoin& second, const MapJoinOptions& options,
+                std::string* why_not);
 
 // The newer map's ids in the older map after AppendJoinedMap.
 struct JoinedIds {

@@ -43,6 +43,10 @@ bool SegmentedSlamOptions::Check(std::string* error) const {
     *error = "join_every_frames must be >= 1, got " + std::to_string(join_every_frames);
     return false;
   }
+  if (join_confirmations < 0) {
+    *error = "join_confirmations must be >= 0, got " + std::to_string(join_confirmations);
+    return false;
+  }
   return join.Check(error);
 }
 
@@ -165,6 +169,7 @@ int SegmentedSlam::TryJoin(const cv::Mat& gray, int frame_index) {
   Relocalisation in_current;
   std::vector<Corner> corners;
   CornerDescriptors descriptors;
+  bool found = false;  // A join that waits for its confirmation.
   // The oldest first: the run's largest maps are usually the oldest.
   for (int s = 0; s < static_cast<int>(segments_.size()); ++s) {
     if (s == current_ || !Joinable(s)) continue;
@@ -176,7 +181,10 @@ int SegmentedSlam::TryJoin(const cv::Mat& gray, int frame_index) {
       VLOG(1) << "frame " << frame_index << ": placed in current segment " << current_ << ": "
               << in_current.success << " (" << in_current.matches << " matches, "
               << in_current.inliers << " inliers)";
-      if (!in_current.success) return -1;
+      if (!in_current.success) {
+        pending_ = PendingJoin();
+        return -1;
+      }
     }
     const Relocalisation in_other = segments_[s].slam->PlaceFrame(corners, descriptors);
     VLOG(1) << "frame " << frame_index << ": placed in segment " << s << ": " << in_other.success
@@ -191,12 +199,36 @@ int SegmentedSlam::TryJoin(const cv::Mat& gray, int frame_index) {
                 << " not joined: " << why;
       continue;
     }
+    found = true;
+    if (!Confirmed(older, newer, join, frame_index)) continue;
     LOG(INFO) << "frame " << frame_index << ": segment " << newer << " joined into " << older
               << ": " << why;
     Join(older, newer, join, frame_index);
     return s;
   }
+  // A try that finds no join breaks the run of agreeing ones.
+  if (!found) pending_ = PendingJoin();
   return -1;
+}
+
+bool SegmentedSlam::Confirmed(int older, int newer, const MapJoin& join, int frame_index) {
+  std::string why;
+  if (pending_.older == older && pending_.newer == newer &&
+      JoinsAgree(pending_.join, join, options_.join, &why)) {
+    ++pending_.agreeing;
+    LOG(INFO) << "frame " << frame_index << ": segments " << older << " and " << newer
+              << " join confirmed (" << pending_.agreeing << "): " << why;
+  } else {
+    if (pending_.older >= 0) {
+      LOG(INFO) << "frame " << frame_index << ": segments " << older << " and " << newer
+                << " join not confirmed: " << why;
+    }
+    pending_ = {older, newer, 0, join};
+  }
+  pending_.join = join;
+  if (pending_.agreeing < options_.join_confirmations) return false;
+  pending_ = PendingJoin();
+  return true;
 }
 
 void SegmentedSlam::Join(int older, int newer, const MapJoin& join, int frame_index) {

@@ -45,6 +45,9 @@ struct SegmentedSlamOptions {
   // A join is tried at each keyframe of the current segment, when it relocalises in an older
   // one, and otherwise every this many frames placed.
   int join_every_frames = 15;
+  // A join is made only once this many later tries (of the same two segments, in a row) agree
+  // with the first (JoinsAgree): one frame's view does not join two maps.
+  int join_confirmations = 1;
   MapJoinOptions join;
   bool Check(std::string* error) const;
 };
@@ -112,6 +115,8 @@ class SegmentedSlam {
   // Joins the current segment with the first other segment that places the frame consistently;
   // the segment joined (-1: none).
   int TryJoin(const cv::Mat& gray, int frame_index);
+  // Whether `join` of `older` and `newer` has had its confirmations (and records it otherwise).
+  bool Confirmed(int older, int newer, const MapJoin& join, int frame_index);
   // Moves segment `newer` into `older` (see above).
   void Join(int older, int newer, const MapJoin& join, int frame_index);
   bool Joinable(int s) const;
@@ -125,6 +130,13 @@ class SegmentedSlam {
   double last_placed_timestamp_ = 0.0;  // Of the current segment's last placed frame.
   int frames_placed_ = 0;
   int frames_since_join_try_ = 0;
+  // The join found at the last try, waiting for its confirmations.
+  struct PendingJoin {
+    int older = -1, newer = -1;
+    int agreeing = 0;  // Later tries that agreed.
+    MapJoin join;      // The latest.
+  };
+  PendingJoin pending_;
 };
 
 }  // namespace rba

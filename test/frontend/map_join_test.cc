@@ -90,10 +90,10 @@ class MapJoinTest : public ::testing::TestWithParam<double> {
            pixel->x() < kWidth && pixel->y() < kHeight;
   }
 
-  // The frame kFrame placed in a map: every point it sees that the map has, as a corner of
-  // the point's index.
+  // The frame (a keyframe's view, kFrame unless given) placed in a map: every point it sees
+  // that the map has, as a corner of the point's index.
   Relocalisation Place(const FrontendMap& map, const std::vector<LandmarkId>& landmark_of_point,
-                       KeyframeId keyframe) const {
+                       KeyframeId keyframe, int frame = kFrame) const {
     Relocalisation r;
     r.success = true;
     r.keyframe = keyframe;
@@ -101,7 +101,7 @@ class MapJoinTest : public ::testing::TestWithParam<double> {
     for (size_t i = 0; i < points_.size(); ++i) {
       Eigen::Vector2d pixel;
       if (landmark_of_point[i] == kInvalidLandmark ||
-          !Project(T_world_keyframe_[kFrame], points_[i], &pixel)) {
+          !Project(T_world_keyframe_[frame], points_[i], &pixel)) {
         continue;
       }
       r.inlier_matches.push_back({landmark_of_point[i], static_cast<int>(i),
@@ -154,9 +154,9 @@ TEST_P(MapJoinTest, EstimateJoinRefusesWhatDoesNotFit) {
 
   // Too few corners in common.
   Relocalisation few = InNewer();
-  few.inlier_matches.resize(30);
+  few.inlier_matches.resize(20);
   EXPECT_FALSE(EstimateJoin(InOlder(), few, MapJoinOptions(), &join, &why));
-  EXPECT_EQ(why, "30 landmark pairs, fewer than 40");
+  EXPECT_EQ(why, "20 landmark pairs, fewer than 30");
 
   // Half the newer landmarks matched to the wrong corners: the consensus is too small a share.
   Relocalisation shuffled = InNewer();
@@ -181,6 +181,30 @@ TEST_P(MapJoinTest, EstimateJoinRefusesWhatDoesNotFit) {
   moved.T_root_camera.t += moved.T_root_camera.R * Eigen::Vector3d(0.0, 0.0, 0.3 * G_.scale);
   EXPECT_FALSE(EstimateJoin(InOlder(), moved, MapJoinOptions(), &join, &why));
   EXPECT_GT(join.position_share, 0.05);
+}
+
+// Joins at two frames (keyframes 4 and 5, both in both maps) agree; one whose scale, rotation
+// or translation is off does not.
+TEST_P(MapJoinTest, JoinsAtTwoFramesAgree) {
+  MapJoin first, second;
+  std::string why;
+  ASSERT_TRUE(EstimateJoin(Place(*older_, older_landmarks_, kNewerFirst, kNewerFirst),
+                           Place(*newer_, newer_landmarks_, 0, kNewerFirst), MapJoinOptions(),
+                           &first, &why))
+      << why;
+  ASSERT_TRUE(EstimateJoin(InOlder(), InNewer(), MapJoinOptions(), &second, &why)) << why;
+  EXPECT_TRUE(JoinsAgree(first, second, MapJoinOptions(), &why)) << why;
+  EXPECT_EQ(why.rfind("the camera 0.00 deg and 0.000 of the depth apart", 0), 0u) << why;
+  MapJoin scaled = second;
+  scaled.older_from_newer.scale *= 1.08;
+  EXPECT_FALSE(JoinsAgree(first, scaled, MapJoinOptions(), &why)) << why;
+  MapJoin turned = second;
+  turned.older_from_newer.R = Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                              turned.older_from_newer.R;
+  EXPECT_FALSE(JoinsAgree(first, turned, MapJoinOptions(), &why)) << why;
+  MapJoin moved = second;
+  moved.older_from_newer.t += Eigen::Vector3d(0.0, 0.0, 0.1 * second.depth);
+  EXPECT_FALSE(JoinsAgree(first, moved, MapJoinOptions(), &why)) << why;
 }
 
 TEST_P(MapJoinTest, AppendedMapHoldsTheSceneInTheOlderFrame) {

@@ -86,6 +86,10 @@ TEST(SegmentedSlamTest, CreateRefusesBadOptions) {
   EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
   EXPECT_EQ(error, "join_every_frames must be >= 1, got 0");
   options = SegmentedSlamOptions();
+  options.join_confirmations = -1;
+  EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
+  EXPECT_EQ(error, "join_confirmations must be >= 0, got -1");
+  options = SegmentedSlamOptions();
   options.join.min_pairs = 2;
   EXPECT_EQ(SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, options, &error), nullptr);
   EXPECT_EQ(error, "map join min_pairs must be >= 3, got 2");
