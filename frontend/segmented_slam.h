@@ -13,12 +13,13 @@
 // Segments are joined (frontend/map_join.h) when they meet: now and then (join_every_frames)
 // a frame placed in the current segment is placed in the current map and in every other segment's
 // by their own relocalisers (neither tracker is disturbed), and when both place it the corners the
-// two placements share give the Sim(3) between the maps. If it passes MapJoinOptions' checks the
-// newer map is moved into the older one (its root hung under the older keyframe that placed the
-// frame), the duplicate landmarks fused and the joined map adjusted; the run goes on in the
-// older segment, whose trajectory then holds the newer one's frames too (each as tracked
-// relative to its nearest keyframe, that keyframe as the joined adjustment left it). The newer
-// segment keeps its own record (joined_to, joined_at_frame) and processes no more frames.
+// two placements share give the Sim(3) between the maps. If it passes MapJoinOptions' checks,
+// and the next try agrees (join_confirmations), the newer map is moved into the older one (its root
+// hung under the older keyframe that placed the frame), the duplicate landmarks fused and the
+// joined map adjusted; the run goes on in the older segment, whose trajectory then holds the newer
+// one's frames too (each as tracked relative to its nearest keyframe, that keyframe as the joined
+// adjustment left it). The newer segment keeps its own record (joined_to, joined_at_frame) and
+// processes no more frames.
 #ifndef FRONTEND_SEGMENTED_SLAM_H_
 #define FRONTEND_SEGMENTED_SLAM_H_
 
@@ -86,6 +87,12 @@ class SegmentedSlam {
                                                const SegmentedSlamOptions& options,
                                                std::string* error);
 
+  // Before the first frame: the first segment starts from a saved map (SlamSystem::LoadMap)
+  // instead of initialising, and is lost until a frame relocalises in it; after
+  // new_segment_after_seconds without one, a new segment starts as after any loss, and the
+  // saved map is still offered every frame while the current segment is lost.
+  bool LoadMap(Map map, const std::vector<cv::Mat>& keyframe_images, std::string* error);
+
   // `frame_index` is the caller's number of the frame (recorded in the segments).
   SegmentedFrameResult ProcessFrame(const cv::Mat& gray, double timestamp, int frame_index);
 
@@ -127,7 +134,9 @@ class SegmentedSlam {
   SegmentedSlamOptions options_;
   std::vector<Segment> segments_;
   int current_ = -1;
-  double last_placed_timestamp_ = 0.0;  // Of the current segment's last placed frame.
+  // Of the current segment's last placed frame (of the first frame until one is placed).
+  double last_placed_timestamp_ = 0.0;
+  bool first_frame_seen_ = false;
   int frames_placed_ = 0;
   int frames_since_join_try_ = 0;
   // The join found at the last try, waiting for its confirmations.
