@@ -300,5 +300,72 @@ TEST(SegmentedSlamTest, SegmentsThatMeetAreJoined) {
   EXPECT_EQ(summaries[1].num_residuals, 0);
 }
 
+// The other way round: the older segment is current and the newer one lost. The exploration
+// at 320 x 240: frames 150-299 (the first segment), black frames, frames 0-140 (a second
+// segment, which never reaches the first one's places), black frames again, then frames 299
+// down to 60, played backwards: the first segment relocalises the camera at frame 299, tracks it
+// back past its own start into the places the second mapped, and absorbs the second (the
+// first's tracker goes on undisturbed).
+TEST(SegmentedSlamTest, TheCurrentSegmentAbsorbsALostOneItMeets) {
+  RenderOptions render = DefaultRenderOptions(kWidth, kHeight);
+  render.noise_sigma = 1.0;
+  const SyntheticRoom room(render);
+  const Trajectory explore = MakeTrajectory(RenderScenario::kExplore, 300);
+  std::vector<int> frames;
+  for (int i = 150; i < 300; ++i) frames.push_back(i);
+  frames.insert(frames.end(), kBlank, -1);
+  for (int i = 0; i <= 140; ++i) frames.push_back(i);
+  frames.insert(frames.end(), kBlank, -1);
+  for (int i = 299; i >= 60; --i) frames.push_back(i);
+  Trajectory truth;
+  std::string error;
+  std::unique_ptr<SegmentedSlam> slam =
+      SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  ASSERT_NE(slam, nullptr) << error;
+  int joined_at = -1;
+  std::vector<int> segment_of(frames.size(), -1);
+  for (size_t k = 0; k < frames.size(); ++k) {
+    const double t = k / 30.0;
+    cv::Mat image = cv::Mat::zeros(kHeight, kWidth, CV_8UC1);
+    if (frames[k] >= 0) {
+      image = room.Render(explore[frames[k]].T_world_camera, frames[k]);
+      truth.push_back({t, explore[frames[k]].T_world_camera});
+    }
+    const SegmentedFrameResult r = slam->ProcessFrame(image, t, static_cast<int>(k));
+    if (r.frame.tracked) segment_of[k] = r.segment;
+    if (r.joined >= 0) {
+      EXPECT_EQ(joined_at, -1) << "joined again at frame " << k;
+      joined_at = static_cast<int>(k);
+      EXPECT_EQ(r.joined, 1);
+      EXPECT_EQ(r.segment, 0);
+      EXPECT_FALSE(r.frame.initialised_here);
+    }
+  }
+  ASSERT_EQ(slam->segments().size(), 2u);
+  const Segment& first = slam->segments()[0];
+  const Segment& second = slam->segments()[1];
+  EXPECT_EQ(second.joined_to, 0);
+  EXPECT_EQ(second.joined_at_frame, joined_at);
+  // The join comes on the way back, after the second segment's last frame.
+  EXPECT_GT(joined_at, second.last_frame);
+  const int back = 150 + kBlank + 141 + kBlank;  // The first frame of the way back.
+  EXPECT_GT(joined_at, back);
+  // Every frame of the way back from the relocalisation on is placed, in the first segment.
+  int relocalised_at = -1;
+  for (int k = back; k < static_cast<int>(frames.size()); ++k) {
+    if (relocalised_at < 0 && segment_of[k] == 0) relocalised_at = k;
+    if (relocalised_at >= 0) {
+      EXPECT_EQ(segment_of[k], 0) << "frame " << k;
+    }
+  }
+  EXPECT_GE(relocalised_at, back);
+  EXPECT_LT(relocalised_at, back + 5);
+  EXPECT_EQ(static_cast<int>(first.trajectory.size()), slam->frames_placed());
+  AteResult joined;
+  ASSERT_TRUE(ComputeAte(first.trajectory, truth, AteOptions(), &joined, &error)) << error;
+  EXPECT_LT(joined.rmse, 0.03);
+  ExpectJoinsRight(*slam, truth);
+}
+
 }  // namespace
 }  // namespace rba
