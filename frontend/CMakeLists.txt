@@ -10,6 +10,7 @@ add_library(rba_frontend
   landmark_search.cc
   map_join.cc
   feature_detector.cc
+  frame_placer.cc
   orb_descriptors.cc
   patch_search.cc
   pose_optimizer.cc
