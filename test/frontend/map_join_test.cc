@@ -254,13 +254,25 @@ TEST_P(MapJoinTest, JoinedMapIsAdjustedToTheTruth) {
   std::string why;
   ASSERT_TRUE(EstimateJoin(InOlder(), InNewer(), MapJoinOptions(), &join, &why)) << why;
   {
+    // Every residual path (both Jacobians, each loss, the relative map and its global-frame
+    // twin) is at its minimum on the joined truth.
     FrontendMap copy = *older_;
     AppendJoinedMap(*newer_, join, &copy);
-    AdjustmentSummary summary;
-    std::string error;
-    ASSERT_TRUE(Adjust(BundleAdjusterOptions(), ProblemSelection(), &copy.map(), &summary, &error))
-        << error;
-    EXPECT_LT(summary.final_cost, 1e-12);
+    for (const bool global : {false, true}) {
+      for (const JacobianType jacobian : {JacobianType::kAnalytic, JacobianType::kAutomatic}) {
+        for (const LossType loss : {LossType::kNone, LossType::kHuber, LossType::kCauchy}) {
+          Map map = global ? ToGlobalFrame(copy.map()) : copy.map();
+          BundleAdjusterOptions options;
+          options.jacobian = jacobian;
+          options.loss = loss;
+          AdjustmentSummary summary;
+          std::string error;
+          ASSERT_TRUE(Adjust(options, ProblemSelection(), &map, &summary, &error)) << error;
+          EXPECT_LT(summary.initial_cost, 1e-12) << "global " << global;
+          EXPECT_LT(summary.final_cost, 1e-12) << "global " << global;
+        }
+      }
+    }
   }
   std::mt19937_64 rng(3);
   std::normal_distribution<double> noise(0.0, 1.0);
