@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/flann.hpp>
@@ -184,24 +185,51 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   return true;
 }
 
+namespace {
+
+// The corners with descriptors by level-0 position, in square cells, for the corners near a
+// point.
+class CornerCells {
+ public:
+  CornerCells(const std::vector<Corner>& corners, const CornerDescriptors& descriptors,
+              double max_radius_level0) {
+    for (size_t c = 0; c < corners.size(); ++c) {
+      if (!descriptors.valid[c]) continue;
+      const Eigen::Vector2d p = corners[c].Level0();
+      cells_[Key(Cell(p.x()), Cell(p.y()))].push_back(static_cast<int>(c));
+    }
+    reach_ = static_cast<int>(std::ceil(max_radius_level0 / kCell));
+  }
+  // Calls visit(corner) for every corner within max_radius_level0 of `pixel`'s cell (and more).
+  template <typename Visitor>
+  void ForEachNear(const Eigen::Vector2d& pixel, Visitor&& visit) const {
+    const int cx = Cell(pixel.x()), cy = Cell(pixel.y());
+    for (int dy = -reach_; dy <= reach_; ++dy) {
+      for (int dx = -reach_; dx <= reach_; ++dx) {
+        const auto it = cells_.find(Key(cx + dx, cy + dy));
+        if (it == cells_.end()) continue;
+        for (int c : it->second) visit(c);
+      }
+    }
+  }
+
+ private:
+  static constexpr double kCell = 16.0;  // Pixels.
+  static int Cell(double x) { return static_cast<int>(std::floor(x / kCell)); }
+  static int64_t Key(int x, int y) { return (static_cast<int64_t>(x) << 32) ^ (y & 0xffffffff); }
+  std::unordered_map<int64_t, std::vector<int>> cells_;
+  int reach_ = 1;
+};
+
+}  // namespace
+
 void Relocaliser::AddProjectedMatches(const FrontendMap& map, const std::vector<Corner>& corners,
                                       const CornerDescriptors& descriptors,
                                       Relocalisation* result) const {
-  // The corners by level-0 position, in cells of kCell pixels.
-  constexpr double kCell = 16.0;
-  auto cell_key = [](int x, int y) { return (static_cast<int64_t>(x) << 32) ^ (y & 0xffffffff); };
-  std::unordered_map<int64_t, std::vector<int>> cells;
   int top_level = 0;
-  for (size_t c = 0; c < corners.size(); ++c) {
-    if (!descriptors.valid[c]) continue;
-    const Eigen::Vector2d p = corners[c].Level0();
-    cells[cell_key(static_cast<int>(std::floor(p.x() / kCell)),
-                   static_cast<int>(std::floor(p.y() / kCell)))]
-        .push_back(static_cast<int>(c));
-    top_level = std::max(top_level, corners[c].level);
-  }
-  const double max_radius = options_.ransac_threshold_px * ImagePyramid::Scale(top_level);
-  const int reach = static_cast<int>(std::ceil(max_radius / kCell));
+  for (const Corner& c : corners) top_level = std::max(top_level, c.level);
+  const CornerCells cells(corners, descriptors,
+                          options_.ransac_threshold_px * ImagePyramid::Scale(top_level));
   std::vector<char> corner_taken(corners.size(), 0);
   std::unordered_map<LandmarkId, int> taken;  // Landmarks paired already.
   for (const RelocalisationInlier& m : result->inlier_matches) {
@@ -219,34 +247,26 @@ void Relocaliser::AddProjectedMatches(const FrontendMap& map, const std::vector<
     int distance = kOrbDescriptorBits + 1;
     Eigen::Vector3d p_root;
   };
-  std::unordered_map<int, Claim> claims;  // By corner.
+  std::map<int, Claim> claims;  // By corner, in corner order.
   for (LandmarkId l : landmarks) {
     if (taken.count(l) != 0 || !map.appearance(l).valid) continue;
     const Eigen::Vector3d p_root = map.map().PositionInRoot(l);
     const Eigen::Vector3d p = T_camera_root * p_root;
     Eigen::Vector2d pixel;
     if (p.z() <= 0.0 || !map.camera().Project(p, &pixel)) continue;
-    const int cx = static_cast<int>(std::floor(pixel.x() / kCell));
-    const int cy = static_cast<int>(std::floor(pixel.y() / kCell));
     int best = options_.max_distance + 1, best_corner = -1;
-    for (int dy = -reach; dy <= reach; ++dy) {
-      for (int dx = -reach; dx <= reach; ++dx) {
-        const auto it = cells.find(cell_key(cx + dx, cy + dy));
-        if (it == cells.end()) continue;
-        for (int c : it->second) {
-          if (corner_taken[c] ||
-              (corners[c].Level0() - pixel).norm() >
-                  options_.ransac_threshold_px * ImagePyramid::Scale(corners[c].level)) {
-            continue;
-          }
-          const int d = HammingDistance(descriptors.descriptors[c], map.appearance(l).descriptor);
-          if (d < best) {
-            best = d;
-            best_corner = c;
-          }
-        }
+    cells.ForEachNear(pixel, [&](int c) {
+      if (corner_taken[c] ||
+          (corners[c].Level0() - pixel).norm() >
+              options_.ransac_threshold_px * ImagePyramid::Scale(corners[c].level)) {
+        return;
       }
-    }
+      const int d = HammingDistance(descriptors.descriptors[c], map.appearance(l).descriptor);
+      if (d < best) {
+        best = d;
+        best_corner = c;
+      }
+    });
     if (best_corner < 0) continue;
     Claim& claim = claims[best_corner];
     if (best < claim.distance) claim = {l, best, p_root};
