@@ -3,7 +3,9 @@
 #  - "split": the rendered exploration (640 x 480) played out of order, its second half (frames
 #    150-299), 45 black frames, then all of it from the start, with and without joins, and the
 #    exploration played straight for reference;
-#  - the rendered kidnap with default flags.
+#  - the rendered kidnap with default flags;
+#  - "loaded": the exploration's second half mapped and saved ("half"), then the whole
+#    exploration run against it (--load_map), its first frames in a segment of their own.
 # Usage: bash benchmarks/joins.sh [OUT_DIR]   (default /tmp/joins; the build in build/)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -33,6 +35,10 @@ head -c $((640 * 480)) /dev/zero >> "$out/split/blank.pgm"
       printf "%s ../explore/rgb/%06d.png\n", t, $1 > (dir "/rgb.txt")
       print t " " pose[$1] > (dir "/groundtruth.txt")
     }'
+mkdir -p "$out/half"
+ln -sfn "$out/explore/rgb" "$out/half/rgb"
+cp "$out/explore/calibration.yaml" "$out/half/"
+for list in rgb.txt groundtruth.txt; do awk 'NR == 1 || NR >= 152' "$out/explore/$list" > "$out/half/$list"; done
 report() {  # name, report.json
   python3 - "$1" "$2" << 'EOF'
 import json, sys
@@ -47,7 +53,7 @@ print("%-14s placed %d, largest map %d, ATE %.2f cm, %.1f s; segments: %s" % (
 EOF
 }
 for run in "explore $out/explore" "split $out/split" "split_nojoin $out/split --join_segments=false" \
-           "kidnap $out/kidnap"; do
+           "kidnap $out/kidnap" "half $out/half" "loaded $out/explore --load_map=$out/half/map.rbamap"; do
   set -- $run
   name=$1 path=$2
   shift 2

@@ -328,6 +328,56 @@ TEST_F(RbaReconstructTest, SegmentsThatMeetAreJoined) {
       << "joined " << joined_ate << ", straight " << straight_ate;
 }
 
+// A saved map and a new segment joined: the rendered exploration's second half (frames
+// 150-299, 320 x 240) mapped and saved, then the whole exploration run against it
+// (--load_map). Its first frames are of places the saved map lacks, so after a second a new
+// segment starts there; once the camera reaches the saved map's places the new segment is
+// joined into it, and the saved map's world holds the whole run.
+TEST_F(RbaReconstructTest, ASegmentIsJoinedIntoALoadedMap) {
+  const Result render = test::RunProgram(
+      RBA_RENDER_PATH, "--scenario=explore --width=320 --height=240 --out=" + TempPath("explore"));
+  ASSERT_EQ(render.exit_status, 0) << render.output;
+  // The second half as a sequence of its own.
+  for (const char* list : {"rgb.txt", "groundtruth.txt"}) {
+    std::istringstream lines(ReadFile(TempPath(std::string("explore/") + list)));
+    std::string line, half;
+    for (int i = -1; std::getline(lines, line); ++i) {  // i: the frame (-1: the header).
+      if (i < 0 || i >= 150) half += line + "\n";
+    }
+    WriteText(std::string("half/") + list, half);
+  }
+  std::filesystem::create_symlink(TempPath("explore/rgb"), TempPath("half/rgb"));
+  WriteText("half/calibration.yaml", ReadFile(TempPath("explore/calibration.yaml")));
+  const Result first = RunReconstruct("--dataset=tum --path=" + TempPath("half") +
+                                      " --progress=false --out=" + TempPath("saved"));
+  ASSERT_EQ(first.exit_status, 0) << first.output;
+
+  const Result result = RunReconstruct("--dataset=tum --path=" + TempPath("explore") +
+                                       " --load_map=" + TempPath("saved/map.rbamap") +
+                                       " --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "segment_count"), "2") << report;
+  EXPECT_EQ(ReportValue(report, "largest_segment"), "0") << report;
+  size_t at = report.find("\"segments\": [");
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", report.find("{\"first_frame\"", at + 1) + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  int first_frame, last_frame, frames, keyframes, joined_to, joined_at_frame;
+  ASSERT_EQ(
+      std::sscanf(report.c_str() + at,
+                  "{\"first_frame\": %d, \"last_frame\": %d, \"frames\": %d, "
+                  "\"keyframes\": %d, \"joined_to\": %d, \"joined_at_frame\": %d",
+                  &first_frame, &last_frame, &frames, &keyframes, &joined_to, &joined_at_frame),
+      6)
+      << report;
+  EXPECT_EQ(joined_to, 0);
+  EXPECT_GE(first_frame, 30);  // A second without a frame placed in the saved map.
+  EXPECT_GT(joined_at_frame, first_frame);
+  EXPECT_GE(std::stoi("0" + ReportValue(report, "largest_map_frames")), 280) << report;
+  EXPECT_LT(std::stod("0" + ReportValue(report, "ate_rmse_m")), 0.02) << report;
+}
+
 // No wrong join on a shared driving clip: with the pose forgotten at 20 frames (a new segment
 // each time relocalisation fails for a second), every join the run makes (none is expected: the
 // car does not come back) leaves the largest map's ATE within 5 % of the path length.
