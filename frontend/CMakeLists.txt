@@ -8,6 +8,7 @@ add_library(rba_frontend
   initializer.cc
   keyframe_inserter.cc
   landmark_search.cc
+  map_join.cc
   feature_detector.cc
   frame_placer.cc
   orb_descriptors.cc

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/flann.hpp>
@@ -128,6 +131,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   std::vector<cv::Point3d> points;
   std::vector<cv::Point2d> normalized;
   std::vector<PoseObservation> observations;
+  std::vector<const Match*> observed;  // The match of each observation.
   for (const Match& match : matches) {
     const std::vector<KeyframeId>& observers = map.observers(match.landmark);
     if (std::none_of(observers.begin(), observers.end(),
@@ -142,6 +146,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
     points.emplace_back(p.x(), p.y(), p.z());
     normalized.emplace_back(x.x(), x.y());
     observations.push_back({p, pixel, ImagePyramid::Scale(corner.level)});
+    observed.push_back(&match);
   }
   if (static_cast<int>(points.size()) < options_.min_inliers) return false;
   cv::Mat rvec, tvec;
@@ -169,7 +174,106 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   result->T_root_camera = refined.T_camera_reference.Inverse();
   result->keyframe = candidate;
   result->inliers = refined.num_inliers;
+  result->inlier_matches.clear();
+  std::unordered_map<LandmarkId, int> paired;  // Two corners matched to one landmark: the first.
+  for (size_t i = 0; i < observations.size(); ++i) {
+    if (refined.inlier[i] && paired.emplace(observed[i]->landmark, 0).second) {
+      result->inlier_matches.push_back(
+          {observed[i]->landmark, observed[i]->corner, observations[i].point});
+    }
+  }
   return true;
+}
+
+namespace {
+
+// The corners with descriptors by level-0 position, in square cells, for the corners near a
+// point.
+class CornerCells {
+ public:
+  CornerCells(const std::vector<Corner>& corners, const CornerDescriptors& descriptors,
+              double max_radius_level0) {
+    for (size_t c = 0; c < corners.size(); ++c) {
+      if (!descriptors.valid[c]) continue;
+      const Eigen::Vector2d p = corners[c].Level0();
+      cells_[Key(Cell(p.x()), Cell(p.y()))].push_back(static_cast<int>(c));
+    }
+    reach_ = static_cast<int>(std::ceil(max_radius_level0 / kCell));
+  }
+  // Calls visit(corner) for every corner within max_radius_level0 of `pixel`'s cell (and more).
+  template <typename Visitor>
+  void ForEachNear(const Eigen::Vector2d& pixel, Visitor&& visit) const {
+    const int cx = Cell(pixel.x()), cy = Cell(pixel.y());
+    for (int dy = -reach_; dy <= reach_; ++dy) {
+      for (int dx = -reach_; dx <= reach_; ++dx) {
+        const auto it = cells_.find(Key(cx + dx, cy + dy));
+        if (it == cells_.end()) continue;
+        for (int c : it->second) visit(c);
+      }
+    }
+  }
+
+ private:
+  static constexpr double kCell = 16.0;  // Pixels.
+  static int Cell(double x) { return static_cast<int>(std::floor(x / kCell)); }
+  static int64_t Key(int x, int y) { return (static_cast<int64_t>(x) << 32) ^ (y & 0xffffffff); }
+  std::unordered_map<int64_t, std::vector<int>> cells_;
+  int reach_ = 1;
+};
+
+}  // namespace
+
+void Relocaliser::AddProjectedMatches(const FrontendMap& map, const std::vector<Corner>& corners,
+                                      const CornerDescriptors& descriptors,
+                                      Relocalisation* result) const {
+  int top_level = 0;
+  for (const Corner& c : corners) top_level = std::max(top_level, c.level);
+  const CornerCells cells(corners, descriptors,
+                          options_.ransac_threshold_px * ImagePyramid::Scale(top_level));
+  std::vector<char> corner_taken(corners.size(), 0);
+  std::unordered_map<LandmarkId, int> taken;  // Landmarks paired already.
+  for (const RelocalisationInlier& m : result->inlier_matches) {
+    corner_taken[m.corner] = 1;
+    taken[m.landmark] = m.corner;
+  }
+  // Each landmark of the place, at its best corner; a corner claimed twice goes to the closer
+  // descriptor.
+  CovisibilityScratch scratch;
+  std::vector<LandmarkId> landmarks;
+  map.LocalLandmarks(result->keyframe, options_.covisible_keyframes, &scratch, &landmarks);
+  const Rigid3d T_camera_root = result->T_root_camera.Inverse();
+  struct Claim {
+    LandmarkId landmark = kInvalidLandmark;
+    int distance = kOrbDescriptorBits + 1;
+    Eigen::Vector3d p_root;
+  };
+  std::map<int, Claim> claims;  // By corner, in corner order.
+  for (LandmarkId l : landmarks) {
+    if (taken.count(l) != 0 || !map.appearance(l).valid) continue;
+    const Eigen::Vector3d p_root = map.map().PositionInRoot(l);
+    const Eigen::Vector3d p = T_camera_root * p_root;
+    Eigen::Vector2d pixel;
+    if (p.z() <= 0.0 || !map.camera().Project(p, &pixel)) continue;
+    int best = options_.max_distance + 1, best_corner = -1;
+    cells.ForEachNear(pixel, [&](int c) {
+      if (corner_taken[c] ||
+          (corners[c].Level0() - pixel).norm() >
+              options_.ransac_threshold_px * ImagePyramid::Scale(corners[c].level)) {
+        return;
+      }
+      const int d = HammingDistance(descriptors.descriptors[c], map.appearance(l).descriptor);
+      if (d < best) {
+        best = d;
+        best_corner = c;
+      }
+    });
+    if (best_corner < 0) continue;
+    Claim& claim = claims[best_corner];
+    if (best < claim.distance) claim = {l, best, p_root};
+  }
+  for (const auto& [corner, claim] : claims) {
+    result->inlier_matches.push_back({claim.landmark, corner, claim.p_root});
+  }
 }
 
 Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector<Corner>& corners,
@@ -191,7 +295,10 @@ Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector
     if (result.candidates_tried >= options_.candidate_keyframes) break;
     if (-negative_votes < options_.min_inliers / 2) break;  // Too few to hold a pose.
     ++result.candidates_tried;
-    if (TryCandidate(map, candidate, corners, matches, &result)) break;
+    if (TryCandidate(map, candidate, corners, matches, &result)) {
+      if (options_.project_landmarks) AddProjectedMatches(map, corners, descriptors, &result);
+      break;
+    }
   }
   result.milliseconds =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

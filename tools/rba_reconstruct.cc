@@ -156,6 +156,9 @@ DEFINE_double(
     new_segment_after, 1.0,
     "Seconds (of the frames' timestamps) without a frame placed, once lost, after which "
     "a new segment initialises again (the older ones still try to relocalise each frame).");
+DEFINE_bool(join_segments, true,
+            "Segments that meet are joined into one map (frontend/segmented_slam.h); false keeps "
+            "every segment apart.");
 DEFINE_string(load_map, "",
               "A map.rbamap of an earlier run to start from instead of initialising: the "
               "sequence is localised against it (its first frames relocalised, then tracked in "
@@ -303,6 +306,7 @@ int Run() {
   if (!MappingFromFlags(options, &adjuster_factory, &error)) return Fail(error);
   SegmentedSlamOptions segment_options;
   segment_options.new_segment_after_seconds = FLAGS_new_segment_after;
+  segment_options.join_segments = FLAGS_join_segments;
   if (!segment_options.Check(&error)) return Fail("--new_segment_after: " + error);
 
   DatasetOptions dataset_options;

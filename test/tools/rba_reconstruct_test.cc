@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <csignal>
 #include <cstdio>
@@ -243,6 +244,177 @@ TEST_F(RbaReconstructTest, BlankFramesStartASegmentOfItsOwn) {
   EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), frames[0] + afterwards + 1);
   EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory_segment_1.txt"))), frames[1] + 1);
   EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_0.txt")));
+}
+
+// The rendered exploration (320 x 240) cut and played out of order: its second half (frames
+// 150-299), 45 black frames, then all of it from the start. The second segment starts on the
+// first half, which the first never saw, and is joined into the first once its camera reaches
+// the second half: report.json says so, trajectory.txt holds every frame placed, in one world,
+// no trajectory_segment_1.txt is written, and the joined trajectory's ATE is within twice that
+// of the exploration played straight.
+TEST_F(RbaReconstructTest, SegmentsThatMeetAreJoined) {
+  const Result render = test::RunProgram(
+      RBA_RENDER_PATH, "--scenario=explore --width=320 --height=240 --out=" + TempPath("explore"));
+  ASSERT_EQ(render.exit_status, 0) << render.output;
+  WriteText("seq/blank.pgm", "P5\n320 240\n255\n" + std::string(320 * 240, '\0'));
+  WriteText("seq/calibration.yaml", ReadFile(TempPath("explore/calibration.yaml")));
+  std::vector<std::string> truth;
+  std::istringstream lines(ReadFile(TempPath("explore/groundtruth.txt")));
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (!line.empty() && line[0] != '#') truth.push_back(line.substr(line.find(' ')));
+  }
+  ASSERT_EQ(truth.size(), 300u);
+  std::vector<int> frames;
+  for (int i = 150; i < 300; ++i) frames.push_back(i);
+  frames.insert(frames.end(), 45, -1);
+  for (int i = 0; i < 300; ++i) frames.push_back(i);
+  std::string rgb = "# timestamp filename\n", groundtruth = "# timestamp tx ty tz qx qy qz qw\n";
+  for (size_t k = 0; k < frames.size(); ++k) {
+    char stamp[32];
+    std::snprintf(stamp, sizeof(stamp), "%.6f", k / 30.0);
+    char image[64];
+    if (frames[k] < 0) {
+      std::snprintf(image, sizeof(image), "blank.pgm");
+    } else {
+      std::snprintf(image, sizeof(image), "../explore/rgb/%06d.png", frames[k]);
+      groundtruth += stamp + truth[frames[k]] + "\n";
+    }
+    rgb += std::string(stamp) + " " + image + "\n";
+  }
+  WriteText("seq/rgb.txt", rgb);
+  WriteText("seq/groundtruth.txt", groundtruth);
+
+  const Result result = RunReconstruct("--dataset=tum --path=" + TempPath("seq") +
+                                       " --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "segment_count"), "2") << report;
+  EXPECT_EQ(ReportValue(report, "largest_segment"), "0") << report;
+  size_t at = report.find("\"segments\": [");
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", at + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", at + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  int first_frame, last_frame, frames_placed, keyframes, joined_to, joined_at_frame;
+  ASSERT_EQ(std::sscanf(report.c_str() + at,
+                        "{\"first_frame\": %d, \"last_frame\": %d, \"frames\": %d, "
+                        "\"keyframes\": %d, \"joined_to\": %d, \"joined_at_frame\": %d",
+                        &first_frame, &last_frame, &frames_placed, &keyframes, &joined_to,
+                        &joined_at_frame),
+            6)
+      << report;
+  EXPECT_EQ(joined_to, 0);
+  EXPECT_GE(first_frame, 150 + 45);
+  EXPECT_EQ(joined_at_frame, last_frame);
+  EXPECT_GT(joined_at_frame, first_frame);
+  const int tracked = std::stoi("0" + ReportValue(report, "frames_tracked"));
+  EXPECT_GE(tracked, 400);
+  // Every frame placed is in the joined map, and so are those placed afterwards.
+  const int afterwards = std::stoi("0" + ReportValue(report, "frames_placed_afterwards"));
+  EXPECT_EQ(ReportValue(report, "largest_map_frames"), std::to_string(tracked + afterwards));
+  EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))), tracked + afterwards + 1);
+  EXPECT_FALSE(std::filesystem::exists(TempPath("out/trajectory_segment_1.txt")));
+  const double joined_ate = std::stod("0" + ReportValue(report, "ate_rmse_m"));
+
+  const Result straight = RunReconstruct("--dataset=tum --path=" + TempPath("explore") +
+                                         " --progress=false --out=" + TempPath("straight"));
+  ASSERT_EQ(straight.exit_status, 0) << straight.output;
+  const double straight_ate =
+      std::stod("0" + ReportValue(ReadFile(TempPath("straight/report.json")), "ate_rmse_m"));
+  EXPECT_GT(joined_ate, 0.0);
+  EXPECT_LT(joined_ate, 2.0 * straight_ate)
+      << "joined " << joined_ate << ", straight " << straight_ate;
+}
+
+// A saved map and a new segment joined: the rendered exploration's second half (frames
+// 150-299, 320 x 240) mapped and saved, then the whole exploration run against it
+// (--load_map). Its first frames are of places the saved map lacks, so after a second a new
+// segment starts there; once the camera reaches the saved map's places the new segment is
+// joined into it, and the saved map's world holds the whole run.
+TEST_F(RbaReconstructTest, ASegmentIsJoinedIntoALoadedMap) {
+  const Result render = test::RunProgram(
+      RBA_RENDER_PATH, "--scenario=explore --width=320 --height=240 --out=" + TempPath("explore"));
+  ASSERT_EQ(render.exit_status, 0) << render.output;
+  // The second half as a sequence of its own.
+  for (const char* list : {"rgb.txt", "groundtruth.txt"}) {
+    std::istringstream lines(ReadFile(TempPath(std::string("explore/") + list)));
+    std::string line, half;
+    for (int i = -1; std::getline(lines, line); ++i) {  // i: the frame (-1: the header).
+      if (i < 0 || i >= 150) half += line + "\n";
+    }
+    WriteText(std::string("half/") + list, half);
+  }
+  std::filesystem::create_symlink(TempPath("explore/rgb"), TempPath("half/rgb"));
+  WriteText("half/calibration.yaml", ReadFile(TempPath("explore/calibration.yaml")));
+  const Result first = RunReconstruct("--dataset=tum --path=" + TempPath("half") +
+                                      " --progress=false --out=" + TempPath("saved"));
+  ASSERT_EQ(first.exit_status, 0) << first.output;
+
+  const Result result = RunReconstruct("--dataset=tum --path=" + TempPath("explore") +
+                                       " --load_map=" + TempPath("saved/map.rbamap") +
+                                       " --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_EQ(ReportValue(report, "segment_count"), "2") << report;
+  EXPECT_EQ(ReportValue(report, "largest_segment"), "0") << report;
+  size_t at = report.find("\"segments\": [");
+  ASSERT_NE(at, std::string::npos) << report;
+  at = report.find("{\"first_frame\"", report.find("{\"first_frame\"", at + 1) + 1);
+  ASSERT_NE(at, std::string::npos) << report;
+  int first_frame, last_frame, frames, keyframes, joined_to, joined_at_frame;
+  ASSERT_EQ(
+      std::sscanf(report.c_str() + at,
+                  "{\"first_frame\": %d, \"last_frame\": %d, \"frames\": %d, "
+                  "\"keyframes\": %d, \"joined_to\": %d, \"joined_at_frame\": %d",
+                  &first_frame, &last_frame, &frames, &keyframes, &joined_to, &joined_at_frame),
+      6)
+      << report;
+  EXPECT_EQ(joined_to, 0);
+  EXPECT_GE(first_frame, 30);  // A second without a frame placed in the saved map.
+  EXPECT_GT(joined_at_frame, first_frame);
+  EXPECT_GE(std::stoi("0" + ReportValue(report, "largest_map_frames")), 280) << report;
+  EXPECT_LT(std::stod("0" + ReportValue(report, "ate_rmse_m")), 0.02) << report;
+}
+
+// No wrong join on a shared driving clip: with the pose forgotten at 20 frames (a new segment
+// each time relocalisation fails for a second), every join the run makes (none is expected: the
+// car does not come back) leaves the largest map's ATE within 5 % of the path length.
+TEST_F(RbaReconstructTest, NoWrongJoinOnKitti06WithForgetting) {
+  const std::string path = test::DataPath("kitti/odometry_06_first51");
+  RBA_REQUIRE_DATA_FILE(path + "/poses/06.txt");
+  std::istringstream poses(ReadFile(path + "/poses/06.txt"));
+  double length = 0.0;
+  Eigen::Vector3d previous = Eigen::Vector3d::Zero();
+  std::string line;
+  for (int i = 0; i < 51 && std::getline(poses, line); ++i) {
+    std::istringstream fields(line);
+    double m[12];
+    for (double& v : m) fields >> v;
+    const Eigen::Vector3d position(m[3], m[7], m[11]);
+    if (i > 0) length += (position - previous).norm();
+    previous = position;
+  }
+  ASSERT_GT(length, 10.0);
+  const Result result =
+      RunReconstruct("--dataset=kitti --path=" + path +
+                     " --forget_pose_frames=20 --progress=false --out=" + TempPath("out"));
+  ASSERT_EQ(result.exit_status, 0) << result.output;
+  const std::string report = ReadFile(TempPath("out/report.json"));
+  EXPECT_GE(std::stoi("0" + ReportValue(report, "segment_count")), 2) << report;
+  auto count = [&report](const std::string& text) {
+    int n = 0;
+    for (size_t at = report.find(text); at != std::string::npos; at = report.find(text, at + 1)) {
+      ++n;
+    }
+    return n;
+  };
+  const int joins = count("\"joined_to\": ") - count("\"joined_to\": null");
+  if (joins > 0) {
+    EXPECT_LT(std::stod("0" + ReportValue(report, "ate_rmse_m")), 0.05 * length) << report;
+  }
+  std::printf("%d joins, path %.1f m\n", joins, length);
 }
 
 // A map saved by one run is the start of the next (--load_map): the rendered room explored
