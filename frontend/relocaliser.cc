@@ -216,8 +216,11 @@ class CornerCells {
  private:
   static constexpr double kCell = 16.0;  // Pixels.
   static int Cell(double x) { return static_cast<int>(std::floor(x / kCell)); }
-  static int64_t Key(int x, int y) { return (static_cast<int64_t>(x) << 32) ^ (y & 0xffffffff); }
-  std::unordered_map<int64_t, std::vector<int>> cells_;
+  // The two cell coordinates' bits side by side (negative ones too: no shift of a negative).
+  static uint64_t Key(int x, int y) {
+    return (uint64_t{static_cast<uint32_t>(x)} << 32) | static_cast<uint32_t>(y);
+  }
+  std::unordered_map<uint64_t, std::vector<int>> cells_;
   int reach_ = 1;
 };
 
