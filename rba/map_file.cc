@@ -104,6 +104,7 @@ class Reader {
     return true;
   }
   bool AtEnd() const { return at_ == end_; }
+  size_t remaining() const { return end_ - at_; }
 
  private:
   bool Need(size_t n) {
@@ -390,8 +391,9 @@ bool DecodeMapFile(const std::string& bytes, const std::string& name, MapFileCon
     for (uint64_t k = 0; k < count; ++k) {
       uint64_t size = 0;
       if (!r.U64(&size)) return fail();
-      if (size == 0 || size > kMaxImageBytes) {
-        r.Fail("image " + std::to_string(k) + " claims " + std::to_string(size) + " bytes");
+      if (size == 0 || size > kMaxImageBytes || size > r.remaining()) {
+        r.Fail("image " + std::to_string(k) + " claims " + std::to_string(size) + " bytes, " +
+               std::to_string(r.remaining()) + " are left");
         return fail();
       }
       std::string image(size, '\0');

@@ -205,8 +205,7 @@ TEST(MapFileTest, AnImageLongerThanTheFileIsRefused) {
   MapFileContents loaded;
   std::string error;
   EXPECT_FALSE(DecodeMapFile(bytes, "m.rbamap", &loaded, &error));
-  EXPECT_EQ(error, "m.rbamap: truncated at byte " + std::to_string(bytes.size() - 8 - 3) +
-                       " (in keyframe images)");
+  EXPECT_EQ(error, "m.rbamap: image 11 claims 1000 bytes, 3 are left (in keyframe images)");
 }
 
 }  // namespace
