@@ -203,6 +203,9 @@ class CornerCells {
   // Calls visit(corner) for every corner within max_radius_level0 of `pixel`'s cell (and more).
   template <typename Visitor>
   void ForEachNear(const Eigen::Vector2d& pixel, Visitor&& visit) const {
+    // A projection far outside any image (a point just in front of the camera) has no corner
+    // near it, and its cell would not fit an int.
+    if (!(std::abs(pixel.x()) < 1e7 && std::abs(pixel.y()) < 1e7)) return;
     const int cx = Cell(pixel.x()), cy = Cell(pixel.y());
     for (int dy = -reach_; dy <= reach_; ++dy) {
       for (int dx = -reach_; dx <= reach_; ++dx) {
