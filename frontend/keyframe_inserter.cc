@@ -10,13 +10,30 @@
 
 namespace rba {
 
+namespace {
+
+// Every keyframe's pose in the root, each from its parent's (parents come first): one
+// composition per keyframe instead of a walk to the root for each.
+std::vector<Rigid3d> RootPoses(const Map& map) {
+  std::vector<Rigid3d> T_root(map.num_keyframes());
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    const KeyframeId parent = map.keyframe(k).parent;
+    T_root[k] = parent == kInvalidKeyframe ? Rigid3d::Identity()
+                                           : T_root[parent] * map.T_parent_keyframe(k);
+  }
+  return T_root;
+}
+
+}  // namespace
+
 KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe) {
-  const Eigen::Vector3d center = map.T_root_keyframe(keyframe).t;
+  const std::vector<Rigid3d> T_root = RootPoses(map);
+  const Eigen::Vector3d center = T_root[keyframe].t;
   KeyframeId best = kInvalidKeyframe;
   double best_distance = std::numeric_limits<double>::max();
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
     if (k == keyframe) continue;
-    const double d = (map.T_root_keyframe(k).t - center).norm();
+    const double d = (T_root[k].t - center).norm();
     if (d < best_distance) {
       best_distance = d;
       best = k;
@@ -25,27 +42,31 @@ KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe) {
   return best;
 }
 
-void FlagOutliersAndCull(const Camera& camera, Map* map) {
+void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* landmarks, Map* map) {
   // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
   // measurements, or with more outliers than inliers, are culled.
-  std::vector<int> inliers(map->num_landmarks(), 0), outliers(map->num_landmarks(), 0);
-  for (size_t i = 0; i < map->num_measurements(); ++i) {
-    const Measurement& m = map->measurements()[i];
-    const Landmark& lm = map->landmark(m.landmark);
-    if (lm.removed) continue;
-    if (!m.outlier) {
-      const Eigen::Vector3d p = map->T_a_b(m.keyframe, lm.reference) * lm.position;
-      Eigen::Vector2d uv;
-      if (!camera.Project(p, &uv) || (uv - m.pixel).norm() > 3.0 * m.sigma) {
-        map->mutable_measurement(i).outlier = true;
-      }
-    }
-    (map->measurements()[i].outlier ? outliers : inliers)[m.landmark]++;
-  }
   std::vector<LandmarkId> cull;
-  for (LandmarkId i = 0; i < map->num_landmarks(); ++i) {
-    if (map->landmark(i).removed) continue;
-    if (inliers[i] < 2 || outliers[i] > inliers[i]) cull.push_back(i);
+  auto check = [&](LandmarkId id) {
+    const Landmark& lm = map->landmark(id);
+    if (lm.removed) return;
+    int inliers = 0, outliers = 0;
+    for (size_t i : map->landmark_measurements(id)) {
+      const Measurement& m = map->measurements()[i];
+      if (!m.outlier) {
+        const Eigen::Vector3d p = map->T_a_b(m.keyframe, lm.reference) * lm.position;
+        Eigen::Vector2d uv;
+        if (!camera.Project(p, &uv) || (uv - m.pixel).norm() > 3.0 * m.sigma) {
+          map->mutable_measurement(i).outlier = true;
+        }
+      }
+      ++(map->measurements()[i].outlier ? outliers : inliers);
+    }
+    if (inliers < 2 || outliers > inliers) cull.push_back(id);
+  };
+  if (landmarks == nullptr) {
+    for (LandmarkId i = 0; i < map->num_landmarks(); ++i) check(i);
+  } else {
+    for (LandmarkId i : *landmarks) check(i);
   }
   map->RemoveLandmarks(cull);
 }
@@ -94,15 +115,13 @@ KeyframeId KeyframeInserter::AddKeyframe(FrontendMap* map, KeyframeId latest,
 int KeyframeInserter::SearchKeyframe(FrontendMap* map, KeyframeId id) {
   // The tracker searched at most fine_features of them.
   if (options_.keyframe_search_budget <= 0) return 0;
-  std::vector<Rigid3d> T_id_keyframe(map->map().num_keyframes());
-  const Rigid3d T_id_root = map->map().T_root_keyframe(id).Inverse();
-  for (KeyframeId k = 0; k < map->map().num_keyframes(); ++k) {
-    T_id_keyframe[k] = T_id_root * map->map().T_root_keyframe(k);
-  }
+  std::vector<Rigid3d> T_id_keyframe = RootPoses(map->map());
+  const Rigid3d T_id_root = T_id_keyframe[id].Inverse();
+  for (Rigid3d& T : T_id_keyframe) T = T_id_root * T;
   std::vector<FoundLandmark> all;
-  for (size_t i = 0; i < map->map().num_measurements(); ++i) {
+  for (size_t i : map->map().keyframe_measurements(id)) {
     const Measurement& m = map->map().measurements()[i];
-    if (m.keyframe == id) all.push_back({m.landmark, m.pixel, 0});
+    all.push_back({m.landmark, m.pixel, 0});
   }
   const size_t known = all.size();
   const KeyframeImage& data = map->image(id);
@@ -117,6 +136,19 @@ int KeyframeInserter::SearchKeyframe(FrontendMap* map, KeyframeId id) {
     map->AddMeasurement(all[i].landmark, id, all[i].pixel, all[i].level);
   }
   return static_cast<int>(all.size() - known);
+}
+
+void KeyframeInserter::FlagOutliersAndCullNear(const Camera& camera, FrontendMap* map,
+                                               KeyframeId keyframe) {
+  std::vector<LandmarkId> landmarks;
+  map->LocalLandmarks(keyframe, options_.local_covisible_keyframes, &local_scratch_, &landmarks);
+  const size_t n = map->map().num_landmarks();
+  const size_t slice = std::min<size_t>(kCullSliceLandmarks, n);
+  for (size_t j = 0; j < slice; ++j) landmarks.push_back((cull_cursor_ + j) % n);
+  cull_cursor_ = n > 0 ? (cull_cursor_ + slice) % n : 0;
+  std::sort(landmarks.begin(), landmarks.end());
+  landmarks.erase(std::unique(landmarks.begin(), landmarks.end()), landmarks.end());
+  FlagOutliersAndCull(camera, &landmarks, &map->map());
 }
 
 int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_keyframe,
@@ -139,8 +171,8 @@ int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_k
     const int y = std::clamp(static_cast<int>(p.y()) / cell, 0, cells_y - 1);
     return x + cells_x * y;
   };
-  for (const Measurement& m : map->map().measurements()) {
-    if (m.keyframe == new_keyframe) occupied[cell_of(m.pixel)] = 1;
+  for (size_t i : map->map().keyframe_measurements(new_keyframe)) {
+    occupied[cell_of(map->map().measurements()[i].pixel)] = 1;
   }
   std::vector<const Corner*> candidates;
   for (const Corner& c : data.corners) candidates.push_back(&c);

@@ -21,8 +21,9 @@ namespace rba {
 KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe);
 
 // Measurements beyond 3 sigma of their projection are flagged outliers; landmarks left with
-// fewer than two inlier measurements, or with more outliers than inliers, are removed.
-void FlagOutliersAndCull(const Camera& camera, Map* map);
+// fewer than two inlier measurements, or with more outliers than inliers, are removed. Over the
+// listed landmarks (each with every measurement of it), or over the whole map when null.
+void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* landmarks, Map* map);
 
 // The median depth of the landmarks found in a keyframe, given every keyframe's pose in it.
 double MedianDepth(const Map& map, const std::vector<FoundLandmark>& found,
@@ -48,11 +49,19 @@ class KeyframeInserter {
   // matched along their epipolar segments (depths median_depth / 4 to 4 median_depth) in the
   // nearest keyframe and triangulated; returns how many.
   int TriangulateNewLandmarks(FrontendMap* map, KeyframeId keyframe, double median_depth);
+  // FlagOutliersAndCull after an adjustment, at a cost that does not grow with the map: over
+  // the landmarks of the keyframe's local map (those a local adjustment moves) and the next
+  // kCullSliceLandmarks of the map in turn (those a bulk or full adjustment moved), so that
+  // every landmark is checked again every few keyframes.
+  void FlagOutliersAndCullNear(const Camera& camera, FrontendMap* map, KeyframeId keyframe);
+
+  static constexpr size_t kCullSliceLandmarks = 2000;
 
  private:
   SlamOptions options_;
   LandmarkSearcher searcher_;
   CovisibilityScratch local_scratch_;
+  size_t cull_cursor_ = 0;  // The next landmark of the rolling slice.
 };
 
 }  // namespace rba

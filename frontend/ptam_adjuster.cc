@@ -59,15 +59,23 @@ void PtamMapAdjuster::Plan(KeyframeId keyframe, BundleAdjusterOptions* options,
   local[keyframe] = 1;
   const int neighbours = std::min<int>(options_.local_ba_neighbours, by_distance.size());
   for (int i = 0; i < neighbours; ++i) local[by_distance[i].second] = 1;
-  std::vector<char> landmark_local(map.num_landmarks(), 0);
-  for (const Measurement& m : map.measurements()) {
-    if (!m.outlier && local[m.keyframe]) landmark_local[m.landmark] = 1;
+  // Every inlier measurement of the landmarks the local keyframes see, in the map's order.
+  std::vector<LandmarkId> landmarks;
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    if (!local[k]) continue;
+    for (size_t i : map.keyframe_measurements(k)) {
+      if (!map.measurements()[i].outlier) landmarks.push_back(map.measurements()[i].landmark);
+    }
   }
+  std::sort(landmarks.begin(), landmarks.end());
+  landmarks.erase(std::unique(landmarks.begin(), landmarks.end()), landmarks.end());
   selection->all_measurements = false;
-  for (size_t i = 0; i < map.num_measurements(); ++i) {
-    const Measurement& m = map.measurements()[i];
-    if (!m.outlier && landmark_local[m.landmark]) selection->measurements.push_back(i);
+  for (LandmarkId landmark : landmarks) {
+    for (size_t i : map.landmark_measurements(landmark)) {
+      if (!map.measurements()[i].outlier) selection->measurements.push_back(i);
+    }
   }
+  std::sort(selection->measurements.begin(), selection->measurements.end());
   for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
     if (!local[k]) selection->constant_keyframes.push_back(k);
   }
@@ -93,21 +101,23 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
     stats_.local_problem_keyframes.push_back(summary.num_keyframes);
     return;
   }
-  // Hand-over with the caller: the problem is chosen and the map copied under the mutex, the
-  // copy is solved without it, and its values are written back under it. The caller only
-  // appends keyframes, landmarks and measurements meanwhile (and flags outliers), so every id
-  // of the copy is still valid, and nothing else changes the values the copy holds.
-  Map copy;
+  // Hand-over with the caller: the problem is chosen and its part of the map copied under the
+  // mutex, solved without it, and its values written back under it. The caller only appends
+  // keyframes, landmarks and measurements meanwhile (and flags outliers), so every id prepared
+  // is still valid, and nothing else changes the values the problem optimises.
+  PreparedAdjustment adjustment;
+  int keyframes = 0;
+  bool ok = false;
   {
     std::lock_guard<std::mutex> lock(*mutex_);
     Plan(keyframe, &options, &selection);
-    copy = *map_;
+    keyframes = static_cast<int>(map_->num_keyframes());
+    ok = adjustment.Prepare(options, selection, *map_, &error);
   }
-  const int keyframes = static_cast<int>(copy.num_keyframes());
-  const bool ok = Adjust(options, selection, &copy, &summary, &error);
+  ok = ok && adjustment.Solve(&summary, &error);
   std::lock_guard<std::mutex> lock(*mutex_);
   if (ok) {
-    CopyValues(copy, map_);
+    adjustment.WriteBack(map_);
   } else {
     LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
   }

@@ -250,11 +250,11 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
     const auto start = std::chrono::steady_clock::now();
     adjuster_->OnKeyframeAdded(id);
     const double ms = MillisecondsSince(start);
-    FlagOutliersAndCull(camera_, &map_);
+    inserter_.FlagOutliersAndCullNear(camera_, &frontend_map_, id);
     ba_ms_.push_back(ms);
     if (result != nullptr) result->ba_ms += ms;
   } else {
-    FlagOutliersAndCull(camera_, &map_);
+    inserter_.FlagOutliersAndCullNear(camera_, &frontend_map_, id);
     lock->unlock();
     const auto start = std::chrono::steady_clock::now();
     adjuster_->OnKeyframeAdded(id);
@@ -286,12 +286,10 @@ void SlamSystem::WaitForMapping() {
   }
   // Without the mutex: a threaded adjuster takes it to write its last results back.
   adjuster_->Flush();
-  if (options_.threaded_mapping) {
-    // The threaded mode flags and culls before each hand-over, so the adjuster's last results
-    // have not been checked yet: check them, as the sequential mode does after every adjustment.
-    std::lock_guard<std::mutex> lock(mutex_);
-    FlagOutliersAndCull(camera_, &map_);
-  }
+  // Each keyframe's check covers its local map and a slice of the rest (and, threaded, comes
+  // before the hand-over, so the adjuster's last results are unchecked): check the whole map.
+  std::lock_guard<std::mutex> lock(mutex_);
+  FlagOutliersAndCull(camera_, /*landmarks=*/nullptr, &map_);
 }
 
 SlamSystem::MapCounts SlamSystem::map_counts() const {
@@ -338,9 +336,11 @@ bool SlamSystem::CompleteAdjustment(bool write_back, bool wait_for_mapping,
   options.solver.max_num_iterations = std::max(options_.full_ba_iterations, 30);
   const auto start = std::chrono::steady_clock::now();
   if (!write_back) {
-    Map copy = map_;
-    lock.unlock();  // The copy is ours: the mapping threads may go on meanwhile.
-    return Adjust(options, ProblemSelection(), &copy, summary, error);
+    // The problem holds its own copies: the mapping threads may go on meanwhile.
+    PreparedAdjustment adjustment;
+    if (!adjustment.Prepare(options, ProblemSelection(), map_, error)) return false;
+    lock.unlock();
+    return adjustment.Solve(summary, error);
   }
   const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);
   ba_ms_.push_back(MillisecondsSince(start));
@@ -386,7 +386,7 @@ bool SlamSystem::Absorb(SlamSystem* newer, const MapJoin& join, bool continue_fr
   const auto start = std::chrono::steady_clock::now();
   const bool ok = Adjust(options, ProblemSelection(), &map_, summary, error);
   ba_ms_.push_back(MillisecondsSince(start));
-  FlagOutliersAndCull(camera_, &map_);
+  FlagOutliersAndCull(camera_, /*landmarks=*/nullptr, &map_);
   return ok;
 }
 

@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -183,39 +184,30 @@ bool CheckSelection(const ProblemSelection& selection, const Map& map, std::stri
 
 }  // namespace
 
-bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
-            AdjustmentSummary* summary, std::string* error) {
-  CHECK(map != nullptr);
-  CHECK(summary != nullptr);
+bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
+                                 const ProblemSelection& selection, const Map& map,
+                                 std::string* error) {
   CHECK(error != nullptr);
+  const auto start = std::chrono::steady_clock::now();
+  *this = PreparedAdjustment();
   if (!options.Check(error)) return false;
-  const auto setup_start = std::chrono::steady_clock::now();
-  *summary = AdjustmentSummary();
-
-  if (!CheckSelection(selection, *map, error)) return false;
+  if (!CheckSelection(selection, map, error)) return false;
   const KeyframeId num_known = static_cast<KeyframeId>(options.known_first_keyframes);
-  if (num_known > map->num_keyframes()) {
+  if (num_known > map.num_keyframes()) {
     *error = "known_first_keyframes " + std::to_string(num_known) + " but the map has " +
-             std::to_string(map->num_keyframes()) + " keyframes";
+             std::to_string(map.num_keyframes()) + " keyframes";
     return false;
   }
-  std::vector<size_t> measurements;
-  if (selection.all_measurements) {
-    for (size_t m = 0; m < map->num_measurements(); ++m) {
-      if (!map->measurements()[m].outlier) measurements.push_back(m);
-    }
-  } else {
-    measurements = selection.measurements;
-  }
+  options_ = options;
+  root_ = map.root();
 
   // With optimised intrinsics each keyframe's block carries its camera's intrinsics, so every
   // camera has exactly one keyframe.
-  const size_t num_keyframes = map->num_keyframes();
-  int block_size = 6;
+  block_size_ = 6;
   if (options.optimize_intrinsics) {
-    std::vector<KeyframeId> owner(map->num_cameras(), kInvalidKeyframe);
-    for (KeyframeId k = 0; k < num_keyframes; ++k) {
-      const CameraId c = map->keyframe(k).camera;
+    std::vector<KeyframeId> owner(map.num_cameras(), kInvalidKeyframe);
+    for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+      const CameraId c = map.keyframe(k).camera;
       if (owner[c] != kInvalidKeyframe) {
         *error = "optimize_intrinsics needs one camera per keyframe; camera " + std::to_string(c) +
                  " is shared by keyframes " + std::to_string(owner[c]) + " and " +
@@ -223,30 +215,136 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
         return false;
       }
       owner[c] = k;
-      block_size = std::max(block_size, 6 + static_cast<int>(map->camera(c).params.size()));
+      block_size_ = std::max(block_size_, 6 + static_cast<int>(map.camera(c).params.size()));
     }
+  }
+  cameras_ = map.cameras();
+
+  // The residuals with map ids first; the ids are then sorted and replaced by local indices.
+  // Sorted ids keep Ceres' order of the parameter blocks (by address within an elimination
+  // group) that of the map, so that a solve's arithmetic, and its result, do not depend on
+  // what else the map holds.
+  auto add = [&](const Measurement& z) {
+    Residual r;
+    r.landmark = static_cast<int>(z.landmark);
+    r.observer = static_cast<int>(z.keyframe);
+    r.pixel = z.pixel;
+    r.sigma = z.sigma;
+    r.camera = map.keyframe(z.keyframe).camera;
+    r.first_link = static_cast<int>(links_.size());
+    for (const ChainLink& link : Chain(map, z.keyframe, map.landmark(z.landmark).reference)) {
+      links_.push_back({static_cast<int>(link.keyframe), link.inverse});
+      if (keyframe_ids_.empty() || keyframe_ids_.back() != link.keyframe) {
+        keyframe_ids_.push_back(link.keyframe);  // (Most repeats are in a row.)
+      }
+    }
+    r.num_links = static_cast<int>(links_.size()) - r.first_link;
+    if (keyframe_ids_.empty() || keyframe_ids_.back() != z.keyframe) {
+      keyframe_ids_.push_back(z.keyframe);
+    }
+    landmark_ids_.push_back(z.landmark);
+    residuals_.push_back(r);
+  };
+  if (selection.all_measurements) {
+    for (const Measurement& z : map.measurements()) {
+      if (!z.outlier) add(z);
+    }
+  } else {
+    for (size_t m : selection.measurements) add(map.measurements()[m]);
+  }
+  auto sort_unique = [](auto* ids) {
+    std::sort(ids->begin(), ids->end());
+    ids->erase(std::unique(ids->begin(), ids->end()), ids->end());
+  };
+  sort_unique(&keyframe_ids_);
+  sort_unique(&landmark_ids_);
+  auto local_keyframe = [this](KeyframeId id) {
+    const auto it = std::lower_bound(keyframe_ids_.begin(), keyframe_ids_.end(), id);
+    return it != keyframe_ids_.end() && *it == id ? static_cast<int>(it - keyframe_ids_.begin())
+                                                  : -1;
+  };
+  auto local_landmark = [this](LandmarkId id) {
+    const auto it = std::lower_bound(landmark_ids_.begin(), landmark_ids_.end(), id);
+    return it != landmark_ids_.end() && *it == id ? static_cast<int>(it - landmark_ids_.begin())
+                                                  : -1;
+  };
+  for (Residual& r : residuals_) {
+    r.landmark = local_landmark(static_cast<LandmarkId>(r.landmark));
+    r.observer = local_keyframe(static_cast<KeyframeId>(r.observer));
+  }
+  for (Link& link : links_) link.keyframe = local_keyframe(static_cast<KeyframeId>(link.keyframe));
+
+  // The problem's own copies of the parameters, one contiguous array in id order.
+  storage_.assign(keyframe_ids_.size() * block_size_, 0.0);
+  for (size_t k = 0; k < keyframe_ids_.size(); ++k) {
+    const Keyframe& kf = map.keyframe(keyframe_ids_[k]);
+    std::copy_n(kf.twist_parent_keyframe.data(), 6, block(static_cast<int>(k)));
+    if (options.optimize_intrinsics) {
+      const std::vector<double>& params = map.camera(kf.camera).params;
+      std::copy(params.begin(), params.end(), block(static_cast<int>(k)) + 6);
+    }
+  }
+  points_.resize(landmark_ids_.size());
+  for (size_t i = 0; i < landmark_ids_.size(); ++i) {
+    points_[i] = map.landmark(landmark_ids_[i]).position;
   }
 
-  // The problem's own copies of the parameters: per keyframe [twist, intrinsics if optimised].
-  // One contiguous array, in keyframe order: Ceres orders parameter blocks within an elimination
-  // group by address, so this keeps a solve's arithmetic, and its result, the same run to run.
-  std::vector<double> storage(num_keyframes * block_size, 0.0);
-  auto block_of = [&storage, block_size](KeyframeId k) { return storage.data() + k * block_size; };
-  for (KeyframeId k = 0; k < num_keyframes; ++k) {
-    const Keyframe& kf = map->keyframe(k);
-    std::copy_n(kf.twist_parent_keyframe.data(), 6, block_of(k));
-    if (options.optimize_intrinsics) {
-      const std::vector<double>& params = map->camera(kf.camera).params;
-      std::copy(params.begin(), params.end(), block_of(k) + 6);
-    }
+  keyframe_held_.assign(keyframe_ids_.size(), 0);
+  landmark_held_.assign(landmark_ids_.size(), 0);
+  for (KeyframeId k : selection.constant_keyframes) {
+    const int local = local_keyframe(k);
+    if (local >= 0) keyframe_held_[local] = 1;
   }
-  std::vector<Eigen::Vector3d> points(map->num_landmarks());
-  for (LandmarkId i = 0; i < points.size(); ++i) points[i] = map->landmark(i).position;
+  for (size_t k = 0; k < keyframe_ids_.size() && keyframe_ids_[k] < num_known; ++k) {
+    keyframe_held_[k] = 1;
+  }
+  for (LandmarkId i : selection.constant_landmarks) {
+    const int local = local_landmark(i);
+    if (local >= 0) landmark_held_[local] = 1;
+  }
+  const KeyframeId anchor =
+      selection.scale_anchor != kInvalidKeyframe ? selection.scale_anchor : ScaleAnchor(map);
+  if (options.fix_scale && num_known < 2 && anchor != kInvalidKeyframe) {
+    scale_anchor_ = local_keyframe(anchor);
+  }
+  prepare_seconds_ = SecondsSince(start);
+  return true;
+}
+
+Eigen::Vector3d PreparedAdjustment::PointInObserver(const Residual& r,
+                                                    const std::vector<Rigid3d>& T,
+                                                    const std::vector<Rigid3d>& T_inverse) const {
+  // p_observer = L[0] * ... * L[n-1] * X: apply the links from the last.
+  Eigen::Vector3d p = points_[r.landmark];
+  for (int l = r.first_link + r.num_links - 1; l >= r.first_link; --l) {
+    const Link& link = links_[l];
+    p = (link.inverse ? T_inverse[link.keyframe] : T[link.keyframe]) * p;
+  }
+  return p;
+}
+
+bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
+  CHECK(summary != nullptr);
+  CHECK(error != nullptr);
+  CHECK(!solved_) << "PreparedAdjustment::Solve runs once per Prepare";
+  solved_ = true;
+  const auto setup_start = std::chrono::steady_clock::now();
+  *summary = AdjustmentSummary();
+  const size_t num_keyframes = keyframe_ids_.size();
+
+  std::vector<Rigid3d> T(num_keyframes), T_inverse(num_keyframes);
+  auto update_transforms = [&] {
+    for (size_t k = 0; k < num_keyframes; ++k) {
+      T[k] = ExpSE3<double>(block(static_cast<int>(k)));
+      T_inverse[k] = T[k].Inverse();
+    }
+  };
+  if (options_.reject_behind_camera) update_transforms();
 
   // Per-keyframe exp, inverse and left Jacobian, shared by the analytic residuals (Ceres'
   // evaluation callbacks are incompatible with inner iterations).
   const bool use_cache =
-      options.jacobian == JacobianType::kAnalytic && !options.solver.use_inner_iterations;
+      options_.jacobian == JacobianType::kAnalytic && !options_.solver.use_inner_iterations;
   PoseCache cache(num_keyframes);
   std::vector<const PoseCache::Entry*> entry_of(num_keyframes, nullptr);
   ceres::Problem::Options problem_options;
@@ -255,108 +353,90 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   // Residual blocks are only added, never removed: skip the bookkeeping that removal needs.
   problem_options.enable_fast_removal = false;
   ceres::Problem problem(problem_options);
-  const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options.loss, options.loss_scale);
+  const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options_.loss, options_.loss_scale);
 
-  std::vector<char> keyframe_used(num_keyframes, 0);
-  std::vector<char> landmark_used(map->num_landmarks(), 0);
+  keyframe_optimised_.assign(num_keyframes, 0);
+  landmark_optimised_.assign(points_.size(), 0);
   std::vector<double*> blocks;
   const std::vector<double> no_intrinsics;
   ChainLayout layout;
-  layout.block_size = block_size;
-  layout.reject_behind_camera = options.reject_behind_camera;
-  std::vector<Rigid3d> T_root_keyframe;  // For the cheirality check at the start.
-  if (options.reject_behind_camera) {
-    T_root_keyframe.resize(num_keyframes);
-    for (KeyframeId k = 0; k < num_keyframes; ++k) {
-      const KeyframeId parent = map->keyframe(k).parent;
-      // Parents are added before their children, so T_root_parent is ready.
-      T_root_keyframe[k] =
-          parent == kInvalidKeyframe
-              ? Rigid3d::Identity()
-              : T_root_keyframe[parent] * ExpSE3(map->keyframe(k).twist_parent_keyframe);
-    }
-  }
-  for (size_t index : measurements) {
-    const Measurement& z = map->measurements()[index];
-    const Landmark& landmark = map->landmark(z.landmark);
-    const Camera& camera = map->camera(map->keyframe(z.keyframe).camera);
-    if (options.reject_behind_camera) {
+  layout.block_size = block_size_;
+  layout.reject_behind_camera = options_.reject_behind_camera;
+  for (const Residual& r : residuals_) {
+    const Camera& camera = cameras_[r.camera];
+    if (options_.reject_behind_camera) {
       Eigen::Vector2d uv;
-      const Eigen::Vector3d p = T_root_keyframe[z.keyframe].Inverse() *
-                                (T_root_keyframe[landmark.reference] * landmark.position);
-      if (!camera.Project(p, &uv)) {
+      if (!camera.Project(PointInObserver(r, T, T_inverse), &uv)) {
         ++summary->behind_camera;
         continue;
       }
     }
-    const std::vector<ChainLink> chain = Chain(*map, z.keyframe, landmark.reference);
     blocks.clear();
     layout.inverse.clear();
-    blocks.push_back(points[z.landmark].data());
-    for (const ChainLink& link : chain) {
-      blocks.push_back(block_of(link.keyframe));
-      layout.inverse.push_back(link.inverse);
-      keyframe_used[link.keyframe] = 1;
+    blocks.push_back(points_[r.landmark].data());
+    for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
+      blocks.push_back(block(links_[l].keyframe));
+      layout.inverse.push_back(links_[l].inverse);
+      keyframe_optimised_[links_[l].keyframe] = 1;
     }
     layout.intrinsics_block = -1;
-    if (options.optimize_intrinsics) {
-      if (!chain.empty() && chain[0].keyframe == z.keyframe) {
+    if (options_.optimize_intrinsics) {
+      if (r.num_links > 0 && links_[r.first_link].keyframe == r.observer) {
         layout.intrinsics_block = 0;
       } else {  // The observer is the local root: its block joins for its intrinsics only.
-        layout.intrinsics_block = static_cast<int>(chain.size());
-        blocks.push_back(block_of(z.keyframe));
-        keyframe_used[z.keyframe] = 1;
+        layout.intrinsics_block = r.num_links;
+        blocks.push_back(block(r.observer));
+        keyframe_optimised_[r.observer] = 1;
       }
     }
+    Measurement z;
+    z.pixel = r.pixel;
+    z.sigma = r.sigma;
     ceres::CostFunction* cost =
-        MakeCost(camera.model, options.jacobian, z, layout,
-                 options.optimize_intrinsics ? no_intrinsics : camera.params);
+        MakeCost(camera.model, options_.jacobian, z, layout,
+                 options_.optimize_intrinsics ? no_intrinsics : camera.params);
     if (use_cache) {
       std::vector<const PoseCache::Entry*> links;
-      for (const ChainLink& link : chain) {
-        const PoseCache::Entry*& entry = entry_of[link.keyframe];
-        if (entry == nullptr) entry = cache.Add(block_of(link.keyframe));
+      for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
+        const PoseCache::Entry*& entry = entry_of[links_[l].keyframe];
+        if (entry == nullptr) entry = cache.Add(block(links_[l].keyframe));
         links.push_back(entry);
       }
       UsePoseCache(cost, camera.model, std::move(links));
     }
     problem.AddResidualBlock(cost, loss.get(), blocks);
-    landmark_used[z.landmark] = 1;
+    landmark_optimised_[r.landmark] = 1;
   }
-  std::vector<KeyframeId> held = selection.constant_keyframes;
-  for (KeyframeId k = 0; k < num_known; ++k) held.push_back(k);
-  for (KeyframeId k : held) {
-    if (keyframe_used[k]) {
-      problem.SetParameterBlockConstant(block_of(k));
-      keyframe_used[k] = 0;  // Not written back.
+  for (size_t k = 0; k < num_keyframes; ++k) {
+    if (keyframe_held_[k] && keyframe_optimised_[k]) {
+      problem.SetParameterBlockConstant(block(static_cast<int>(k)));
+      keyframe_optimised_[k] = 0;  // Not written back.
     }
   }
-  for (LandmarkId i : selection.constant_landmarks) {
-    if (landmark_used[i]) {
-      problem.SetParameterBlockConstant(points[i].data());
-      landmark_used[i] = 0;
+  for (size_t i = 0; i < points_.size(); ++i) {
+    if (landmark_held_[i] && landmark_optimised_[i]) {
+      problem.SetParameterBlockConstant(points_[i].data());
+      landmark_optimised_[i] = 0;
     }
   }
-  const KeyframeId anchor =
-      selection.scale_anchor != kInvalidKeyframe ? selection.scale_anchor : ScaleAnchor(*map);
-  if (options.fix_scale && num_known < 2 && anchor != kInvalidKeyframe && keyframe_used[anchor] &&
-      map->keyframe(anchor).twist_parent_keyframe.head<3>().norm() > 0.0) {
-    problem.SetManifold(block_of(anchor), new ScaleAnchorManifold(block_size));
+  if (scale_anchor_ >= 0 && keyframe_optimised_[scale_anchor_] &&
+      Eigen::Map<const Eigen::Vector3d>(block(scale_anchor_)).norm() > 0.0) {
+    problem.SetManifold(block(scale_anchor_), new ScaleAnchorManifold(block_size_));
   }
 
-  ceres::Solver::Options solver_options = options.solver;
+  ceres::Solver::Options solver_options = options_.solver;
   if (IsSchur(solver_options.linear_solver_type) && !solver_options.linear_solver_ordering) {
     auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (LandmarkId i = 0; i < points.size(); ++i) {
-      if (problem.HasParameterBlock(points[i].data()))
-        ordering->AddElementToGroup(points[i].data(), 0);
+    for (Eigen::Vector3d& point : points_) {
+      if (problem.HasParameterBlock(point.data())) ordering->AddElementToGroup(point.data(), 0);
     }
-    for (KeyframeId k = 0; k < num_keyframes; ++k) {
-      if (problem.HasParameterBlock(block_of(k))) ordering->AddElementToGroup(block_of(k), 1);
+    for (size_t k = 0; k < num_keyframes; ++k) {
+      double* b = block(static_cast<int>(k));
+      if (problem.HasParameterBlock(b)) ordering->AddElementToGroup(b, 1);
     }
     solver_options.linear_solver_ordering = ordering;
   }
-  summary->setup_seconds = SecondsSince(setup_start);
+  summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
 
   const auto solve_start = std::chrono::steady_clock::now();
   ceres::Solve(solver_options, &problem, &summary->ceres);
@@ -371,29 +451,80 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   summary->num_residuals = s.num_residual_blocks;
   if (!s.IsSolutionUsable()) {
     *error = "solve failed: " + s.message;
+    keyframe_optimised_.assign(num_keyframes, 0);
+    landmark_optimised_.assign(points_.size(), 0);
     return false;
   }
+  for (char used : keyframe_optimised_) summary->num_keyframes += used;
+  for (char used : landmark_optimised_) summary->num_landmarks += used;
 
-  // Write back. The root's twist is the identity by definition and is never written; with
-  // optimised intrinsics its block carries its camera's values.
-  for (KeyframeId k = 0; k < num_keyframes; ++k) {
-    if (!keyframe_used[k]) continue;
-    ++summary->num_keyframes;
-    if (k != map->root()) {
-      map->mutable_twist(k) = Eigen::Map<const Vector6d>(block_of(k));
-    }
-    if (options.optimize_intrinsics) {
-      std::vector<double>& params = map->mutable_camera(map->keyframe(k).camera).params;
-      std::copy_n(block_of(k) + 6, params.size(), params.begin());
+  // The final reprojection error over every prepared measurement, behind the camera or not.
+  update_transforms();
+  double sum_squared_px = 0.0;
+  std::vector<Camera> solved_cameras;
+  if (options_.optimize_intrinsics) {
+    solved_cameras = cameras_;  // Each camera's intrinsics as solved, from its keyframe's block.
+    for (const Residual& r : residuals_) {
+      std::vector<double>& params = solved_cameras[r.camera].params;
+      std::copy_n(block(r.observer) + 6, params.size(), params.begin());
     }
   }
-  for (LandmarkId i = 0; i < points.size(); ++i) {
-    if (landmark_used[i]) {
-      map->mutable_position(i) = points[i];
-      ++summary->num_landmarks;
+  const std::vector<Camera>& cameras = options_.optimize_intrinsics ? solved_cameras : cameras_;
+  for (const Residual& r : residuals_) {
+    Eigen::Vector2d uv = Eigen::Vector2d::Zero();
+    cameras[r.camera].Project(PointInObserver(r, T, T_inverse), &uv);
+    sum_squared_px += (uv - r.pixel).squaredNorm();
+  }
+  if (!residuals_.empty())
+    summary->rms_reprojection_px = std::sqrt(sum_squared_px / residuals_.size());
+  return true;
+}
+
+void PreparedAdjustment::WriteBack(Map* map) const {
+  CHECK(map != nullptr);
+  // The root's twist is the identity by definition and is never written; with optimised
+  // intrinsics its block carries its camera's values.
+  for (size_t k = 0; k < keyframe_optimised_.size(); ++k) {
+    if (!keyframe_optimised_[k]) continue;
+    const KeyframeId id = keyframe_ids_[k];
+    const double* values = storage_.data() + k * block_size_;
+    if (id != root_) map->mutable_twist(id) = Eigen::Map<const Vector6d>(values);
+    if (options_.optimize_intrinsics) {
+      std::vector<double>& params = map->mutable_camera(map->keyframe(id).camera).params;
+      std::copy_n(values + 6, params.size(), params.begin());
     }
   }
-  summary->rms_reprojection_px = ComputeReprojectionStats(*map, &measurements).rms_px;
+  for (size_t i = 0; i < landmark_optimised_.size(); ++i) {
+    if (landmark_optimised_[i]) map->mutable_position(landmark_ids_[i]) = points_[i];
+  }
+}
+
+std::vector<KeyframeId> PreparedAdjustment::optimised_keyframes() const {
+  std::vector<KeyframeId> ids;
+  for (size_t k = 0; k < keyframe_optimised_.size(); ++k) {
+    if (keyframe_optimised_[k]) ids.push_back(keyframe_ids_[k]);
+  }
+  return ids;
+}
+
+std::vector<LandmarkId> PreparedAdjustment::optimised_landmarks() const {
+  std::vector<LandmarkId> ids;
+  for (size_t i = 0; i < landmark_optimised_.size(); ++i) {
+    if (landmark_optimised_[i]) ids.push_back(landmark_ids_[i]);
+  }
+  return ids;
+}
+
+bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
+            AdjustmentSummary* summary, std::string* error) {
+  CHECK(map != nullptr);
+  CHECK(summary != nullptr);
+  CHECK(error != nullptr);
+  *summary = AdjustmentSummary();
+  PreparedAdjustment adjustment;
+  if (!adjustment.Prepare(options, selection, *map, error)) return false;
+  if (!adjustment.Solve(summary, error)) return false;
+  adjustment.WriteBack(map);
   return true;
 }
 

@@ -12,16 +12,19 @@
 // one camera per keyframe (as in BAL problems); a shared camera is refused with a message.
 //
 // Each call builds its own ceres::Problem on its own copies of the parameters and writes the
-// results back into the map when the solve ends, so a caller may hold other copies meanwhile.
+// results back into the map when the solve ends, so a caller may hold other copies meanwhile;
+// PreparedAdjustment splits the call so that the map need not be locked while Ceres runs.
 #ifndef RBA_BUNDLE_ADJUSTER_H_
 #define RBA_BUNDLE_ADJUSTER_H_
 
 #include <ceres/solver.h>
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
 #include "rba/map.h"
+#include "rba/se3.h"
 
 namespace rba {
 
@@ -99,8 +102,74 @@ struct AdjustmentSummary {
   std::string BriefReport() const;
 };
 
-// Adjusts the selected part of the map in place. Returns false with a message if the options
-// are invalid or the solve failed (the map is then left as it was).
+// An adjustment in three phases, for a map that other threads share (the mapping strategies of
+// rba/map_adjuster.h):
+//   1. Prepare, under the caller's lock: copies from the map only what the selection touches:
+//      its measurements, their landmarks, the keyframes of their chains (each chain's links
+//      with their directions) and the cameras.
+//   2. Solve, without the lock: builds the Ceres problem on those copies and solves it.
+//   3. WriteBack, under the lock again: stores the optimised twists and positions (and, with
+//      optimize_intrinsics, the intrinsics).
+// Between the phases the map may grow (keyframes, landmarks and measurements appended) and
+// values that the adjustment does not optimise may change; the structure of what was copied
+// (parents, references) may not. Time and memory of each phase are proportional to the
+// selection and its chains, not to the map, except where the selection is the whole map
+// (all_measurements) or known_first_keyframes / optimize_intrinsics ask for a check over every
+// keyframe.
+class PreparedAdjustment {
+ public:
+  // False with the option or selection at fault in *error; nothing to solve then.
+  bool Prepare(const BundleAdjusterOptions& options, const ProblemSelection& selection,
+               const Map& map, std::string* error);
+  // False with Ceres' message if the solve failed (nothing to write back then). Once per
+  // Prepare.
+  bool Solve(AdjustmentSummary* summary, std::string* error);
+  // Writes the solved values into `map`: the map Prepare read, or the same map grown since.
+  void WriteBack(Map* map) const;
+
+  // The map's keyframes and landmarks that Solve optimised, in increasing id order.
+  std::vector<KeyframeId> optimised_keyframes() const;
+  std::vector<LandmarkId> optimised_landmarks() const;
+
+ private:
+  struct Residual {
+    int landmark = 0;  // Local indices (into landmark_ids_, keyframe_ids_).
+    int observer = 0;
+    int first_link = 0;  // Into links_: links_[first_link .. first_link + num_links).
+    int num_links = 0;
+    Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+    double sigma = 1.0;
+    CameraId camera = 0;
+  };
+  struct Link {
+    int keyframe = 0;  // Local index.
+    bool inverse = false;
+  };
+  // p_observer of residual r at the current values.
+  Eigen::Vector3d PointInObserver(const Residual& r, const std::vector<Rigid3d>& T,
+                                  const std::vector<Rigid3d>& T_inverse) const;
+  double* block(int k) { return storage_.data() + k * block_size_; }
+
+  BundleAdjusterOptions options_;
+  int block_size_ = 6;
+  KeyframeId root_ = kInvalidKeyframe;
+  std::vector<Camera> cameras_;
+  std::vector<KeyframeId> keyframe_ids_;  // Sorted: local index -> map id.
+  std::vector<LandmarkId> landmark_ids_;
+  std::vector<double> storage_;  // Per local keyframe: [twist, intrinsics if optimised].
+  std::vector<Eigen::Vector3d> points_;
+  std::vector<char> keyframe_held_, landmark_held_;
+  std::vector<char> keyframe_optimised_, landmark_optimised_;  // Filled by Solve.
+  int scale_anchor_ = -1;                                      // Local index, or -1.
+  std::vector<Residual> residuals_;
+  std::vector<Link> links_;
+  double prepare_seconds_ = 0.0;
+  bool solved_ = false;
+};
+
+// Adjusts the selected part of the map in place: Prepare, Solve and WriteBack above in one
+// call. Returns false with a message if the options are invalid or the solve failed (the map is
+// then left as it was).
 bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& selection, Map* map,
             AdjustmentSummary* summary, std::string* error);
 

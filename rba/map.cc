@@ -24,12 +24,14 @@ KeyframeId Map::AddKeyframe(KeyframeId parent, const Vector6d& twist_parent_keyf
     keyframes_[parent].children.push_back(id);
   }
   keyframes_.push_back(std::move(kf));
+  keyframe_measurements_.emplace_back();
   return id;
 }
 
 LandmarkId Map::AddLandmark(KeyframeId reference, const Eigen::Vector3d& position) {
   CHECK_LT(reference, keyframes_.size());
   landmarks_.push_back({reference, position});
+  landmark_measurements_.emplace_back();
   return static_cast<LandmarkId>(landmarks_.size() - 1);
 }
 
@@ -38,8 +40,12 @@ size_t Map::AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen
   CHECK_LT(landmark, landmarks_.size());
   CHECK_LT(keyframe, keyframes_.size());
   CHECK_GT(sigma, 0.0);
-  measurements_.push_back({landmark, keyframe, pixel, sigma, false});
-  return measurements_.size() - 1;
+  const size_t index = measurements_.size();
+  // A culled landmark's measurements are outliers, those added after the culling too.
+  measurements_.push_back({landmark, keyframe, pixel, sigma, landmarks_[landmark].removed});
+  keyframe_measurements_[keyframe].push_back(index);
+  landmark_measurements_[landmark].push_back(index);
+  return index;
 }
 
 void Map::RemoveLandmarks(const std::vector<LandmarkId>& ids) {
@@ -47,9 +53,7 @@ void Map::RemoveLandmarks(const std::vector<LandmarkId>& ids) {
   for (LandmarkId id : ids) {
     CHECK_LT(id, landmarks_.size());
     landmarks_[id].removed = true;
-  }
-  for (Measurement& m : measurements_) {
-    if (landmarks_[m.landmark].removed) m.outlier = true;
+    for (size_t m : landmark_measurements_[id]) measurements_[m].outlier = true;
   }
 }
 

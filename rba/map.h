@@ -49,11 +49,10 @@ class Map {
   KeyframeId AddKeyframe(KeyframeId parent, const Vector6d& twist_parent_keyframe,
                          CameraId camera = 0);
   LandmarkId AddLandmark(KeyframeId reference, const Eigen::Vector3d& position);
-  // Returns the measurement's index.
+  // Returns the measurement's index. A measurement of a culled landmark is an outlier.
   size_t AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
                         double sigma = 1.0);
-  // Culls landmarks: flags them removed and all their measurements as outliers (one pass over
-  // the measurements). Ids stay valid.
+  // Culls landmarks: flags them removed and all their measurements as outliers. Ids stay valid.
   void RemoveLandmarks(const std::vector<LandmarkId>& ids);
 
   KeyframeId root() const { return keyframes_.empty() ? kInvalidKeyframe : KeyframeId(0); }
@@ -69,8 +68,18 @@ class Map {
   const Keyframe& keyframe(KeyframeId id) const { return keyframes_[id]; }
   const Landmark& landmark(LandmarkId id) const { return landmarks_[id]; }
   const Camera& camera(CameraId id) const { return cameras_[id]; }
+  // Indices into measurements() of a keyframe's and of a landmark's measurements, in the order
+  // they were added (outliers included), so that a selection, a culling or a search near one
+  // keyframe costs what that keyframe holds, not what the map holds.
+  const std::vector<size_t>& keyframe_measurements(KeyframeId id) const {
+    return keyframe_measurements_[id];
+  }
+  const std::vector<size_t>& landmark_measurements(LandmarkId id) const {
+    return landmark_measurements_[id];
+  }
 
-  // Values may be edited in place; the structure (parents, references) may not.
+  // Values may be edited in place; the structure (parents, references, a measurement's
+  // landmark and keyframe) may not.
   Camera& mutable_camera(CameraId id) { return cameras_[id]; }
   Vector6d& mutable_twist(KeyframeId id) { return keyframes_[id].twist_parent_keyframe; }
   Eigen::Vector3d& mutable_position(LandmarkId id) { return landmarks_[id].position; }
@@ -98,6 +107,8 @@ class Map {
   std::vector<Keyframe> keyframes_;
   std::vector<Landmark> landmarks_;
   std::vector<Measurement> measurements_;
+  std::vector<std::vector<size_t>> keyframe_measurements_;
+  std::vector<std::vector<size_t>> landmark_measurements_;
 };
 
 // The same scene in another tree: each keyframe re-posed relative to new_parents[k] and each

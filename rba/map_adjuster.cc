@@ -6,17 +6,6 @@
 
 namespace rba {
 
-void CopyValues(const Map& from, Map* to) {
-  CHECK_LE(from.num_keyframes(), to->num_keyframes());
-  CHECK_LE(from.num_landmarks(), to->num_landmarks());
-  for (KeyframeId k = 0; k < from.num_keyframes(); ++k) {
-    to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
-  }
-  for (LandmarkId i = 0; i < from.num_landmarks(); ++i) {
-    to->mutable_position(i) = from.landmark(i).position;
-  }
-}
-
 FullMapAdjuster::FullMapAdjuster(Map* map, std::mutex* map_mutex,
                                  const BundleAdjusterOptions& options)
     : map_(map), mutex_(map_mutex), options_(options) {
@@ -36,17 +25,18 @@ void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
     keyframes = static_cast<int>(map_->num_keyframes());
     ok = Adjust(options_, ProblemSelection(), map_, &summary, &error);
   } else {
-    // The caller only appends to the map while the copy is adjusted, so every id stays valid.
-    Map copy;
+    // The caller only appends to the map while the problem is solved, so every id prepared
+    // stays valid.
+    PreparedAdjustment adjustment;
     {
       std::lock_guard<std::mutex> lock(*mutex_);
-      copy = *map_;
+      keyframes = static_cast<int>(map_->num_keyframes());
+      ok = adjustment.Prepare(options_, ProblemSelection(), *map_, &error);
     }
-    keyframes = static_cast<int>(copy.num_keyframes());
-    ok = Adjust(options_, ProblemSelection(), &copy, &summary, &error);
+    ok = ok && adjustment.Solve(&summary, &error);
     if (ok) {
       std::lock_guard<std::mutex> lock(*mutex_);
-      CopyValues(copy, map_);
+      adjustment.WriteBack(map_);
     }
   }
   if (!ok) LOG(WARNING) << "full adjustment failed: " << error;

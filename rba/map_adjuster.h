@@ -9,9 +9,9 @@
 // sequential: OnKeyframeAdded adjusts before it returns, and the caller may hold whatever it
 // likes. With one, the caller holds the mutex whenever it touches the map and never while it
 // calls the adjuster; the adjuster takes the mutex for its own reads and writes (it solves on
-// copies without it) and may keep adjusting in threads of its own after OnKeyframeAdded returns.
-// Adjusters only change values (twists, landmark positions); the map's structure is the
-// caller's.
+// copies without it: rba::PreparedAdjustment copies what the problem holds, not the map) and may
+// keep adjusting in threads of its own after OnKeyframeAdded returns. Adjusters only change values
+// (twists, landmark positions); the map's structure is the caller's.
 #ifndef RBA_MAP_ADJUSTER_H_
 #define RBA_MAP_ADJUSTER_H_
 
@@ -82,7 +82,8 @@ std::unique_ptr<T> CreateAdjuster(Map* map, std::mutex* map_mutex, const Options
 
 // The reference strategy: every keyframe triggers a complete adjustment of every inlier
 // measurement (the root fixed and, with options.fix_scale, the scale held), in whichever frame
-// the map is kept. With a mutex, the adjustment runs on a copy, in the caller's thread.
+// the map is kept. With a mutex, the problem is prepared
+// and written back under it and solved without it, in the caller's thread.
 class FullMapAdjuster : public MapAdjuster {
  public:
   FullMapAdjuster(Map* map, std::mutex* map_mutex, const BundleAdjusterOptions& options);
@@ -96,10 +97,6 @@ class FullMapAdjuster : public MapAdjuster {
   BundleAdjusterOptions options_;
   MapAdjusterStats stats_;
 };
-
-// Copies every keyframe twist and landmark position of `from` into `to` (same structure: `from`
-// is a copy of `to` that was adjusted, and `to` may only have grown since).
-void CopyValues(const Map& from, Map* to);
 
 }  // namespace rba
 

@@ -34,25 +34,6 @@ ScismOptions CheckedScheduleOptions(const ScismMapperOptions& options) {
   return options.schedule;
 }
 
-// Copies from `from` into `to` what the request optimised: with complete_bulk a bulk request
-// adjusted every keyframe (but the root) and landmark of `from`, the map when it started.
-void WriteBack(const AdjustmentRequest& request, bool complete_bulk, const Map& from, Map* to) {
-  if (request.kind == AdjustmentRequest::kBulk && complete_bulk) {
-    for (KeyframeId k = 0; k < from.num_keyframes(); ++k) {
-      if (k != from.root()) to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
-    }
-    for (LandmarkId i = 0; i < from.num_landmarks(); ++i) {
-      to->mutable_position(i) = from.landmark(i).position;
-    }
-    return;
-  }
-  for (KeyframeId k : request.keyframes) {
-    if (request.kind == AdjustmentRequest::kLocal && k == request.partition_keyframe) continue;
-    to->mutable_twist(k) = from.keyframe(k).twist_parent_keyframe;
-  }
-  for (LandmarkId i : request.landmarks) to->mutable_position(i) = from.landmark(i).position;
-}
-
 }  // namespace
 
 ScismMapper::ScismMapper(Map* map, std::mutex* map_mutex, const ScismMapperOptions& options)
@@ -222,17 +203,26 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     state = JobState::kRunning;
     const AdjustmentRequest request = job;
     const int complete_bulks_at_start = complete_bulks_written_;
-    Map copy = *map_;
+    // Only the request's part of the map is copied (under the lock), solved without the lock
+    // and written back under it; the frontend only appends to the map meanwhile.
+    const auto start = std::chrono::steady_clock::now();
+    const int keyframes = static_cast<int>(map_->num_keyframes());
+    PreparedAdjustment adjustment;
+    AdjustmentSummary summary;
+    std::string error;
+    bool ok = adjustment.Prepare(options_.ba, request.selection, *map_, &error);
     lock.unlock();
-    int optimised = 0;
-    const double ms = TimedAdjust(request.selection, &copy, &optimised);
+    ok = ok && adjustment.Solve(&summary, &error);
+    if (!ok) LOG(WARNING) << "SCISM adjustment failed: " << error;
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const int optimised = summary.num_keyframes;
     lock.lock();
-    const bool complete_bulk = schedule_.options().complete_bulk;
     if (!local) {
-      WriteBack(request, complete_bulk, copy, map_);
-      if (complete_bulk) ++complete_bulks_written_;
+      if (ok) adjustment.WriteBack(map_);
+      if (schedule_.options().complete_bulk) ++complete_bulks_written_;
     } else if (complete_bulks_written_ == complete_bulks_at_start) {
-      WriteBack(request, complete_bulk, copy, map_);
+      if (ok) adjustment.WriteBack(map_);
     } else {
       // A complete bulk replaced the local map's values since this adjustment started from
       // them: its result is stale and dropped (the next local adjustment starts from the
@@ -242,7 +232,7 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     if (local) {
       ++stats_.local_adjustments;
       stats_.local_ms.push_back(ms);
-      stats_.local_map_keyframes.push_back(static_cast<int>(copy.num_keyframes()));
+      stats_.local_map_keyframes.push_back(keyframes);
       stats_.local_problem_keyframes.push_back(optimised);
       state = JobState::kFinished;
       if (keyframes_since_local_built_ > 0) ReportLocalFinished();

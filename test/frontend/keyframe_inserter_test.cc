@@ -1,15 +1,16 @@
 #include "frontend/keyframe_inserter.h"
 
+#include <glog/logging.h>
 #include <gtest/gtest.h>
+
+#include <vector>
 
 namespace rba {
 namespace {
 
 // Two keyframes 0.5 m apart seeing three landmarks exactly; one landmark's second measurement
-// is moved 20 pixels away (an injected outlier): that measurement is flagged, and the landmark,
-// left with one inlier, is culled; the others stay.
-TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
-  const Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0);
+// is moved 20 pixels away (an injected outlier).
+Map TwoViewsWithAnOutlier(const Camera& camera) {
   Map map;
   map.AddCamera(camera);
   map.AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
@@ -21,12 +22,19 @@ TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
     const LandmarkId id = map.AddLandmark(0, points[i]);
     for (KeyframeId k = 0; k < 2; ++k) {
       Eigen::Vector2d uv;
-      ASSERT_TRUE(camera.Project(map.T_a_b(k, 0) * points[i], &uv));
+      CHECK(camera.Project(map.T_a_b(k, 0) * points[i], &uv));
       if (i == 1 && k == 1) uv.x() += 20.0;
       map.AddMeasurement(id, k, uv, 1.0);
     }
   }
-  FlagOutliersAndCull(camera, &map);
+  return map;
+}
+
+// The outlier is flagged, and its landmark, left with one inlier, is culled; the others stay.
+TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
+  const Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0);
+  Map map = TwoViewsWithAnOutlier(camera);
+  FlagOutliersAndCull(camera, /*landmarks=*/nullptr, &map);
   EXPECT_FALSE(map.landmark(0).removed);
   EXPECT_TRUE(map.landmark(1).removed);
   EXPECT_FALSE(map.landmark(2).removed);
@@ -35,6 +43,22 @@ TEST(KeyframeInserterTest, CullingRemovesALandmarkWithAnInjectedOutlier) {
       EXPECT_FALSE(m.outlier) << m.landmark;
     }
   }
+}
+
+// With a list, only the listed landmarks are checked: the outlier's landmark survives a check
+// of the others and is culled by its own.
+TEST(KeyframeInserterTest, CullingChecksOnlyTheListedLandmarks) {
+  const Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0);
+  Map map = TwoViewsWithAnOutlier(camera);
+  const std::vector<LandmarkId> others = {0, 2};
+  FlagOutliersAndCull(camera, &others, &map);
+  for (const Measurement& m : map.measurements()) EXPECT_FALSE(m.outlier) << m.landmark;
+  EXPECT_FALSE(map.landmark(1).removed);
+  const std::vector<LandmarkId> suspect = {1};
+  FlagOutliersAndCull(camera, &suspect, &map);
+  EXPECT_TRUE(map.landmark(1).removed);
+  EXPECT_FALSE(map.landmark(0).removed);
+  EXPECT_FALSE(map.landmark(2).removed);
 }
 
 TEST(KeyframeInserterTest, NearestKeyframeIsTheClosestCentre) {

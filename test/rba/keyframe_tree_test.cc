@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "rba/map.h"
@@ -179,6 +180,42 @@ TEST(MapTest, RemovedLandmarksLoseTheirMeasurementsAndSurviveReexpression) {
   const Map global = ToGlobalFrame(map);
   EXPECT_TRUE(global.landmark(1).removed);
   EXPECT_TRUE(global.measurements()[a].outlier);
+  // A measurement of a culled landmark is an outlier from the start.
+  const size_t c = map.AddMeasurement(1, 3, Eigen::Vector2d(3, 3));
+  EXPECT_TRUE(map.measurements()[c].outlier);
+}
+
+// The per-keyframe and per-landmark indices list every measurement of each, in the order added,
+// and a re-expressed map has the same.
+TEST(MapTest, IndexesMeasurementsByKeyframeAndLandmark) {
+  Map map = SmallTree();
+  const size_t before = map.num_measurements();
+  const size_t a = map.AddMeasurement(1, 4, Eigen::Vector2d(1, 1));
+  const size_t b = map.AddMeasurement(2, 4, Eigen::Vector2d(2, 2));
+  const size_t c = map.AddMeasurement(1, 3, Eigen::Vector2d(3, 3));
+  const Map global = ToGlobalFrame(map);
+  for (const Map* m : {static_cast<const Map*>(&map), &global}) {
+    size_t listed = 0;
+    for (KeyframeId k = 0; k < m->num_keyframes(); ++k) {
+      for (size_t i : m->keyframe_measurements(k)) EXPECT_EQ(m->measurements()[i].keyframe, k);
+      listed += m->keyframe_measurements(k).size();
+    }
+    EXPECT_EQ(listed, m->num_measurements());
+    listed = 0;
+    for (LandmarkId l = 0; l < m->num_landmarks(); ++l) {
+      const std::vector<size_t>& list = m->landmark_measurements(l);
+      for (size_t i : list) EXPECT_EQ(m->measurements()[i].landmark, l);
+      EXPECT_TRUE(std::is_sorted(list.begin(), list.end()));
+      listed += list.size();
+    }
+    EXPECT_EQ(listed, m->num_measurements());
+    const std::vector<size_t>& of_4 = m->keyframe_measurements(4);
+    ASSERT_GE(of_4.size(), 2u);
+    EXPECT_EQ(of_4[of_4.size() - 2], a);
+    EXPECT_EQ(of_4.back(), b);
+    EXPECT_EQ(m->landmark_measurements(1).back(), c);
+  }
+  EXPECT_GE(a, before);
 }
 
 }  // namespace

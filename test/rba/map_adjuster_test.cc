@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "rba/bundle_adjuster.h"
 #include "rba/synthetic_scene.h"
@@ -132,25 +133,82 @@ TEST(FullMapAdjusterTest, WithAMutexTheResultIsTheSequentialOne) {
   EXPECT_EQ(locked_stats.local_ms.size(), sequential_stats.local_ms.size());
 }
 
-// CopyValues carries every twist and position of an adjusted copy back, and leaves what the
-// original gained since the copy alone.
-TEST(CopyValuesTest, CopiesValuesAndLeavesNewerEntriesAlone) {
+// The three phases of an adjustment with the map growing between them, as the mapping
+// threads use them: the result is that of one Adjust call on the map as it was prepared, only
+// what the problem optimised is written back, and what the map gained meanwhile is left alone.
+TEST(PreparedAdjustmentTest, SolvesWhatWasPreparedWhileTheMapGrows) {
   test::GrowingScene scene(SceneOptions(0.5), /*perturb_seed=*/3);
-  for (int i = 0; i < 4; ++i) scene.Reveal();
-  Map copy = scene.map();
-  for (KeyframeId k = 1; k < copy.num_keyframes(); ++k) copy.mutable_twist(k)(0) += 0.5;
-  for (LandmarkId i = 0; i < copy.num_landmarks(); ++i) copy.mutable_position(i).z() += 1.0;
-  scene.Reveal();  // The original grows meanwhile.
-  const Vector6d newest = scene.map().keyframe(4).twist_parent_keyframe;
-  CopyValues(copy, &scene.map());
-  for (KeyframeId k = 0; k < copy.num_keyframes(); ++k) {
+  for (int i = 0; i < 5; ++i) scene.Reveal();
+  // A local window: the measurements of keyframes 3 and 4's landmarks, keyframes 0-2 held.
+  ProblemSelection selection;
+  selection.all_measurements = false;
+  const Map& map = scene.map();
+  std::vector<char> seen(map.num_landmarks(), 0);
+  for (KeyframeId k : {3, 4}) {
+    for (size_t m : map.keyframe_measurements(k)) seen[map.measurements()[m].landmark] = 1;
+  }
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    if (seen[map.measurements()[m].landmark]) selection.measurements.push_back(m);
+  }
+  selection.constant_keyframes = {0, 1, 2};
+  ASSERT_FALSE(selection.measurements.empty());
+
+  Map reference = scene.map();
+  AdjustmentSummary reference_summary;
+  std::string error;
+  ASSERT_TRUE(Adjust(TightOptions(), selection, &reference, &reference_summary, &error)) << error;
+
+  PreparedAdjustment adjustment;
+  ASSERT_TRUE(adjustment.Prepare(TightOptions(), selection, scene.map(), &error)) << error;
+  const KeyframeId newest = scene.Reveal();  // The map grows while the problem is solved...
+  const Vector6d newest_twist = scene.map().keyframe(newest).twist_parent_keyframe;
+  LandmarkId unselected = kInvalidLandmark;  // ...and a value outside the problem changes.
+  for (LandmarkId i = 0; i < seen.size() && unselected == kInvalidLandmark; ++i) {
+    if (!seen[i]) unselected = i;
+  }
+  ASSERT_NE(unselected, kInvalidLandmark);
+  const Eigen::Vector3d moved =
+      scene.map().landmark(unselected).position + Eigen::Vector3d(0, 0, 1);
+  scene.map().mutable_position(unselected) = moved;
+
+  AdjustmentSummary summary;
+  ASSERT_TRUE(adjustment.Solve(&summary, &error)) << error;
+  adjustment.WriteBack(&scene.map());
+
+  EXPECT_EQ(summary.final_cost, reference_summary.final_cost);
+  EXPECT_EQ(summary.iterations, reference_summary.iterations);
+  EXPECT_EQ(summary.rms_reprojection_px, reference_summary.rms_reprojection_px);
+  EXPECT_EQ(summary.num_keyframes, reference_summary.num_keyframes);
+  EXPECT_EQ(summary.num_landmarks, reference_summary.num_landmarks);
+  const std::vector<KeyframeId> optimised = adjustment.optimised_keyframes();
+  EXPECT_EQ(optimised.size(), static_cast<size_t>(summary.num_keyframes));
+  for (KeyframeId k : optimised) EXPECT_GE(k, 3u) << "held keyframe " << k << " written";
+  for (KeyframeId k = 0; k < reference.num_keyframes(); ++k) {
     EXPECT_EQ(scene.map().keyframe(k).twist_parent_keyframe,
-              copy.keyframe(k).twist_parent_keyframe);
+              reference.keyframe(k).twist_parent_keyframe)
+        << "keyframe " << k;
   }
-  for (LandmarkId i = 0; i < copy.num_landmarks(); ++i) {
-    EXPECT_EQ(scene.map().landmark(i).position, copy.landmark(i).position);
+  for (LandmarkId i = 0; i < reference.num_landmarks(); ++i) {
+    if (i == unselected) continue;
+    EXPECT_EQ(scene.map().landmark(i).position, reference.landmark(i).position) << "landmark " << i;
   }
-  EXPECT_EQ(scene.map().keyframe(4).twist_parent_keyframe, newest);
+  EXPECT_EQ(scene.map().landmark(unselected).position, moved);
+  EXPECT_EQ(scene.map().keyframe(newest).twist_parent_keyframe, newest_twist);
+  EXPECT_GT(summary.num_landmarks, 0);
+  EXPECT_LT(static_cast<size_t>(summary.num_landmarks), reference.num_landmarks());
+}
+
+// A failed preparation names what is at fault and leaves nothing to solve.
+TEST(PreparedAdjustmentTest, RefusesAnInvalidSelection) {
+  test::GrowingScene scene(SceneOptions(0.5), /*perturb_seed=*/3);
+  for (int i = 0; i < 3; ++i) scene.Reveal();
+  ProblemSelection selection;
+  selection.all_measurements = false;
+  selection.measurements = {scene.map().num_measurements()};
+  PreparedAdjustment adjustment;
+  std::string error;
+  EXPECT_FALSE(adjustment.Prepare(TightOptions(), selection, scene.map(), &error));
+  EXPECT_NE(error.find("measurement index"), std::string::npos) << error;
 }
 
 }  // namespace
