@@ -239,30 +239,40 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
   // Search the new keyframe for every other landmark that should be visible in it, then
   // triangulate new ones.
   const KeyframeId id = job.keyframe;
+  KeyframeInsertion timing;
+  timing.keyframe = id;
+  timing.map_keyframes = map_.num_keyframes();
+  auto start = std::chrono::steady_clock::now();
+  auto lap = [&start] {
+    const double ms = MillisecondsSince(start);
+    start = std::chrono::steady_clock::now();
+    return ms;
+  };
   inserter_.SearchKeyframe(&frontend_map_, id);
+  timing.search_ms = lap();
   inserter_.TriangulateNewLandmarks(&frontend_map_, id, job.median_depth);
+  timing.triangulate_ms = lap();
 
   // The adjustment, timed as the adjuster call. Sequential: adjust, then flag and cull with
   // the adjusted values. Threaded: flag and cull with the values of the adjustments so far,
   // then hand the keyframe over without the lock (the adjuster takes it itself; a threaded one
   // returns at once and adjusts in threads of its own).
   if (lock == nullptr) {
-    const auto start = std::chrono::steady_clock::now();
     adjuster_->OnKeyframeAdded(id);
-    const double ms = MillisecondsSince(start);
+    timing.adjuster_ms = lap();
     inserter_.FlagOutliersAndCullNear(camera_, &frontend_map_, id);
-    ba_ms_.push_back(ms);
-    if (result != nullptr) result->ba_ms += ms;
+    timing.cull_ms = lap();
   } else {
     inserter_.FlagOutliersAndCullNear(camera_, &frontend_map_, id);
+    timing.cull_ms = lap();
     lock->unlock();
-    const auto start = std::chrono::steady_clock::now();
     adjuster_->OnKeyframeAdded(id);
-    const double ms = MillisecondsSince(start);
+    timing.adjuster_ms = lap();
     lock->lock();
-    ba_ms_.push_back(ms);
-    if (result != nullptr) result->ba_ms += ms;
   }
+  ba_ms_.push_back(timing.adjuster_ms);
+  insertions_.push_back(timing);
+  if (result != nullptr) result->ba_ms += timing.adjuster_ms;
 }
 
 void SlamSystem::MappingLoop() {

@@ -135,6 +135,19 @@ class SlamSystem {
   // Wall time of each adjuster call (OnKeyframeAdded; with threaded_mapping, in the mapping
   // thread) and of each FinalAdjustment, milliseconds.
   const std::vector<double>& ba_milliseconds() const { return ba_ms_; }
+  // Each keyframe's insertion by the mapping (in order; read after WaitForMapping): the
+  // keyframe search, the triangulation, the adjuster call (with a threaded adjuster only the
+  // hand-over) and the outlier check, milliseconds.
+  struct KeyframeInsertion {
+    KeyframeId keyframe = kInvalidKeyframe;
+    size_t map_keyframes = 0;  // Keyframes in the map, the new one included.
+    double search_ms = 0.0;
+    double triangulate_ms = 0.0;
+    double adjuster_ms = 0.0;
+    double cull_ms = 0.0;
+    double total_ms() const { return search_ms + triangulate_ms + adjuster_ms + cull_ms; }
+  };
+  const std::vector<KeyframeInsertion>& insertions() const { return insertions_; }
   // The adjuster's own account (strategy, foreground and background adjustment times, ...).
   MapAdjusterStats mapping_stats() const;
   std::string init_message() const { return init_message_; }
@@ -176,6 +189,7 @@ class SlamSystem {
   bool width_set_ = false;
   size_t loaded_keyframes_ = 0;
   std::vector<double> ba_ms_;
+  std::vector<KeyframeInsertion> insertions_;
   std::unique_ptr<Relocaliser> place_relocaliser_;  // PlaceFrame's, made at its first call.
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state

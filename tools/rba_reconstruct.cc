@@ -7,12 +7,12 @@
 // largest map, TUM format, camera in world; frames no segment placed are placed in it after the
 // run, frontend/frame_placer.h), trajectory_segment_N.txt (each other segment's),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
-// checkpoints.csv (with --checkpoint_every), report.html (tools/html_report.h) and report.json
-// (fields in REPORT.md), as one set (tools/output_set.h):
-// report.json last, with "complete": true, and the files of an earlier run that this one does
-// not write removed. The first SIGINT or SIGTERM stops reading frames; the outputs for the
-// frames processed are written ("interrupted": true) and the exit status is 130 or 143. A second
-// one exits at once, the earlier outputs left as they were (tools/interrupt.h).
+// insertions.csv, checkpoints.csv (with --checkpoint_every), report.html (tools/html_report.h) and
+// report.json (fields in REPORT.md), as one set (tools/output_set.h): report.json last, with
+// "complete": true, and the files of an earlier run that this one does not write removed. The first
+// SIGINT or SIGTERM stops reading frames; the outputs for the frames processed are written
+// ("interrupted": true) and the exit status is 130 or 143. A second one exits at once, the earlier
+// outputs left as they were (tools/interrupt.h).
 // --load_map starts from a saved map.rbamap (frontend/saved_map.h) instead of initialising.
 // --mapping chooses the strategy that adjusts the map behind the frontend (rba/map_adjuster.h).
 // Progress and the closing summary go to stderr (tools/run_progress.h); stdout gets the line
@@ -186,8 +186,9 @@ const char* SignalName(int signal) { return signal == SIGINT ? "SIGINT" : "SIGTE
 // Every name this tool writes into --out (and removes when a run does not write it).
 std::vector<std::string> OutputNames() {
   std::vector<std::string> names = RunOutputNames();
-  names.insert(names.end(), {"adjustments.csv", "checkpoints.csv", "relocalisations.csv",
-                             "report.html", "report.json", kSegmentTrajectoryPattern});
+  names.insert(names.end(),
+               {"adjustments.csv", "insertions.csv", "checkpoints.csv", "relocalisations.csv",
+                "report.html", "report.json", kSegmentTrajectoryPattern});
   return names;
 }
 
@@ -542,6 +543,12 @@ int Run() {
   report.Set("decode_ms_median", Percentile(decode_ms, 0.5));
   report.Set("ba_ms_median", Percentile(slam.ba_milliseconds(), 0.5));
   report.Set("ba_ms_max", Percentile(slam.ba_milliseconds(), 1.0));
+  std::vector<double> insertion_ms;
+  for (const SlamSystem::KeyframeInsertion& k : slam.insertions()) {
+    insertion_ms.push_back(k.total_ms());
+  }
+  report.Set("insertion_ms_median", Percentile(insertion_ms, 0.5));
+  report.Set("insertion_ms_p95", Percentile(insertion_ms, 0.95));
   // The strategy's foreground adjustments (ptam: every one; full: the complete ones; scism: the
   // local map's; submap: the active submap's) and its background ones (scism: the bulk map's;
   // submap: the joins), and SCISM's hand-over counts.
@@ -682,6 +689,18 @@ int Run() {
     adjustments += row;
   }
   if (!output_set.Add("adjustments.csv", adjustments, &error)) return Fail(error);
+  // Every keyframe's insertion by the mapping, in parts (with threaded mapping, "adjuster" is
+  // only the hand-over: the adjustment itself is in adjustments.csv).
+  std::string insertions =
+      "keyframe,map_keyframes,search_ms,triangulate_ms,adjuster_ms,cull_ms,total_ms\n";
+  for (const SlamSystem::KeyframeInsertion& k : slam.insertions()) {
+    char row[160];
+    std::snprintf(row, sizeof(row), "%u,%zu,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  static_cast<unsigned>(k.keyframe), k.map_keyframes, k.search_ms, k.triangulate_ms,
+                  k.adjuster_ms, k.cull_ms, k.total_ms());
+    insertions += row;
+  }
+  if (!output_set.Add("insertions.csv", insertions, &error)) return Fail(error);
   if (FLAGS_forget_pose_frames > 0 &&
       !output_set.Add("relocalisations.csv", relocalisations, &error)) {
     return Fail(error);

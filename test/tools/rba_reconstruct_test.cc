@@ -154,9 +154,10 @@ class RbaReconstructTest : public test::TempDirTest {
     // The trajectory has every frame of the largest map (and its header line).
     EXPECT_EQ(CountLines(ReadFile(TempPath("out/trajectory.txt"))),
               std::stoi("0" + ReportValue(report, "largest_map_frames")) + 1);
-    EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "colmap", "keyframes.txt",
-                                                       "map.ply", "map.rbamap", "report.html",
-                                                       "report.json", "trajectory.txt"}));
+    EXPECT_EQ(OutputFiles(),
+              (std::vector<std::string>{"adjustments.csv", "colmap", "insertions.csv",
+                                        "keyframes.txt", "map.ply", "map.rbamap", "report.html",
+                                        "report.json", "trajectory.txt"}));
   }
 };
 
@@ -558,8 +559,9 @@ TEST_F(RbaReconstructTest, RerunRemovesTheEarlierRunsOtherOutputs) {
       RunReconstruct("--dataset=tum --path=" + test::DataPath("vamr/desk_checkerboard_736") +
                      " --last_frame=2 --progress=false --out=" + TempPath("out"));
   ASSERT_EQ(result.exit_status, 0) << result.output;
-  EXPECT_EQ(OutputFiles(), (std::vector<std::string>{"adjustments.csv", "notes.txt", "report.html",
-                                                     "report.json", "trajectory.txt"}));
+  EXPECT_EQ(OutputFiles(),
+            (std::vector<std::string>{"adjustments.csv", "insertions.csv", "notes.txt",
+                                      "report.html", "report.json", "trajectory.txt"}));
   const std::string report = ReadFile(TempPath("out/report.json"));
   EXPECT_EQ(ReportValue(report, "initialised"), "false") << report;
   EXPECT_EQ(ReportValue(report, "interrupted"), "false") << report;
@@ -688,7 +690,7 @@ TEST_F(RbaReconstructTest, FullRunReportsTheMapping) {
   EXPECT_EQ(result.output, "rba_reconstruct: wrote to " + TempPath("out") +
                                ": trajectory.txt keyframes.txt map.ply colmap/cameras.txt "
                                "colmap/images.txt colmap/points3D.txt map.rbamap adjustments.csv "
-                               "report.html report.json\n");
+                               "insertions.csv report.html report.json\n");
 }
 
 // With --progress on a log (not a terminal): the dataset, progress lines, the summary table and
