@@ -99,6 +99,8 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
     stats_.local_ms.push_back(elapsed_ms());
     stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
     stats_.local_problem_keyframes.push_back(summary.num_keyframes);
+    stats_.local_problem_residuals.push_back(summary.num_residuals);
+    stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
     return;
   }
   // Hand-over with the caller: the problem is chosen and its part of the map copied under the
@@ -124,6 +126,8 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
   stats_.local_ms.push_back(elapsed_ms());
   stats_.local_map_keyframes.push_back(keyframes);
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
+  stats_.local_problem_residuals.push_back(summary.num_residuals);
+  stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
 }
 
 }  // namespace rba

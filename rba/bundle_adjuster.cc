@@ -2,6 +2,7 @@
 
 #include <ceres/ceres.h>
 #include <glog/logging.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -19,6 +20,12 @@ namespace {
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double ThreadCpuSeconds() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 template <typename Model>
@@ -329,6 +336,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   CHECK(!solved_) << "PreparedAdjustment::Solve runs once per Prepare";
   solved_ = true;
   const auto setup_start = std::chrono::steady_clock::now();
+  const double cpu_start = ThreadCpuSeconds();
   *summary = AdjustmentSummary();
   const size_t num_keyframes = keyframe_ids_.size();
 
@@ -441,6 +449,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   const auto solve_start = std::chrono::steady_clock::now();
   ceres::Solve(solver_options, &problem, &summary->ceres);
   summary->solve_seconds = SecondsSince(solve_start);
+  summary->solve_cpu_seconds = ThreadCpuSeconds() - cpu_start;
   const ceres::Solver::Summary& s = summary->ceres;
   summary->initial_cost = s.initial_cost;
   summary->final_cost = s.final_cost;

@@ -87,9 +87,12 @@ struct ProblemSelection {
 struct AdjustmentSummary {
   double initial_cost = 0.0;  // Ceres cost: 1/2 sum of robustified squared residuals.
   double final_cost = 0.0;
-  int iterations = 0;                // Successful and unsuccessful steps.
-  double solve_seconds = 0.0;        // Wall time of ceres::Solve, problem construction excluded.
-  double setup_seconds = 0.0;        // Building the problem.
+  int iterations = 0;          // Successful and unsuccessful steps.
+  double solve_seconds = 0.0;  // Wall time of ceres::Solve, problem construction excluded.
+  double setup_seconds = 0.0;  // Building the problem.
+  // CPU time of the calling thread in Solve (building the Ceres problem and solving it): with
+  // one solver thread, the adjustment's work whatever else the machine runs.
+  double solve_cpu_seconds = 0.0;
   double rms_reprojection_px = 0.0;  // Final, over the selected measurements, in pixels.
   int num_residuals = 0;
   int num_keyframes = 0;  // Keyframes whose twists were optimised.

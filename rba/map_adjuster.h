@@ -37,6 +37,10 @@ struct MapAdjusterStats {
   std::vector<int> local_map_keyframes;
   // Keyframes each of them optimised (AdjustmentSummary::num_keyframes); may be empty.
   std::vector<int> local_problem_keyframes;
+  // Residuals of each of them, and the solving thread's CPU time of each (AdjustmentSummary::
+  // solve_cpu_seconds, ms): the work, apart from waiting for a core. Either may be empty.
+  std::vector<int> local_problem_residuals;
+  std::vector<double> local_cpu_ms;
   // Wall time of each background adjustment (SCISM's bulk map; submap joins), milliseconds.
   std::vector<double> bulk_ms;
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.

@@ -67,16 +67,21 @@ ScismMapper::~ScismMapper() {
   bulk_thread_.join();
 }
 
-double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map, int* num_keyframes) {
+double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map,
+                                AdjustmentSummary* summary) {
   const auto start = std::chrono::steady_clock::now();
-  AdjustmentSummary summary;
   std::string error;
-  if (!Adjust(options_.ba, selection, map, &summary, &error)) {
+  if (!Adjust(options_.ba, selection, map, summary, &error)) {
     LOG(WARNING) << "SCISM adjustment failed: " << error;
   }
-  *num_keyframes = summary.num_keyframes;
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
+}
+
+void ScismMapper::RecordLocalProblem(const AdjustmentSummary& summary) {
+  stats_.local_problem_keyframes.push_back(summary.num_keyframes);
+  stats_.local_problem_residuals.push_back(summary.num_residuals);
+  stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
 }
 
 std::vector<AdjustmentRequest> ScismMapper::LocalFinished() {
@@ -127,13 +132,13 @@ void ScismMapper::Flush() {
 // ---- Sequential mode.
 
 void ScismMapper::RunOnMap(const AdjustmentRequest& request) {
-  int optimised = 0;
-  const double ms = TimedAdjust(request.selection, map_, &optimised);
+  AdjustmentSummary summary;
+  const double ms = TimedAdjust(request.selection, map_, &summary);
   if (request.kind == AdjustmentRequest::kLocal) {
     ++stats_.local_adjustments;
     stats_.local_ms.push_back(ms);
     stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
-    stats_.local_problem_keyframes.push_back(optimised);
+    RecordLocalProblem(summary);
   } else {
     ++stats_.bulk_adjustments;
     stats_.bulk_ms.push_back(ms);
@@ -216,7 +221,6 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     if (!ok) LOG(WARNING) << "SCISM adjustment failed: " << error;
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    const int optimised = summary.num_keyframes;
     lock.lock();
     if (!local) {
       if (ok) adjustment.WriteBack(map_);
@@ -233,7 +237,7 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
       ++stats_.local_adjustments;
       stats_.local_ms.push_back(ms);
       stats_.local_map_keyframes.push_back(keyframes);
-      stats_.local_problem_keyframes.push_back(optimised);
+      RecordLocalProblem(summary);
       state = JobState::kFinished;
       if (keyframes_since_local_built_ > 0) ReportLocalFinished();
     } else {

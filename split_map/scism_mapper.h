@@ -66,6 +66,8 @@ struct ScismStats {
   std::vector<double> local_ms;              // Wall time of each Adjust, milliseconds.
   std::vector<int> local_map_keyframes;      // Keyframes in the map when each local one started.
   std::vector<int> local_problem_keyframes;  // Keyframes each local one optimised.
+  std::vector<int> local_problem_residuals;  // Its residuals.
+  std::vector<double> local_cpu_ms;          // Its solving thread's CPU time.
   std::vector<double> bulk_ms;
   size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
 };
@@ -116,7 +118,8 @@ class ScismMapper {
   // Both modes: the schedule's OnLocalFinished with the bookkeeping of the stats.
   std::vector<AdjustmentRequest> LocalFinished();
   // Adjust with error logging; returns the wall time in milliseconds.
-  double TimedAdjust(const ProblemSelection& selection, Map* map, int* num_keyframes);
+  double TimedAdjust(const ProblemSelection& selection, Map* map, AdjustmentSummary* summary);
+  void RecordLocalProblem(const AdjustmentSummary& summary);
 
   Map* map_;
   std::mutex* mutex_;
