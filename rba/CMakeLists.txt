@@ -6,6 +6,7 @@ add_library(rba
   camera.cc
   colmap_io.cc
   keyframe_tree.cc
+  linear_solver_choice.cc
   scale_anchor_manifold.cc
   map.cc
   map_adjuster.cc

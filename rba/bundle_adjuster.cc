@@ -10,6 +10,7 @@
 
 #include "rba/chain_reprojection_error.h"
 #include "rba/keyframe_tree.h"
+#include "rba/linear_solver_choice.h"
 #include "rba/pose_cache.h"
 #include "rba/scale_anchor_manifold.h"
 
@@ -64,11 +65,6 @@ std::unique_ptr<ceres::LossFunction> MakeLoss(LossType type, double scale) {
       return std::make_unique<ceres::CauchyLoss>(scale);
   }
   return nullptr;
-}
-
-bool IsSchur(ceres::LinearSolverType type) {
-  return type == ceres::SPARSE_SCHUR || type == ceres::DENSE_SCHUR ||
-         type == ceres::ITERATIVE_SCHUR;
 }
 
 }  // namespace
@@ -345,17 +341,16 @@ bool Adjust(const BundleAdjusterOptions& options, const ProblemSelection& select
   }
 
   ceres::Solver::Options solver_options = options.solver;
-  if (IsSchur(solver_options.linear_solver_type) && !solver_options.linear_solver_ordering) {
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (LandmarkId i = 0; i < points.size(); ++i) {
-      if (problem.HasParameterBlock(points[i].data()))
-        ordering->AddElementToGroup(points[i].data(), 0);
-    }
-    for (KeyframeId k = 0; k < num_keyframes; ++k) {
-      if (problem.HasParameterBlock(block_of(k))) ordering->AddElementToGroup(block_of(k), 1);
-    }
-    solver_options.linear_solver_ordering = ordering;
+  std::vector<double*> landmark_blocks;
+  std::vector<double*> keyframe_blocks;
+  for (LandmarkId i = 0; i < points.size(); ++i) {
+    if (problem.HasParameterBlock(points[i].data())) landmark_blocks.push_back(points[i].data());
   }
+  for (KeyframeId k = 0; k < num_keyframes; ++k) {
+    if (problem.HasParameterBlock(block_of(k))) keyframe_blocks.push_back(block_of(k));
+  }
+  FinalizeSolverOptions(problem, landmark_blocks, keyframe_blocks, options.automatic_linear_solver,
+                        &solver_options);
   summary->setup_seconds = SecondsSince(setup_start);
 
   const auto solve_start = std::chrono::steady_clock::now();

@@ -36,8 +36,12 @@ struct BundleAdjusterOptions {
   BundleAdjusterOptions();
 
   // Passed to Ceres as is, except that a Schur ordering (landmarks eliminated first) is set
-  // when the linear solver is a Schur type and no ordering was given.
+  // when the linear solver is a Schur type and no ordering was given, and that with
+  // automatic_linear_solver its linear solver and preconditioner types are replaced.
   ceres::Solver::Options solver;
+  // Choose the linear solver from the problem's reduced camera system (dense, sparse or
+  // iterative Schur, rba/linear_solver_choice.h); false keeps solver.linear_solver_type.
+  bool automatic_linear_solver = true;
   LossType loss = LossType::kHuber;
   double loss_scale = 1.0;  // In units of sigma (the residual is already divided by it).
   JacobianType jacobian = JacobianType::kAnalytic;

@@ -514,7 +514,7 @@ int Run() {
     report.Set("global_position_rmse_m", last.global_position_rmse);
     report.Set("relative_position_rmse_m", last.relative_position_rmse);
   }
-  report.Set("linear_solver", ceres::LinearSolverTypeToString(options.solver.linear_solver_type));
+  report.Set("linear_solver", LinearSolverName(options));
   report.Set("num_threads", options.solver.num_threads);
   report.Set("loss", LossTypeName(options.loss));
   report.Set("loss_scale", options.loss_scale);

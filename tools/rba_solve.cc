@@ -96,7 +96,10 @@ int Run() {
   report.Set("num_cameras", map.num_keyframes());
   report.Set("num_points", map.num_landmarks());
   report.Set("num_observations", map.num_measurements());
-  report.Set("linear_solver", ceres::LinearSolverTypeToString(options.solver.linear_solver_type));
+  // The solver Ceres used (the automatic choice's, or the one given), and how it was chosen.
+  report.Set("linear_solver",
+             ceres::LinearSolverTypeToString(summary.ceres.linear_solver_type_used));
+  report.Set("linear_solver_flag", LinearSolverName(options));
   report.Set("num_threads", options.solver.num_threads);
   report.Set("loss", LossTypeName(options.loss));
   report.Set("loss_scale", options.loss_scale);

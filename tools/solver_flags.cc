@@ -1,6 +1,9 @@
 #include "tools/solver_flags.h"
 
-DEFINE_string(linear_solver, "sparse_schur", "sparse_schur, dense_schur or iterative_schur.");
+DEFINE_string(
+    linear_solver, "auto",
+    "auto (chosen from the reduced camera system's size and sparsity: dense, sparse or "
+    "iterative Schur), sparse_schur, dense_schur or iterative_schur (with SCHUR_JACOBI).");
 DEFINE_int32(num_threads, 1,
              "Threads for Ceres (Jacobian evaluation and linear solver). 1 gives the same bytes "
              "run to run; more threads sum in a varying order, so results differ between runs in "
@@ -25,7 +28,10 @@ namespace rba {
 
 bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) {
   ceres::Solver::Options& solver = options->solver;
-  if (FLAGS_linear_solver == "sparse_schur") {
+  options->automatic_linear_solver = FLAGS_linear_solver == "auto";
+  if (options->automatic_linear_solver) {
+    // Adjust chooses per problem.
+  } else if (FLAGS_linear_solver == "sparse_schur") {
     solver.linear_solver_type = ceres::SPARSE_SCHUR;
   } else if (FLAGS_linear_solver == "dense_schur") {
     solver.linear_solver_type = ceres::DENSE_SCHUR;
@@ -33,7 +39,7 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
     solver.linear_solver_type = ceres::ITERATIVE_SCHUR;
     solver.preconditioner_type = ceres::SCHUR_JACOBI;
   } else {
-    *error = "--linear_solver must be sparse_schur, dense_schur or iterative_schur, got '" +
+    *error = "--linear_solver must be auto, sparse_schur, dense_schur or iterative_schur, got '" +
              FLAGS_linear_solver + "'";
     return false;
   }
@@ -63,6 +69,12 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
   options->fix_scale = FLAGS_fix_scale;
   options->reject_behind_camera = FLAGS_reject_behind_camera;
   return options->Check(error);
+}
+
+std::string LinearSolverName(const BundleAdjusterOptions& options) {
+  return options.automatic_linear_solver
+             ? "auto"
+             : ceres::LinearSolverTypeToString(options.solver.linear_solver_type);
 }
 
 bool TreeOptionsFromFlags(ParentRuleOptions* options, std::string* error) {

@@ -29,6 +29,8 @@ namespace rba {
 
 // Fill the options from the flags; false with a message naming the flag at fault.
 bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error);
+// "auto" for the automatic choice, else Ceres' name of the linear solver the options give.
+std::string LinearSolverName(const BundleAdjusterOptions& options);
 bool TreeOptionsFromFlags(ParentRuleOptions* options, std::string* error);
 
 }  // namespace rba

@@ -260,6 +260,7 @@ TEST(ScismMapperTest, SequentialIsDeterministic) {
   // pointers: with SPARSE_SCHUR the elimination order within a group, and so the last bits,
   // follow the heap addresses of Adjust's copies. A non-Schur solver keeps the problem's order.
   ScismMapperOptions options = TestOptions(false);
+  options.ba.automatic_linear_solver = false;
   options.ba.solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   ScismStats stats_first, stats_second;
   std::vector<size_t> excluded_first, excluded_second;

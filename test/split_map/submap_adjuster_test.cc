@@ -523,6 +523,7 @@ TEST(SubmapAdjusterTest, KeyframesAfterFlushStartANewSubmap) {
 TEST(SubmapAdjusterTest, SequentialIsDeterministic) {
   SubmapOptions options = TestOptions();
   // A non-Schur solver keeps the problem's order (see scism_mapper_test).
+  options.ba.automatic_linear_solver = false;
   options.ba.solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   RevealedScene first(SyntheticTrajectory::kLoop, 11, 36);
   RevealedScene second(SyntheticTrajectory::kLoop, 11, 36);
