@@ -105,7 +105,10 @@ int Run() {
     }
   }
 
-  BundleAdjusterOptions options;  // SPARSE_SCHUR, Huber 1.0, analytic Jacobians.
+  BundleAdjusterOptions options;  // Huber 1.0, analytic Jacobians.
+  // SPARSE_SCHUR at every size, as recorded in BENCHMARKS.md, not the automatic choice.
+  options.automatic_linear_solver = false;
+  options.solver.linear_solver_type = ceres::SPARSE_SCHUR;
   options.solver.max_num_iterations = FLAGS_max_iterations;
   options.solver.num_threads = FLAGS_num_threads;
   std::string error;

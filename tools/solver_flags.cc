@@ -4,6 +4,10 @@ DEFINE_string(
     linear_solver, "auto",
     "auto (chosen from the reduced camera system's size and sparsity: dense, sparse or "
     "iterative Schur), sparse_schur, dense_schur or iterative_schur (with SCHUR_JACOBI).");
+DEFINE_string(sparse_linear_algebra_library, "suite_sparse",
+              "Sparse Cholesky of SPARSE_SCHUR: suite_sparse (CHOLMOD) or eigen_sparse.");
+DEFINE_string(dense_linear_algebra_library, "eigen",
+              "Dense Cholesky of DENSE_SCHUR: eigen or lapack.");
 DEFINE_int32(num_threads, 1,
              "Threads for Ceres (Jacobian evaluation and linear solver). 1 gives the same bytes "
              "run to run; more threads sum in a varying order, so results differ between runs in "
@@ -41,6 +45,24 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
   } else {
     *error = "--linear_solver must be auto, sparse_schur, dense_schur or iterative_schur, got '" +
              FLAGS_linear_solver + "'";
+    return false;
+  }
+  if (FLAGS_sparse_linear_algebra_library == "suite_sparse") {
+    solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  } else if (FLAGS_sparse_linear_algebra_library == "eigen_sparse") {
+    solver.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+  } else {
+    *error = "--sparse_linear_algebra_library must be suite_sparse or eigen_sparse, got '" +
+             FLAGS_sparse_linear_algebra_library + "'";
+    return false;
+  }
+  if (FLAGS_dense_linear_algebra_library == "eigen") {
+    solver.dense_linear_algebra_library_type = ceres::EIGEN;
+  } else if (FLAGS_dense_linear_algebra_library == "lapack") {
+    solver.dense_linear_algebra_library_type = ceres::LAPACK;
+  } else {
+    *error = "--dense_linear_algebra_library must be eigen or lapack, got '" +
+             FLAGS_dense_linear_algebra_library + "'";
     return false;
   }
   if (FLAGS_num_threads < 1) {

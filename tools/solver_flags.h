@@ -11,6 +11,8 @@
 #include "rba/keyframe_tree.h"
 
 DECLARE_string(linear_solver);
+DECLARE_string(sparse_linear_algebra_library);
+DECLARE_string(dense_linear_algebra_library);
 DECLARE_int32(num_threads);
 DECLARE_int32(max_iterations);
 DECLARE_string(loss);
