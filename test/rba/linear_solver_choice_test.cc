@@ -206,5 +206,37 @@ TEST(LinearSolverChoiceAdjustTest, AdjustUsesTheChoiceOrTheGivenSolver) {
   }
 }
 
+// Every keyframe held: S is empty (dense, of dimension 0) and only the landmarks move; every
+// landmark held: nothing to eliminate, and Ceres replaces the Schur solver by its own choice.
+TEST(LinearSolverChoiceAdjustTest, AllCamerasOrAllLandmarksHeldStillSolve) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 6;
+  scene_options.seed = 8;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  PerturbMap(0.0, 0.0, 0.05, 3, &scene.map);
+  const BundleAdjusterOptions options;
+
+  ProblemSelection cameras_held;
+  for (KeyframeId k = 0; k < scene.map.num_keyframes(); ++k) {
+    cameras_held.constant_keyframes.push_back(k);
+  }
+  Map a = scene.map;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(options, cameras_held, &a, &summary, &error)) << error;
+  EXPECT_LT(summary.final_cost, summary.initial_cost);
+  EXPECT_EQ(summary.num_keyframes, 0);
+
+  ProblemSelection landmarks_held;
+  for (LandmarkId i = 0; i < scene.map.num_landmarks(); ++i) {
+    landmarks_held.constant_landmarks.push_back(i);
+  }
+  Map b = scene.map;
+  ASSERT_TRUE(Adjust(options, landmarks_held, &b, &summary, &error)) << error;
+  EXPECT_LE(summary.final_cost, summary.initial_cost);
+  EXPECT_EQ(summary.num_landmarks, 0);
+}
+
 }  // namespace
 }  // namespace rba
