@@ -524,7 +524,7 @@ bool BuildInitialMap(const Camera& camera, const std::vector<Eigen::Vector2d>& p
   options.loss = LossType::kHuber;
   options.loss_scale = 1.0;
   options.fix_scale = true;
-  options.solver.linear_solver_type = ceres::DENSE_SCHUR;  // Two keyframes.
+  // Two keyframes: the automatic linear solver choice factors their system densely.
   AdjustmentSummary summary;
   if (!Adjust(options, ProblemSelection(), &built, &summary, error)) {
     *error = "initial bundle adjustment: " + *error;

@@ -12,6 +12,7 @@
 
 #include "rba/chain_reprojection_error.h"
 #include "rba/keyframe_tree.h"
+#include "rba/linear_solver_choice.h"
 #include "rba/pose_cache.h"
 #include "rba/scale_anchor_manifold.h"
 
@@ -72,11 +73,6 @@ std::unique_ptr<ceres::LossFunction> MakeLoss(LossType type, double scale) {
       return std::make_unique<ceres::CauchyLoss>(scale);
   }
   return nullptr;
-}
-
-bool IsSchur(ceres::LinearSolverType type) {
-  return type == ceres::SPARSE_SCHUR || type == ceres::DENSE_SCHUR ||
-         type == ceres::ITERATIVE_SCHUR;
 }
 
 }  // namespace
@@ -433,17 +429,17 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   }
 
   ceres::Solver::Options solver_options = options_.solver;
-  if (IsSchur(solver_options.linear_solver_type) && !solver_options.linear_solver_ordering) {
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (Eigen::Vector3d& point : points_) {
-      if (problem.HasParameterBlock(point.data())) ordering->AddElementToGroup(point.data(), 0);
-    }
-    for (size_t k = 0; k < num_keyframes; ++k) {
-      double* b = block(static_cast<int>(k));
-      if (problem.HasParameterBlock(b)) ordering->AddElementToGroup(b, 1);
-    }
-    solver_options.linear_solver_ordering = ordering;
+  std::vector<double*> landmark_blocks;
+  std::vector<double*> keyframe_blocks;
+  for (Eigen::Vector3d& point : points_) {
+    if (problem.HasParameterBlock(point.data())) landmark_blocks.push_back(point.data());
   }
+  for (size_t k = 0; k < num_keyframes; ++k) {
+    double* b = block(static_cast<int>(k));
+    if (problem.HasParameterBlock(b)) keyframe_blocks.push_back(b);
+  }
+  FinalizeSolverOptions(problem, landmark_blocks, keyframe_blocks, options_.automatic_linear_solver,
+                        &solver_options);
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
 
   const auto solve_start = std::chrono::steady_clock::now();

@@ -1,6 +1,13 @@
 #include "tools/solver_flags.h"
 
-DEFINE_string(linear_solver, "sparse_schur", "sparse_schur, dense_schur or iterative_schur.");
+DEFINE_string(
+    linear_solver, "auto",
+    "auto (chosen from the reduced camera system's size and sparsity: dense, sparse or "
+    "iterative Schur), sparse_schur, dense_schur or iterative_schur (with SCHUR_JACOBI).");
+DEFINE_string(sparse_linear_algebra_library, "suite_sparse",
+              "Sparse Cholesky of SPARSE_SCHUR: suite_sparse (CHOLMOD) or eigen_sparse.");
+DEFINE_string(dense_linear_algebra_library, "eigen",
+              "Dense Cholesky of DENSE_SCHUR: eigen or lapack.");
 DEFINE_int32(num_threads, 1,
              "Threads for Ceres (Jacobian evaluation and linear solver). 1 gives the same bytes "
              "run to run; more threads sum in a varying order, so results differ between runs in "
@@ -25,7 +32,10 @@ namespace rba {
 
 bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) {
   ceres::Solver::Options& solver = options->solver;
-  if (FLAGS_linear_solver == "sparse_schur") {
+  options->automatic_linear_solver = FLAGS_linear_solver == "auto";
+  if (options->automatic_linear_solver) {
+    // Adjust chooses per problem.
+  } else if (FLAGS_linear_solver == "sparse_schur") {
     solver.linear_solver_type = ceres::SPARSE_SCHUR;
   } else if (FLAGS_linear_solver == "dense_schur") {
     solver.linear_solver_type = ceres::DENSE_SCHUR;
@@ -33,8 +43,26 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
     solver.linear_solver_type = ceres::ITERATIVE_SCHUR;
     solver.preconditioner_type = ceres::SCHUR_JACOBI;
   } else {
-    *error = "--linear_solver must be sparse_schur, dense_schur or iterative_schur, got '" +
+    *error = "--linear_solver must be auto, sparse_schur, dense_schur or iterative_schur, got '" +
              FLAGS_linear_solver + "'";
+    return false;
+  }
+  if (FLAGS_sparse_linear_algebra_library == "suite_sparse") {
+    solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  } else if (FLAGS_sparse_linear_algebra_library == "eigen_sparse") {
+    solver.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+  } else {
+    *error = "--sparse_linear_algebra_library must be suite_sparse or eigen_sparse, got '" +
+             FLAGS_sparse_linear_algebra_library + "'";
+    return false;
+  }
+  if (FLAGS_dense_linear_algebra_library == "eigen") {
+    solver.dense_linear_algebra_library_type = ceres::EIGEN;
+  } else if (FLAGS_dense_linear_algebra_library == "lapack") {
+    solver.dense_linear_algebra_library_type = ceres::LAPACK;
+  } else {
+    *error = "--dense_linear_algebra_library must be eigen or lapack, got '" +
+             FLAGS_dense_linear_algebra_library + "'";
     return false;
   }
   if (FLAGS_num_threads < 1) {
@@ -63,6 +91,12 @@ bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error) 
   options->fix_scale = FLAGS_fix_scale;
   options->reject_behind_camera = FLAGS_reject_behind_camera;
   return options->Check(error);
+}
+
+std::string LinearSolverName(const BundleAdjusterOptions& options) {
+  return options.automatic_linear_solver
+             ? "auto"
+             : ceres::LinearSolverTypeToString(options.solver.linear_solver_type);
 }
 
 bool TreeOptionsFromFlags(ParentRuleOptions* options, std::string* error) {

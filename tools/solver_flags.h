@@ -11,6 +11,8 @@
 #include "rba/keyframe_tree.h"
 
 DECLARE_string(linear_solver);
+DECLARE_string(sparse_linear_algebra_library);
+DECLARE_string(dense_linear_algebra_library);
 DECLARE_int32(num_threads);
 DECLARE_int32(max_iterations);
 DECLARE_string(loss);
@@ -29,6 +31,8 @@ namespace rba {
 
 // Fill the options from the flags; false with a message naming the flag at fault.
 bool SolverOptionsFromFlags(BundleAdjusterOptions* options, std::string* error);
+// "auto" for the automatic choice, else Ceres' name of the linear solver the options give.
+std::string LinearSolverName(const BundleAdjusterOptions& options);
 bool TreeOptionsFromFlags(ParentRuleOptions* options, std::string* error);
 
 }  // namespace rba
