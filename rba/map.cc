@@ -25,14 +25,17 @@ KeyframeId Map::AddKeyframe(KeyframeId parent, const Vector6d& twist_parent_keyf
   }
   keyframes_.push_back(std::move(kf));
   keyframe_measurements_.emplace_back();
+  keyframe_landmarks_.emplace_back();
   return id;
 }
 
 LandmarkId Map::AddLandmark(KeyframeId reference, const Eigen::Vector3d& position) {
   CHECK_LT(reference, keyframes_.size());
+  const auto id = static_cast<LandmarkId>(landmarks_.size());
   landmarks_.push_back({reference, position});
   landmark_measurements_.emplace_back();
-  return static_cast<LandmarkId>(landmarks_.size() - 1);
+  keyframe_landmarks_[reference].push_back(id);
+  return id;
 }
 
 size_t Map::AddMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,

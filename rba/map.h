@@ -77,6 +77,11 @@ class Map {
   const std::vector<size_t>& landmark_measurements(LandmarkId id) const {
     return landmark_measurements_[id];
   }
+  // The landmarks stored in a keyframe's frame (reference == id), culled ones included, in the
+  // order they were added.
+  const std::vector<LandmarkId>& keyframe_landmarks(KeyframeId id) const {
+    return keyframe_landmarks_[id];
+  }
 
   // Values may be edited in place; the structure (parents, references, a measurement's
   // landmark and keyframe) may not.
@@ -109,6 +114,7 @@ class Map {
   std::vector<Measurement> measurements_;
   std::vector<std::vector<size_t>> keyframe_measurements_;
   std::vector<std::vector<size_t>> landmark_measurements_;
+  std::vector<std::vector<LandmarkId>> keyframe_landmarks_;
 };
 
 // The same scene in another tree: each keyframe re-posed relative to new_parents[k] and each

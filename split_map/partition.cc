@@ -37,6 +37,40 @@ size_t SubtreeSize(const Map& map, KeyframeId start) {
   return size;
 }
 
+// K_L by the growth rule of partition.h: appends its keyframes to *local (unsorted), flags them
+// in *in_local (sized to the map's keyframes) and returns its head p.
+KeyframeId GrowLocalMap(const Map& map, KeyframeId newest, const PartitionOptions& options,
+                        std::vector<char>* in_local, std::vector<KeyframeId>* local) {
+  std::string error;
+  CHECK(options.Check(&error)) << error;
+  CHECK_LT(newest, map.num_keyframes()) << "newest keyframe out of range";
+  const size_t min_local = static_cast<size_t>(options.min_local_keyframes);
+  const size_t max_local = options.max_local_keyframes > 0
+                               ? static_cast<size_t>(options.max_local_keyframes)
+                               : std::numeric_limits<size_t>::max();
+  KeyframeId head = newest;
+  AddSubtree(map, head, in_local, local);
+  while (local->size() < min_local && head != map.root()) {
+    const KeyframeId parent = map.keyframe(head).parent;
+    if (local->size() >= 2 &&
+        local->size() + SubtreeSize(map, parent) - SubtreeSize(map, head) > max_local) {
+      break;  // The parent's subtree is too large: stay below it, under |K_L|min.
+    }
+    (*in_local)[parent] = 1;
+    local->push_back(parent);
+    for (KeyframeId sibling : map.keyframe(parent).children) {
+      if (sibling != head) AddSubtree(map, sibling, in_local, local);
+    }
+    head = parent;
+  }
+  return head;
+}
+
+template <typename T>
+void SortAscending(std::vector<T>* values) {
+  std::sort(values->begin(), values->end());
+}
+
 }  // namespace
 
 bool PartitionOptions::Check(std::string* error) const {
@@ -55,83 +89,111 @@ bool PartitionOptions::Check(std::string* error) const {
   return true;
 }
 
-Partition ComputePartition(const Map& map, KeyframeId newest, const PartitionOptions& options) {
-  std::string error;
-  CHECK(options.Check(&error)) << error;
-  CHECK_LT(newest, map.num_keyframes()) << "newest keyframe out of range";
-  Partition partition;
+KeyframeId PartitionKeyframe(const Map& map, KeyframeId newest, const PartitionOptions& options) {
+  std::vector<char> in_local(map.num_keyframes(), 0);
+  std::vector<KeyframeId> local;
+  return GrowLocalMap(map, newest, options, &in_local, &local);
+}
 
-  // K_L: the subtree of the head, grown one ancestor at a time.
+Partition ComputeLocalSide(const Map& map, KeyframeId newest, const PartitionOptions& options) {
+  Partition partition;
   const size_t num_keyframes = map.num_keyframes();
-  const size_t min_local = static_cast<size_t>(options.min_local_keyframes);
   std::vector<char> in_local(num_keyframes, 0);
-  KeyframeId head = newest;
-  AddSubtree(map, head, &in_local, &partition.local_keyframes);
-  const size_t max_local = options.max_local_keyframes > 0
-                               ? static_cast<size_t>(options.max_local_keyframes)
-                               : std::numeric_limits<size_t>::max();
-  while (partition.local_keyframes.size() < min_local && head != map.root()) {
-    const KeyframeId parent = map.keyframe(head).parent;
-    if (partition.local_keyframes.size() >= 2 &&
-        partition.local_keyframes.size() + SubtreeSize(map, parent) - SubtreeSize(map, head) >
-            max_local) {
-      break;  // The parent's subtree is too large: stay below it, under |K_L|min.
-    }
-    in_local[parent] = 1;
-    partition.local_keyframes.push_back(parent);
-    for (KeyframeId sibling : map.keyframe(parent).children) {
-      if (sibling != head) AddSubtree(map, sibling, &in_local, &partition.local_keyframes);
-    }
-    head = parent;
-  }
-  const KeyframeId p = head;
+  const KeyframeId p = GrowLocalMap(map, newest, options, &in_local, &partition.local_keyframes);
   partition.partition_keyframe = p;
-  std::sort(partition.local_keyframes.begin(), partition.local_keyframes.end());
+  SortAscending(&partition.local_keyframes);
 
   // K_B: the rest of the tree, p included.
-  std::vector<char> in_bulk(num_keyframes, 0);
   for (KeyframeId k = 0; k < num_keyframes; ++k) {
-    if (!in_local[k] || k == p) {
-      in_bulk[k] = 1;
-      partition.bulk_keyframes.push_back(k);
-    }
+    if (!in_local[k] || k == p) partition.bulk_keyframes.push_back(k);
   }
 
-  // X_L needs an inlier measurement in K_L by a keyframe other than the reference.
+  // X_L and X_N, from the landmarks referred to K_L: X_L needs an inlier measurement in K_L by a
+  // keyframe other than the reference; the others are X_N, but for those of p (X_B).
   const std::vector<Measurement>& measurements = map.measurements();
-  std::vector<char> seen_locally(map.num_landmarks(), 0);
-  for (const Measurement& z : measurements) {
-    if (z.outlier || !in_local[z.keyframe]) continue;
-    if (z.keyframe != map.landmark(z.landmark).reference) seen_locally[z.landmark] = 1;
-  }
-  enum : char { kNone, kLocal, kBulk };
-  std::vector<char> landmark_set(map.num_landmarks(), kNone);
-  for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
-    const Landmark& landmark = map.landmark(i);
-    if (landmark.removed) continue;
-    if (in_local[landmark.reference] && seen_locally[i]) {
-      landmark_set[i] = kLocal;
-      partition.local_landmarks.push_back(i);
-    } else if (in_bulk[landmark.reference]) {
-      landmark_set[i] = kBulk;
-      partition.bulk_landmarks.push_back(i);
-    } else {
-      partition.unassigned_landmarks.push_back(i);
+  for (KeyframeId j : partition.local_keyframes) {
+    for (LandmarkId i : map.keyframe_landmarks(j)) {
+      if (map.landmark(i).removed) continue;
+      bool seen_locally = false;
+      for (size_t m : map.landmark_measurements(i)) {
+        const Measurement& z = measurements[m];
+        if (!z.outlier && in_local[z.keyframe] && z.keyframe != j) {
+          seen_locally = true;
+          break;
+        }
+      }
+      if (seen_locally) {
+        partition.local_landmarks.push_back(i);
+      } else if (j != p) {
+        partition.unassigned_landmarks.push_back(i);
+      }
     }
   }
+  SortAscending(&partition.local_landmarks);
+  SortAscending(&partition.unassigned_landmarks);
+  const auto in_x_l = [&](LandmarkId i) {
+    return std::binary_search(partition.local_landmarks.begin(), partition.local_landmarks.end(),
+                              i);
+  };
 
-  // Z_L, Z_B and the crossing measurements.
-  for (size_t m = 0; m < measurements.size(); ++m) {
-    const Measurement& z = measurements[m];
-    if (z.outlier) continue;
-    if (landmark_set[z.landmark] == kLocal && in_local[z.keyframe]) {
-      partition.local_measurements.push_back(m);
-    } else if (landmark_set[z.landmark] == kBulk && in_bulk[z.keyframe]) {
-      partition.bulk_measurements.push_back(m);
-    } else {
-      partition.crossing_measurements.push_back(m);
+  // Z_L, and the crossing measurements (a culled landmark's measurements are outliers): X_L seen
+  // from K_B \ {p}; every other landmark seen from K_L \ {p}; X_N seen from K_B (p included).
+  std::vector<size_t>& crossing = partition.crossing_measurements;
+  for (LandmarkId i : partition.local_landmarks) {
+    for (size_t m : map.landmark_measurements(i)) {
+      const Measurement& z = measurements[m];
+      if (z.outlier) continue;
+      (in_local[z.keyframe] ? partition.local_measurements : crossing).push_back(m);
     }
   }
+  for (KeyframeId k : partition.local_keyframes) {
+    if (k == p) continue;
+    for (size_t m : map.keyframe_measurements(k)) {
+      const Measurement& z = measurements[m];
+      if (!z.outlier && !in_x_l(z.landmark)) crossing.push_back(m);
+    }
+  }
+  for (LandmarkId i : partition.unassigned_landmarks) {
+    for (size_t m : map.landmark_measurements(i)) {
+      const Measurement& z = measurements[m];
+      if (!z.outlier && (!in_local[z.keyframe] || z.keyframe == p)) crossing.push_back(m);
+    }
+  }
+  SortAscending(&partition.local_measurements);
+  SortAscending(&crossing);
+  return partition;
+}
+
+void AddBulkSide(const Map& map, Partition* partition, size_t num_landmarks,
+                 size_t num_measurements) {
+  CHECK_LT(partition->partition_keyframe, map.num_keyframes());
+  num_landmarks = std::min(num_landmarks, map.num_landmarks());
+  num_measurements = std::min(num_measurements, map.num_measurements());
+  std::vector<char> in_bulk(map.num_keyframes(), 0);
+  for (KeyframeId k : partition->bulk_keyframes) in_bulk[k] = 1;
+  std::vector<char> in_x_b(num_landmarks, 1);
+  for (LandmarkId i : partition->local_landmarks) {
+    if (i < num_landmarks) in_x_b[i] = 0;
+  }
+  partition->bulk_landmarks.clear();
+  partition->bulk_measurements.clear();
+  for (LandmarkId i = 0; i < num_landmarks; ++i) {
+    const Landmark& landmark = map.landmark(i);
+    in_x_b[i] = in_x_b[i] && !landmark.removed && in_bulk[landmark.reference];
+    if (in_x_b[i]) partition->bulk_landmarks.push_back(i);
+  }
+  const std::vector<Measurement>& measurements = map.measurements();
+  for (size_t m = 0; m < num_measurements; ++m) {
+    const Measurement& z = measurements[m];
+    if (!z.outlier && z.landmark < num_landmarks && in_x_b[z.landmark] && in_bulk[z.keyframe]) {
+      partition->bulk_measurements.push_back(m);
+    }
+  }
+}
+
+Partition ComputePartition(const Map& map, KeyframeId newest, const PartitionOptions& options) {
+  Partition partition = ComputeLocalSide(map, newest, options);
+  AddBulkSide(map, &partition);
   return partition;
 }
 

@@ -38,6 +38,7 @@
 #define SPLIT_MAP_PARTITION_H_
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -74,8 +75,25 @@ struct Partition {
 
 // The partition of `map` for the newest keyframe `newest` (any keyframe of the map; the
 // definitions above do not need it to be a leaf). CHECK-fails on invalid options or an id out
-// of range: both are programmer errors. O(keyframes + landmarks + measurements).
+// of range: both are programmer errors. ComputeLocalSide, then AddBulkSide:
+// O(keyframes + landmarks + measurements).
 Partition ComputePartition(const Map& map, KeyframeId newest, const PartitionOptions& options);
+
+// p alone: the head of K_L as grown by the rule above. O(the subtrees it visits).
+KeyframeId PartitionKeyframe(const Map& map, KeyframeId newest, const PartitionOptions& options);
+
+// The partition without its bulk side: every field but bulk_landmarks (X_B) and
+// bulk_measurements (Z_B), which stay empty. Found from the map's indices (the landmarks referred
+// to each keyframe of K_L and their measurements, the measurements of K_L's keyframes), so its
+// cost is what the local map holds and what its landmarks are seen by, plus O(keyframes) for
+// K_B's list, never O(measurements): the per-keyframe path of SCISM needs no more.
+Partition ComputeLocalSide(const Map& map, KeyframeId newest, const PartitionOptions& options);
+
+// Fills X_B and Z_B of a partition from ComputeLocalSide for the same map: the landmarks of the
+// map's first `num_landmarks` (all: SIZE_MAX) referred to K_B and not in X_L, and their inlier
+// measurements from K_B among the first `num_measurements`. O(landmarks + measurements).
+void AddBulkSide(const Map& map, Partition* partition, size_t num_landmarks = SIZE_MAX,
+                 size_t num_measurements = SIZE_MAX);
 
 // The local problem for rba::Adjust: Z_L only. p is listed constant: its twist enters no Z_L
 // residual anyway, and with optimize_intrinsics this keeps p's camera (which joins the problem

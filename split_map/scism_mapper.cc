@@ -78,6 +78,12 @@ double ScismMapper::TimedAdjust(const ProblemSelection& selection, Map* map,
       .count();
 }
 
+ScismStats ScismMapper::stats() const {
+  ScismStats stats = stats_;
+  stats.excluded_measurements = schedule_.Excluded(*map_).size();
+  return stats;
+}
+
 void ScismMapper::RecordLocalProblem(const AdjustmentSummary& summary) {
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_problem_residuals.push_back(summary.num_residuals);
@@ -92,7 +98,6 @@ std::vector<AdjustmentRequest> ScismMapper::LocalFinished() {
   if (c == 2 && schedule_.partition().partition_keyframe != old_p) {
     stats_.limbo_count += static_cast<int>(schedule_.limbo_keyframes().size());
   }
-  stats_.excluded_measurements = schedule_.excluded_measurements();
   return requests;
 }
 
@@ -112,7 +117,6 @@ void ScismMapper::OnKeyframeAdded(KeyframeId keyframe) {
       ++keyframes_since_local_built_;
       if (local_state_ == JobState::kFinished) ReportLocalFinished();
     }
-    stats_.excluded_measurements = schedule_.excluded_measurements();
   }
   cv_.notify_all();
 }
@@ -155,7 +159,6 @@ void ScismMapper::SequentialKeyframeAdded(KeyframeId keyframe) {
       schedule_.OnBulkFinished(*map_);
     }
   }
-  stats_.excluded_measurements = schedule_.excluded_measurements();
   // The schedule returns the bulk first; run the local first.
   for (const AdjustmentRequest& request : requests) {
     if (request.kind == AdjustmentRequest::kLocal) RunOnMap(request);
@@ -246,7 +249,6 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
       state = JobState::kNone;
       schedule_.OnBulkFinished(*map_);
       bulk_finished_since_local_built_ = true;
-      stats_.excluded_measurements = schedule_.excluded_measurements();
     }
     cv_.notify_all();
   }

@@ -69,7 +69,7 @@ struct ScismStats {
   std::vector<int> local_problem_residuals;  // Its residuals.
   std::vector<double> local_cpu_ms;          // Its solving thread's CPU time.
   std::vector<double> bulk_ms;
-  size_t excluded_measurements = 0;  // The schedule's excluded count at the last event.
+  size_t excluded_measurements = 0;  // The schedule's excluded count (see stats()).
 };
 
 class ScismMapper {
@@ -98,8 +98,9 @@ class ScismMapper {
   // built (they wait for the next local adjustment). Sequential: 0.
   int keyframes_waiting() const { return options_.threaded ? keyframes_since_local_built_ : 0; }
 
-  // Threaded: read them after Flush (or with *map_mutex held).
-  const ScismStats& stats() const { return stats_; }
+  // Threaded: read them after Flush (or with *map_mutex held). Their excluded_measurements is
+  // counted then (ScismSchedule::Excluded, O(map)).
+  ScismStats stats() const;
   const ScismSchedule& schedule() const { return schedule_; }
 
  private:

@@ -28,11 +28,12 @@ std::vector<T> Minus(const std::vector<T>& a, const std::vector<T>& b) {
   return out;
 }
 
-// The partition headed by p: K_L = p's subtree (ComputePartition stops at once with |K_L|min 1).
+// The local side of the partition headed by p: K_L = p's subtree (the growth stops at once with
+// |K_L|min 1).
 Partition PartitionAt(const Map& map, KeyframeId p) {
   PartitionOptions options;
   options.min_local_keyframes = 1;
-  return ComputePartition(map, p, options);
+  return ComputeLocalSide(map, p, options);
 }
 
 // 0, 1, ..., the map's last keyframe.
@@ -46,6 +47,7 @@ std::vector<KeyframeId> AllKeyframes(const Map& map) {
 // parameter (seen from a keyframe of K_B other than p, or of an X_B landmark) join the bulk
 // problem, with the other parameters they involve held: the keyframes of K_L below p and the
 // landmarks outside X_B. (p itself is free: its twist enters a chain that climbs above it.)
+// `partition` has its bulk side.
 void RetainCrossingInBulk(const Map& map, const Partition& partition, ProblemSelection* selection) {
   const KeyframeId p = partition.partition_keyframe;
   const std::vector<char> in_bulk = Flags(map.num_keyframes(), partition.bulk_keyframes);
@@ -162,7 +164,8 @@ void ScismSchedule::OnBulkFinished(const Map& map) {
   // released: its part of the bulk side joins limbo, which the next bulk request absorbs.
   bulk_running_ = false;
   bulk_ = AdjustmentRequest();
-  ReassignOutsideLocal(map);
+  std::vector<char>().swap(bulk_owns_landmark_);
+  UpdateLimboKeyframes();
 }
 
 void ScismSchedule::AbsorbNewMeasurements(const Map& map) {
@@ -170,17 +173,24 @@ void ScismSchedule::AbsorbNewMeasurements(const Map& map) {
   measurements_seen_ = map.num_measurements();
 }
 
+bool ScismSchedule::BulkOwns(LandmarkId i) const {
+  return i < bulk_owns_landmark_.size() && bulk_owns_landmark_[i];
+}
+
 std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
   CHECK(!bulk_running_);
   CHECK_LT(newest_, map.num_keyframes());
-  const KeyframeId p = ComputePartition(map, newest_, rebuild_options_).partition_keyframe;
+  const KeyframeId p = PartitionKeyframe(map, newest_, rebuild_options_);
   BuildLocal(map, PartitionAt(map, p));
   std::vector<AdjustmentRequest> requests;
   if (partition_.bulk_keyframes.size() > 1) {
-    // With no bulk running, limbo is exactly Z_B, X_B and K_B of the fresh partition.
+    // With no bulk running, limbo is exactly Z_B, X_B and K_B of the fresh partition: the bulk
+    // side, found here (O(map), once per bulk adjustment, which costs as much itself).
+    Partition whole = partition_;
+    AddBulkSide(map, &whole);
     bulk_ = AdjustmentRequest();
     bulk_.kind = AdjustmentRequest::kBulk;
-    bulk_.selection = BulkSelection(map, partition_);
+    bulk_.selection = BulkSelection(map, whole);
     if (options_.complete_bulk) {
       // Every inlier measurement (all are assigned now: Z_L, Z_B or crossing), nothing held.
       bulk_.selection = ProblemSelection();
@@ -189,7 +199,7 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
         if (!map.measurements()[m].outlier) bulk_.selection.measurements.push_back(m);
       }
     } else if (options_.retain_local_measurements) {
-      RetainCrossingInBulk(map, partition_, &bulk_.selection);
+      RetainCrossingInBulk(map, whole, &bulk_.selection);
     }
     // As in the local problem: a keyframe that the bulk's measurements barely see (p and its
     // neighbours, whose measurements are mostly local or crossing) is held, not slid.
@@ -204,14 +214,16 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
     }
     std::sort(bulk_.selection.constant_keyframes.begin(), bulk_.selection.constant_keyframes.end());
     bulk_.keyframes = partition_.bulk_keyframes;
-    bulk_.landmarks = partition_.bulk_landmarks;
+    bulk_.landmarks = std::move(whole.bulk_landmarks);
+    bulk_owns_landmark_.assign(map.num_landmarks(), 0);
+    for (LandmarkId i : bulk_.landmarks) bulk_owns_landmark_[i] = 1;
     bulk_.partition_keyframe = p;
     bulk_.id = next_id_++;
     bulk_running_ = true;
     bulk_ever_ran_ = true;
     // Limbo empties into the bulk request (and the crossing measurements it retains leave
     // the excluded ones).
-    ReassignOutsideLocal(map);
+    UpdateLimboKeyframes();
     requests.push_back(bulk_);
   }
   requests.push_back(local_);
@@ -219,7 +231,7 @@ std::vector<AdjustmentRequest> ScismSchedule::RebuildAndStart(const Map& map) {
 }
 
 KeyframeId ScismSchedule::MovedPartitionKeyframe(const Map& map) const {
-  const KeyframeId wanted = ComputePartition(map, newest_, rebuild_options_).partition_keyframe;
+  const KeyframeId wanted = PartitionKeyframe(map, newest_, rebuild_options_);
   // The new K_L must meet the running bulk's keyframes in p' at most, so p' may not have a child
   // in K_B^run. Climb from the newest keyframe (which has none: it is newer than the bulk)
   // towards `wanted`, and stop below the first keyframe that has one.
@@ -241,24 +253,25 @@ KeyframeId ScismSchedule::MovedPartitionKeyframe(const Map& map) const {
 
 void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
   partition_ = std::move(partition);
+  partition_landmarks_ = map.num_landmarks();
+  partition_measurements_ = map.num_measurements();
   const KeyframeId p = partition_.partition_keyframe;
   // The running bulk owns its landmarks: one that the definitions now put in X_L (a landmark
   // referred to p, newly observed below p) stays out of the local problem until it is done.
-  // (bulk_ is empty when no bulk runs.)
-  const std::vector<char> bulk_landmark = Flags(map.num_landmarks(), bulk_.landmarks);
+  // (BulkOwns is false everywhere when no bulk runs.)
   local_ = AdjustmentRequest();
   local_.kind = AdjustmentRequest::kLocal;
   local_.keyframes = partition_.local_keyframes;
   local_.partition_keyframe = p;
   for (LandmarkId i : partition_.local_landmarks) {
-    if (!bulk_landmark[i]) local_.landmarks.push_back(i);
+    if (!BulkOwns(i)) local_.landmarks.push_back(i);
   }
   local_.selection.all_measurements = false;
   std::vector<int> per_keyframe(map.num_keyframes(), 0);
   std::vector<size_t> bulk_owned;  // Z_L measurements of landmarks the running bulk owns.
   for (size_t m : partition_.local_measurements) {
     const Measurement& z = map.measurements()[m];
-    if (bulk_landmark[z.landmark]) {
+    if (BulkOwns(z.landmark)) {
       bulk_owned.push_back(m);
       continue;
     }
@@ -272,21 +285,26 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
     // with those landmarks and every bulk keyframe held at their current values.
     const std::vector<char> in_local = Flags(map.num_keyframes(), partition_.local_keyframes);
     std::vector<LandmarkId> constant;
-    std::vector<int> bulk_seen(map.num_landmarks(), 0);
-    for (const Measurement& z : map.measurements()) {
-      if (!z.outlier && !in_local[z.keyframe]) ++bulk_seen[z.landmark];
-    }
+    // Inlier measurements of landmark i from K_B \ {p}.
+    auto bulk_seen = [&](LandmarkId i) {
+      int count = 0;
+      for (size_t m : map.landmark_measurements(i)) {
+        const Measurement& z = map.measurements()[m];
+        count += !z.outlier && !in_local[z.keyframe];
+      }
+      return count;
+    };
     auto retain = [&](size_t m) {
       const Measurement& z = map.measurements()[m];
       if (z.keyframe == p || !in_local[z.keyframe]) return;  // Seen from K_B: stays out.
       const Landmark& landmark = map.landmark(z.landmark);
       // X_N (referred below p, seen once there) stays out: its depth is free.
-      if (in_local[landmark.reference] && landmark.reference != p && !bulk_landmark[z.landmark]) {
+      if (in_local[landmark.reference] && landmark.reference != p && !BulkOwns(z.landmark)) {
         return;
       }
       // A landmark that the bulk has barely seen is no anchor: held constant at a poor depth
       // it drags the local map's scale (by 30 % through a sharp turn, rba_scism_turn).
-      if (bulk_seen[z.landmark] < options_.min_retained_bulk_observations) return;
+      if (bulk_seen(z.landmark) < options_.min_retained_bulk_observations) return;
       local_.selection.measurements.push_back(m);
       ++per_keyframe[z.keyframe];
       constant.push_back(z.landmark);
@@ -329,23 +347,47 @@ void ScismSchedule::BuildLocal(const Map& map, Partition partition) {
   // Everything in the map is assigned now.
   pending_.clear();
   measurements_seen_ = map.num_measurements();
-  ReassignOutsideLocal(map);
+  UpdateLimboKeyframes();
 }
 
-void ScismSchedule::ReassignOutsideLocal(const Map& map) {
-  const size_t n = map.num_measurements();
+void ScismSchedule::UpdateLimboKeyframes() {
+  limbo_keyframes_ = Minus(partition_.bulk_keyframes, bulk_.keyframes);
+}
+
+Partition ScismSchedule::WholePartition(const Map& map) const {
+  Partition whole = partition_;
+  if (whole.partition_keyframe == kInvalidKeyframe) return whole;  // None built yet.
+  AddBulkSide(map, &whole, partition_landmarks_, partition_measurements_);
+  return whole;
+}
+
+std::vector<LandmarkId> ScismSchedule::LimboLandmarks(const Map& map) const {
+  return Minus(WholePartition(map).bulk_landmarks, bulk_.landmarks);
+}
+
+void ScismSchedule::Outside(const Map& map, std::vector<size_t>* limbo,
+                            std::vector<size_t>* excluded) const {
+  const size_t n = std::min(measurements_seen_, map.num_measurements());
   const std::vector<char> in_local = Flags(n, local_.selection.measurements);
   const std::vector<char> in_bulk = Flags(n, bulk_.selection.measurements);  // Empty if none.
   const std::vector<char> in_pending = Flags(n, pending_);
-  const std::vector<char> bulk_side = Flags(n, partition_.bulk_measurements);
-  limbo_measurements_.clear();
-  excluded_.clear();
+  const std::vector<char> bulk_side = Flags(n, WholePartition(map).bulk_measurements);
   for (size_t m = 0; m < n; ++m) {
     if (map.measurements()[m].outlier || in_local[m] || in_bulk[m] || in_pending[m]) continue;
-    (bulk_side[m] ? limbo_measurements_ : excluded_).push_back(m);
+    (bulk_side[m] ? limbo : excluded)->push_back(m);
   }
-  limbo_keyframes_ = Minus(partition_.bulk_keyframes, bulk_.keyframes);
-  limbo_landmarks_ = Minus(partition_.bulk_landmarks, bulk_.landmarks);
+}
+
+std::vector<size_t> ScismSchedule::LimboMeasurements(const Map& map) const {
+  std::vector<size_t> limbo, excluded;
+  Outside(map, &limbo, &excluded);
+  return limbo;
+}
+
+std::vector<size_t> ScismSchedule::Excluded(const Map& map) const {
+  std::vector<size_t> limbo, excluded;
+  Outside(map, &limbo, &excluded);
+  return excluded;
 }
 
 }  // namespace rba

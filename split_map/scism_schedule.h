@@ -56,7 +56,13 @@
 // request, which case 3 builds when the running local adjustment finishes. It starts nothing
 // itself: rebuilding K_L while the local adjustment runs would change that problem under it.
 //
-// All id lists are sorted ascending. Each event costs O(keyframes + landmarks + measurements).
+// All id lists are sorted ascending. An event that keeps or moves the partition while the bulk
+// runs (cases 1 and 2, OnBulkFinished, a keyframe added) costs what the local map holds and
+// what its landmarks are seen by (ComputeLocalSide) plus O(keyframes), not O(measurements); one
+// that starts a bulk adjustment (cases 3 and 4) also finds the bulk side, O(landmarks +
+// measurements), as the bulk adjustment itself is. Limbo's landmarks and measurements and the
+// excluded measurements are not kept: the functions that list them find them on demand, at the
+// cost of the bulk side.
 #ifndef SPLIT_MAP_SCISM_SCHEDULE_H_
 #define SPLIT_MAP_SCISM_SCHEDULE_H_
 
@@ -171,18 +177,21 @@ class ScismSchedule {
   int case_taken() const { return case_taken_; }
   KeyframeId newest_keyframe() const { return newest_; }
 
-  // The partition by the definitions of partition.h for the current p (before the ownership of
-  // the running bulk is taken into account; the requests have it).
+  // The local side (ComputeLocalSide: X_B and Z_B left empty) of the partition by the
+  // definitions of partition.h for the current p, before the ownership of the running bulk is
+  // taken into account (the requests have it).
   const Partition& partition() const { return partition_; }
   const AdjustmentRequest& local_request() const { return local_; }  // Valid if local_running().
   const AdjustmentRequest& bulk_request() const { return bulk_; }    // Valid if bulk_running().
 
   const std::vector<KeyframeId>& limbo_keyframes() const { return limbo_keyframes_; }
-  const std::vector<LandmarkId>& limbo_landmarks() const { return limbo_landmarks_; }
-  const std::vector<size_t>& limbo_measurements() const { return limbo_measurements_; }
-  const std::vector<size_t>& excluded() const { return excluded_; }
-  size_t excluded_measurements() const { return excluded_.size(); }
   const std::vector<size_t>& pending_measurements() const { return pending_; }
+  // Limbo's landmarks and measurements and the excluded measurements (see above) as of the last
+  // event, found from `map` (the map the events were given; it may have grown since, and
+  // measurements flagged outliers since are left out). O(landmarks + measurements).
+  std::vector<LandmarkId> LimboLandmarks(const Map& map) const;
+  std::vector<size_t> LimboMeasurements(const Map& map) const;
+  std::vector<size_t> Excluded(const Map& map) const;
 
  private:
   // Makes `partition` (headed by p, K_L = p's subtree) the current one and builds local_, limbo
@@ -190,9 +199,15 @@ class ScismSchedule {
   void BuildLocal(const Map& map, Partition partition);
   // Every measurement added to the map since the last look becomes pending.
   void AbsorbNewMeasurements(const Map& map);
-  // Re-derives limbo and excluded for the current partition and local request (after the bulk
-  // snapshot was released), leaving the local request and pending as they are.
-  void ReassignOutsideLocal(const Map& map);
+  // Limbo's keyframes: K_B of the current partition outside the running bulk's.
+  void UpdateLimboKeyframes();
+  // Whether the running bulk owns landmark i (false when no bulk runs).
+  bool BulkOwns(LandmarkId i) const;
+  // The current partition with its bulk side, as the map was when it was built.
+  Partition WholePartition(const Map& map) const;
+  // The inlier measurements, up to the last event, that no request holds and that are not
+  // pending: *limbo those of Z_B, *excluded the others.
+  void Outside(const Map& map, std::vector<size_t>* limbo, std::vector<size_t>* excluded) const;
   // Cases 3 and 4 (and the first start): rebuild from the newest keyframe with no bulk running;
   // starts the bulk when |K_B| > 1. Returns the requests, bulk first.
   std::vector<AdjustmentRequest> RebuildAndStart(const Map& map);
@@ -210,13 +225,14 @@ class ScismSchedule {
   bool bulk_running_ = false;
   bool bulk_ever_ran_ = false;
 
-  Partition partition_;
+  Partition partition_;  // Its local side.
+  // The map's landmarks and measurements when partition_ was built.
+  size_t partition_landmarks_ = 0;
+  size_t partition_measurements_ = 0;
   AdjustmentRequest local_;
   AdjustmentRequest bulk_;  // The running bulk's snapshot; empty (default) when none runs.
+  std::vector<char> bulk_owns_landmark_;  // Per landmark, bulk_.landmarks (empty: none runs).
   std::vector<KeyframeId> limbo_keyframes_;
-  std::vector<LandmarkId> limbo_landmarks_;
-  std::vector<size_t> limbo_measurements_;
-  std::vector<size_t> excluded_;
   std::vector<size_t> pending_;
 };
 

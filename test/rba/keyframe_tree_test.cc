@@ -187,7 +187,7 @@ TEST(MapTest, RemovedLandmarksLoseTheirMeasurementsAndSurviveReexpression) {
 
 // The per-keyframe and per-landmark indices list every measurement of each, in the order added,
 // and a re-expressed map has the same.
-TEST(MapTest, IndexesMeasurementsByKeyframeAndLandmark) {
+TEST(MapTest, IndexesMeasurementsAndLandmarks) {
   Map map = SmallTree();
   const size_t before = map.num_measurements();
   const size_t a = map.AddMeasurement(1, 4, Eigen::Vector2d(1, 1));
@@ -209,6 +209,15 @@ TEST(MapTest, IndexesMeasurementsByKeyframeAndLandmark) {
       listed += list.size();
     }
     EXPECT_EQ(listed, m->num_measurements());
+    // Every landmark listed once, under its reference (the root, in the global frame).
+    listed = 0;
+    for (KeyframeId k = 0; k < m->num_keyframes(); ++k) {
+      const std::vector<LandmarkId>& list = m->keyframe_landmarks(k);
+      for (LandmarkId l : list) EXPECT_EQ(m->landmark(l).reference, k);
+      EXPECT_TRUE(std::is_sorted(list.begin(), list.end()));
+      listed += list.size();
+    }
+    EXPECT_EQ(listed, m->num_landmarks());
     const std::vector<size_t>& of_4 = m->keyframe_measurements(4);
     ASSERT_GE(of_4.size(), 2u);
     EXPECT_EQ(of_4[of_4.size() - 2], a);

@@ -241,6 +241,54 @@ SyntheticScene Scene(SyntheticTrajectory trajectory, int num_keyframes, double o
   return scene;
 }
 
+// Every landmark and measurement set of `partition` against partition.h's definitions,
+// evaluated by brute force over the whole map.
+void ExpectSetsAsDefined(const Map& map, const Partition& partition) {
+  const KeyframeId p = partition.partition_keyframe;
+  std::vector<char> in_local(map.num_keyframes(), 0), in_bulk(map.num_keyframes(), 0);
+  for (KeyframeId k : partition.local_keyframes) in_local[k] = 1;
+  for (KeyframeId k : partition.bulk_keyframes) in_bulk[k] = 1;
+  std::vector<LandmarkId> x_l, x_b, x_n;
+  std::vector<char> is_l(map.num_landmarks(), 0), is_b(map.num_landmarks(), 0);
+  for (LandmarkId i = 0; i < map.num_landmarks(); ++i) {
+    const Landmark& landmark = map.landmark(i);
+    if (landmark.removed) continue;
+    bool seen_locally = false;
+    for (const Measurement& z : map.measurements()) {
+      seen_locally |=
+          z.landmark == i && !z.outlier && in_local[z.keyframe] && z.keyframe != landmark.reference;
+    }
+    if (in_local[landmark.reference] && seen_locally) {
+      x_l.push_back(i);
+      is_l[i] = 1;
+    } else if (in_bulk[landmark.reference]) {
+      x_b.push_back(i);
+      is_b[i] = 1;
+    } else {
+      x_n.push_back(i);
+    }
+  }
+  Indices z_l, z_b, crossing;
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    const Measurement& z = map.measurements()[m];
+    if (z.outlier) continue;
+    if (is_l[z.landmark] && in_local[z.keyframe]) {
+      z_l.push_back(m);
+    } else if (is_b[z.landmark] && in_bulk[z.keyframe]) {
+      z_b.push_back(m);
+    } else {
+      crossing.push_back(m);
+    }
+  }
+  EXPECT_EQ(partition.local_landmarks, x_l);
+  EXPECT_EQ(partition.bulk_landmarks, x_b);
+  EXPECT_EQ(partition.unassigned_landmarks, x_n);
+  EXPECT_EQ(partition.local_measurements, z_l);
+  EXPECT_EQ(partition.bulk_measurements, z_b);
+  EXPECT_EQ(partition.crossing_measurements, crossing);
+  EXPECT_TRUE(in_local[p] && in_bulk[p]);
+}
+
 // The measurement partition is exact and each problem's chains stay on its side, on synthetic
 // scenes with outliers flagged and a few landmarks culled.
 TEST(PartitionTest, NoMeasurementIsLost) {
@@ -265,7 +313,31 @@ TEST(PartitionTest, NoMeasurementIsLost) {
         options.min_local_keyframes = min_local;
         const Partition partition = ComputePartition(map, newest, options);
         ExpectKeyframeSetsAsDefined(map, newest, min_local, partition);
+        ExpectSetsAsDefined(map, partition);
         const KeyframeId p = partition.partition_keyframe;
+        EXPECT_EQ(PartitionKeyframe(map, newest, options), p);
+        // The local side alone (from the map's indices) is the same but for X_B and Z_B, which
+        // AddBulkSide completes; with bounds it stops at the map as it was then.
+        Partition local_side = ComputeLocalSide(map, newest, options);
+        EXPECT_TRUE(local_side.bulk_landmarks.empty());
+        EXPECT_TRUE(local_side.bulk_measurements.empty());
+        EXPECT_EQ(local_side.local_measurements, partition.local_measurements);
+        EXPECT_EQ(local_side.crossing_measurements, partition.crossing_measurements);
+        EXPECT_EQ(local_side.local_keyframes, partition.local_keyframes);
+        EXPECT_EQ(local_side.bulk_keyframes, partition.bulk_keyframes);
+        EXPECT_EQ(local_side.local_landmarks, partition.local_landmarks);
+        EXPECT_EQ(local_side.unassigned_landmarks, partition.unassigned_landmarks);
+        const size_t some_landmarks = map.num_landmarks() / 2;
+        const size_t some_measurements = map.num_measurements() / 3;
+        AddBulkSide(map, &local_side, some_landmarks, some_measurements);
+        for (LandmarkId i : local_side.bulk_landmarks) EXPECT_LT(i, some_landmarks);
+        for (size_t m : local_side.bulk_measurements) EXPECT_LT(m, some_measurements);
+        EXPECT_TRUE(std::includes(partition.bulk_landmarks.begin(), partition.bulk_landmarks.end(),
+                                  local_side.bulk_landmarks.begin(),
+                                  local_side.bulk_landmarks.end()));
+        AddBulkSide(map, &local_side);
+        EXPECT_EQ(local_side.bulk_landmarks, partition.bulk_landmarks);
+        EXPECT_EQ(local_side.bulk_measurements, partition.bulk_measurements);
 
         Indices all;
         for (const Indices* list : {&partition.local_measurements, &partition.bulk_measurements,

@@ -51,8 +51,8 @@ void ExpectNoMeasurementLost(const Map& map, const ScismSchedule& schedule) {
   ASSERT_TRUE(schedule.local_running());
   add(schedule.local_request().selection.measurements, &in_requests);
   if (schedule.bulk_running()) add(schedule.bulk_request().selection.measurements, &in_requests);
-  add(schedule.limbo_measurements(), &count);
-  add(schedule.excluded(), &count);
+  add(schedule.LimboMeasurements(map), &count);
+  add(schedule.Excluded(map), &count);
   add(schedule.pending_measurements(), &count);
   const bool retains = schedule.options().retain_bulk_measurements ||
                        schedule.options().retain_local_measurements ||
@@ -120,7 +120,7 @@ void RunSequential(RevealedScene* scene, const ScismMapperOptions& options, Scis
   }
   mapper.Flush();
   *stats = mapper.stats();
-  *excluded = mapper.schedule().excluded();
+  *excluded = mapper.schedule().Excluded(scene->map());
 }
 
 TEST(ScismMapperTest, OptionsCheck) {
@@ -317,7 +317,7 @@ void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& opt
     EXPECT_FALSE(mapper.schedule().bulk_running());
     EXPECT_TRUE(mapper.schedule().pending_measurements().empty());
     *stats = mapper.stats();
-    *excluded = mapper.schedule().excluded();
+    *excluded = mapper.schedule().Excluded(s.map());
   }
 }
 

@@ -100,8 +100,8 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
   const AdjustmentRequest& local = schedule.local_request();
   add(local.selection.measurements);
   if (schedule.bulk_running()) add(schedule.bulk_request().selection.measurements);
-  add(schedule.limbo_measurements());
-  add(schedule.excluded());
+  add(schedule.LimboMeasurements(map));
+  add(schedule.Excluded(map));
   add(schedule.pending_measurements());
   for (size_t m = 0; m < n; ++m) {
     if (!map.measurements()[m].outlier) {
@@ -176,6 +176,13 @@ void ExpectInvariants(const Map& map, const ScismSchedule& schedule) {
 
 // Whether a measurement touches the local side of `partition`: its keyframe is below p, or its
 // landmark is not a bulk landmark (X_L or X_N).
+// The schedule's partition (its local side) with its bulk side.
+Partition WithBulkSide(const Map& map, Partition partition) {
+  AddBulkSide(map, &partition);
+  return partition;
+}
+
+// `partition` with its bulk side.
 bool TouchesLocalSide(const Map& map, const Partition& partition, size_t m) {
   const Measurement& z = map.measurements()[m];
   if (z.keyframe != partition.partition_keyframe &&
@@ -239,15 +246,14 @@ void RunSchedule(GrowingScene* scene, const ScismOptions& options,
       EXPECT_FALSE(schedule.bulk_running());
       ExpectInvariants(map, schedule);
       // The former bulk problem's measurements join limbo, the next bulk's.
+      const Indices limbo = schedule.LimboMeasurements(map);
       for (size_t m : former_bulk) {
         if (map.measurements()[m].outlier) continue;
-        EXPECT_TRUE(std::binary_search(schedule.limbo_measurements().begin(),
-                                       schedule.limbo_measurements().end(), m))
-            << m;
+        EXPECT_TRUE(std::binary_search(limbo.begin(), limbo.end(), m)) << m;
       }
     }
-    const std::vector<size_t> old_excluded = schedule.excluded();
-    const std::vector<size_t> old_limbo = schedule.limbo_measurements();
+    const std::vector<size_t> old_excluded = schedule.Excluded(map);
+    const std::vector<size_t> old_limbo = schedule.LimboMeasurements(map);
     const Partition old = schedule.partition();
     const bool bulk_was_running = schedule.bulk_running();
     const bool bulk_ran_before = schedule.bulk_ever_ran();
@@ -292,7 +298,7 @@ void RunSchedule(GrowingScene* scene, const ScismOptions& options,
             if (Contains(now.local_keyframes, k) || Contains(bulk, k)) continue;
             EXPECT_TRUE(Contains(schedule.limbo_keyframes(), k)) << k;
           }
-          EXPECT_FALSE(schedule.limbo_measurements().empty());
+          EXPECT_FALSE(schedule.LimboMeasurements(map).empty());
           out.limbo_keyframes_seen =
               std::max(out.limbo_keyframes_seen, schedule.limbo_keyframes().size());
         }
@@ -308,7 +314,7 @@ void RunSchedule(GrowingScene* scene, const ScismOptions& options,
         EXPECT_EQ(now.local_keyframes, fresh.local_keyframes);
         EXPECT_EQ(now.bulk_keyframes, fresh.bulk_keyframes);
         EXPECT_EQ(schedule.local_request().selection.measurements, fresh.local_measurements);
-        EXPECT_EQ(schedule.excluded(), fresh.crossing_measurements);
+        EXPECT_EQ(schedule.Excluded(map), fresh.crossing_measurements);
         const bool starts = fresh.bulk_keyframes.size() > 1;
         EXPECT_EQ(schedule.bulk_running(), starts);
         EXPECT_EQ(requests.size(), starts ? 2u : 1u);
@@ -318,9 +324,10 @@ void RunSchedule(GrowingScene* scene, const ScismOptions& options,
           EXPECT_EQ(bulk.kind, AdjustmentRequest::kBulk);
           EXPECT_EQ(bulk.selection.measurements, fresh.bulk_measurements);
           EXPECT_EQ(bulk.keyframes, fresh.bulk_keyframes);
-          EXPECT_TRUE(schedule.limbo_measurements().empty());
+          EXPECT_TRUE(schedule.LimboMeasurements(map).empty());
           // Limbo and the excluded measurements rejoin the bulk unless they touch the local
           // side of the new partition.
+          const Partition now_whole = WithBulkSide(map, now);
           const Indices& in_bulk = bulk.selection.measurements;
           const Indices& in_local = schedule.local_request().selection.measurements;
           for (const Indices* list : {&old_excluded, &old_limbo}) {
@@ -330,13 +337,13 @@ void RunSchedule(GrowingScene* scene, const ScismOptions& options,
                 out.excluded_returned += (list == &old_excluded);
                 continue;
               }
-              EXPECT_TRUE(TouchesLocalSide(map, now, m) ||
+              EXPECT_TRUE(TouchesLocalSide(map, now_whole, m) ||
                           std::binary_search(in_local.begin(), in_local.end(), m))
                   << m;
             }
           }
         } else {
-          EXPECT_EQ(schedule.limbo_measurements(), fresh.bulk_measurements);
+          EXPECT_EQ(schedule.LimboMeasurements(map), fresh.bulk_measurements);
         }
         break;
       }
@@ -474,7 +481,7 @@ TEST(ScismScheduleTest, Case2KeepsTheNewPartitionBelowTheRunningBulk) {
   for (KeyframeId k = old_p + 1; k < 12; ++k) {
     EXPECT_TRUE(Contains(schedule.limbo_keyframes(), k)) << k;
   }
-  EXPECT_FALSE(schedule.limbo_measurements().empty());
+  EXPECT_FALSE(schedule.LimboMeasurements(map).empty());
 
   // When the bulk finishes, case 3 rebuilds from the branch: its subtree is too small and its
   // parent is the root, so K_L is the whole tree and K_B = {root}: the bulk does not restart.
@@ -486,7 +493,7 @@ TEST(ScismScheduleTest, Case2KeepsTheNewPartitionBelowTheRunningBulk) {
   EXPECT_FALSE(schedule.bulk_running());
   EXPECT_EQ(schedule.partition().partition_keyframe, map.root());
   EXPECT_EQ(schedule.limbo_keyframes(), Ids{map.root()});
-  EXPECT_TRUE(schedule.excluded().empty());
+  EXPECT_TRUE(schedule.Excluded(map).empty());
   // The branch grows until its subtree holds |K_L|min keyframes: the bulk restarts (case 3).
   KeyframeId k = branch;
   for (int i = 0; i < 4 && !schedule.bulk_running(); ++i) {
@@ -554,8 +561,9 @@ void ExpectApartAndNothingLost(const ScismSchedule& schedule, const Map& map) {
   if (schedule.bulk_running()) {
     for (size_t m : schedule.bulk_request().selection.measurements) requested[m] = 1;
   }
-  for (const Indices* list :
-       {&schedule.limbo_measurements(), &schedule.excluded(), &schedule.pending_measurements()}) {
+  const Indices limbo = schedule.LimboMeasurements(map);
+  const Indices excluded = schedule.Excluded(map);
+  for (const Indices* list : {&limbo, &excluded, &schedule.pending_measurements()}) {
     for (size_t m : *list) ++count[m];
   }
   for (size_t m = 0; m < map.num_measurements(); ++m) {
@@ -605,7 +613,7 @@ TEST(ScismScheduleTest, RetentionKeepsTheProblemsApart) {
       // A fresh bulk: Z_B plus the crossing measurements that see a bulk keyframe (p aside) or
       // a bulk landmark; the local keyframes below p and the other landmarks held.
       ++bulk_starts;
-      const Partition& partition = schedule.partition();
+      const Partition partition = WithBulkSide(map, schedule.partition());
       const KeyframeId p = partition.partition_keyframe;
       Indices expected = partition.bulk_measurements;
       for (size_t m : partition.crossing_measurements) {
@@ -658,7 +666,7 @@ TEST(ScismScheduleTest, CompleteBulkAdjustsEverythingAndWritesTheBulkSide) {
       ASSERT_TRUE(Adjust(adjuster, request.selection, &map, &summary, &error)) << error;
       if (request.kind != AdjustmentRequest::kBulk) continue;
       ++bulk_starts;
-      const Partition& partition = schedule.partition();
+      const Partition partition = WithBulkSide(map, schedule.partition());
       Indices inliers;
       for (size_t m = 0; m < map.num_measurements(); ++m) {
         if (!map.measurements()[m].outlier) inliers.push_back(m);
