@@ -32,14 +32,25 @@ PtamMapAdjuster::PtamMapAdjuster(Map* map, std::mutex* map_mutex,
   std::string error;
   CHECK(options_.Check(&error)) << error;
   stats_.mapping = "ptam";
+  if (mutex_ != nullptr) worker_ = std::thread([this] { Worker(); });
 }
 
-void PtamMapAdjuster::Plan(KeyframeId keyframe, BundleAdjusterOptions* options,
+PtamMapAdjuster::~PtamMapAdjuster() {
+  if (mutex_ == nullptr) return;
+  {
+    std::lock_guard<std::mutex> lock(*mutex_);
+    stop_ = true;
+  }
+  changed_.notify_all();
+  worker_.join();
+}
+
+void PtamMapAdjuster::Plan(KeyframeId keyframe, int arrived, BundleAdjusterOptions* options,
                            ProblemSelection* selection) {
   CHECK_LT(keyframe, map_->num_keyframes());
   *options = options_.ba;
   *selection = ProblemSelection();
-  ++keyframes_since_full_;
+  keyframes_since_full_ += arrived;
   if (options_.full_ba_interval > 0 && keyframes_since_full_ >= options_.full_ba_interval) {
     options->solver.max_num_iterations = options_.full_ba_iterations;
     keyframes_since_full_ = 0;
@@ -81,53 +92,79 @@ void PtamMapAdjuster::Plan(KeyframeId keyframe, BundleAdjusterOptions* options,
   }
 }
 
+void PtamMapAdjuster::RecordAdjustment(double ms, int map_keyframes,
+                                       const AdjustmentSummary& summary) {
+  stats_.local_ms.push_back(ms);
+  stats_.local_map_keyframes.push_back(map_keyframes);
+  stats_.local_problem_keyframes.push_back(summary.num_keyframes);
+  stats_.local_problem_residuals.push_back(summary.num_residuals);
+  stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+}
+
 void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
+  if (mutex_ != nullptr) {
+    {
+      std::lock_guard<std::mutex> lock(*mutex_);
+      CHECK_LT(keyframe, map_->num_keyframes());
+      newest_ = keyframe;
+      ++waiting_;
+    }
+    changed_.notify_all();
+    return;
+  }
   const auto start = std::chrono::steady_clock::now();
-  auto elapsed_ms = [&start] {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-        .count();
-  };
   BundleAdjusterOptions options;
   ProblemSelection selection;
   AdjustmentSummary summary;
   std::string error;
-  if (mutex_ == nullptr) {
-    Plan(keyframe, &options, &selection);
-    if (!Adjust(options, selection, map_, &summary, &error)) {
-      LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
-    }
-    stats_.local_ms.push_back(elapsed_ms());
-    stats_.local_map_keyframes.push_back(static_cast<int>(map_->num_keyframes()));
-    stats_.local_problem_keyframes.push_back(summary.num_keyframes);
-    stats_.local_problem_residuals.push_back(summary.num_residuals);
-    stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
-    return;
-  }
-  // Hand-over with the caller: the problem is chosen and its part of the map copied under the
-  // mutex, solved without it, and its values written back under it. The caller only appends
-  // keyframes, landmarks and measurements meanwhile (and flags outliers), so every id prepared
-  // is still valid, and nothing else changes the values the problem optimises.
-  PreparedAdjustment adjustment;
-  int keyframes = 0;
-  bool ok = false;
-  {
-    std::lock_guard<std::mutex> lock(*mutex_);
-    Plan(keyframe, &options, &selection);
-    keyframes = static_cast<int>(map_->num_keyframes());
-    ok = adjustment.Prepare(options, selection, *map_, &error);
-  }
-  ok = ok && adjustment.Solve(&summary, &error);
-  std::lock_guard<std::mutex> lock(*mutex_);
-  if (ok) {
-    adjustment.WriteBack(map_);
-  } else {
+  Plan(keyframe, /*arrived=*/1, &options, &selection);
+  if (!Adjust(options, selection, map_, &summary, &error)) {
     LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
   }
-  stats_.local_ms.push_back(elapsed_ms());
-  stats_.local_map_keyframes.push_back(keyframes);
-  stats_.local_problem_keyframes.push_back(summary.num_keyframes);
-  stats_.local_problem_residuals.push_back(summary.num_residuals);
-  stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+  RecordAdjustment(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+      static_cast<int>(map_->num_keyframes()), summary);
+}
+
+void PtamMapAdjuster::Flush() {
+  if (mutex_ == nullptr) return;
+  std::unique_lock<std::mutex> lock(*mutex_);
+  changed_.wait(lock, [this] { return waiting_ == 0 && !running_; });
+}
+
+void PtamMapAdjuster::Worker() {
+  std::unique_lock<std::mutex> lock(*mutex_);
+  while (true) {
+    changed_.wait(lock, [this] { return stop_ || waiting_ > 0; });
+    if (stop_) return;
+    // The newest keyframe, with those that arrived since the last adjustment started.
+    const KeyframeId keyframe = newest_;
+    const int arrived = waiting_;
+    waiting_ = 0;
+    running_ = true;
+    const auto start = std::chrono::steady_clock::now();
+    BundleAdjusterOptions options;
+    ProblemSelection selection;
+    AdjustmentSummary summary;
+    std::string error;
+    Plan(keyframe, arrived, &options, &selection);
+    const int map_keyframes = static_cast<int>(map_->num_keyframes());
+    PreparedAdjustment adjustment;
+    bool ok = adjustment.Prepare(options, selection, *map_, &error);
+    lock.unlock();
+    ok = ok && adjustment.Solve(&summary, &error);
+    lock.lock();
+    if (ok) {
+      adjustment.WriteBack(map_);
+    } else {
+      LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
+    }
+    RecordAdjustment(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+        map_keyframes, summary);
+    running_ = false;
+    changed_.notify_all();
+  }
 }
 
 }  // namespace rba

@@ -3,16 +3,25 @@
 // (by camera centre), with every other keyframe that sees their landmarks held constant; every
 // full_ba_interval-th keyframe, a full adjustment of every inlier measurement instead.
 //
-// Sequential (no mutex): the adjustment runs on the map in place, inside OnKeyframeAdded.
-// With a mutex: the selection is built and the map copied under the mutex, the copy is solved
-// without it, and its values are written back under it (the caller only appends to the map
-// meanwhile, so every id of the copy stays valid). Either way the adjustment has finished when
-// OnKeyframeAdded returns, so Flush has nothing to wait for.
+// Sequential (no mutex): the adjustment runs on the map in place, inside OnKeyframeAdded, once
+// per keyframe.
+// With a mutex: a thread of its own adjusts, and OnKeyframeAdded only announces the keyframe.
+// Each adjustment takes the newest keyframe announced when it starts: the keyframes that
+// arrived while the previous one ran are adjusted together (they are each other's nearest
+// neighbours), as PTAM's mapper adjusts its newest keyframe, rather than one after the other
+// behind a growing queue. The selection is built and its part of the map copied under the
+// mutex (rba::PreparedAdjustment), solved without it, and its values written back under it;
+// the caller only appends to the map meanwhile (and flags outliers), so every id prepared stays
+// valid. The full adjustment comes when full_ba_interval keyframes have arrived since the last
+// one. KeyframesBehind counts the keyframes announced that no adjustment has started on, and
+// Flush waits until every keyframe announced has been adjusted.
 #ifndef FRONTEND_PTAM_ADJUSTER_H_
 #define FRONTEND_PTAM_ADJUSTER_H_
 
+#include <condition_variable>
 #include <mutex>
 #include <string>
+#include <thread>
 
 #include "rba/bundle_adjuster.h"
 #include "rba/map.h"
@@ -35,22 +44,39 @@ class PtamMapAdjuster : public MapAdjuster {
  public:
   // CHECK-fails on invalid options.
   PtamMapAdjuster(Map* map, std::mutex* map_mutex, const PtamAdjusterOptions& options);
+  ~PtamMapAdjuster() override;  // With a mutex: stops its thread (a running adjustment ends).
+
+  PtamMapAdjuster(const PtamMapAdjuster&) = delete;
+  PtamMapAdjuster& operator=(const PtamMapAdjuster&) = delete;
 
   void OnKeyframeAdded(KeyframeId keyframe) override;
-  void Flush() override {}
+  void Flush() override;
   // mapping "ptam"; local_ms: every adjustment, local and full, in order.
   MapAdjusterStats stats() const override { return stats_; }
+  int KeyframesBehind() const override { return waiting_; }
 
  private:
-  // The options and the selection of the adjustment that follows `keyframe`, from the map's
-  // current values (with the mutex held, if there is one). Counts towards the next full one.
-  void Plan(KeyframeId keyframe, BundleAdjusterOptions* options, ProblemSelection* selection);
+  // The options and the selection of the adjustment that follows `keyframe` and `arrived`
+  // keyframes before it (counted towards the next full adjustment), from the map's current
+  // values (with the mutex held, if there is one).
+  void Plan(KeyframeId keyframe, int arrived, BundleAdjusterOptions* options,
+            ProblemSelection* selection);
+  void RecordAdjustment(double ms, int map_keyframes, const AdjustmentSummary& summary);
+  void Worker();  // With a mutex.
 
   Map* map_;
   std::mutex* mutex_;
   PtamAdjusterOptions options_;
   int keyframes_since_full_ = 0;
   MapAdjusterStats stats_;  // With a mutex, written with it held.
+
+  // With a mutex, guarded by it.
+  std::condition_variable changed_;
+  KeyframeId newest_ = kInvalidKeyframe;  // The newest keyframe announced.
+  int waiting_ = 0;                       // Announced since the last adjustment started.
+  bool running_ = false;
+  bool stop_ = false;
+  std::thread worker_;
 };
 
 }  // namespace rba

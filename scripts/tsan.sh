@@ -8,7 +8,8 @@ build="$root/build-tsan"
 # Each entry: test binary and the gtest filter of its tests that start threads (the others run
 # single-threaded, where ThreadSanitizer has nothing to check).
 runs=("scism_mapper_test:*Threaded*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
-      "map_adjuster_test:*Mutex*" "slam_system_test:*MappingThread*:*MapCounts*")
+      "map_adjuster_test:*Mutex*" "ptam_adjuster_test:*Threaded*"
+      "slam_system_test:*MappingThread*:*MapCounts*")
 tests=()
 for run in "${runs[@]}"; do tests+=("${run%%:*}"); done
 mkdir -p "$build"

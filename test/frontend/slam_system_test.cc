@@ -534,7 +534,14 @@ void ExpectEveryKeyframeAnnouncedOnce(bool threaded) {
   EXPECT_EQ(log.flushes, 1);
   EXPECT_EQ(run.adjuster_calls, expected.size());
   EXPECT_EQ(run.stats.mapping, "ptam");
-  EXPECT_EQ(run.stats.local_ms.size(), expected.size());
+  // Sequential: one adjustment per keyframe. Threaded: the keyframes that arrive while one
+  // runs are adjusted together by the next.
+  if (threaded) {
+    EXPECT_GE(run.stats.local_ms.size(), 1u);
+    EXPECT_LE(run.stats.local_ms.size(), expected.size());
+  } else {
+    EXPECT_EQ(run.stats.local_ms.size(), expected.size());
+  }
   EXPECT_EQ(run.tracked_after_init, run.after_init);
 }
 
