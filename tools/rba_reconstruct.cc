@@ -143,6 +143,8 @@ DEFINE_bool(wait_for_mapper, true,
             "mapped (offline; false drops keyframes instead, as a live system must).");
 DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
+DEFINE_int32(new_landmarks_per_keyframe, 400,
+             "At most this many landmarks triangulated in each new keyframe.");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
 DEFINE_string(matcher, "both",
               "How landmarks are found: patch (PTAM's warped patches), descriptor (ORB) or both "
@@ -287,6 +289,7 @@ int Run() {
   options.good_fraction = FLAGS_good_fraction;
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
+  options.new_landmarks_per_keyframe = FLAGS_new_landmarks_per_keyframe;
   if (!ParseLandmarkMatcher(FLAGS_matcher, &options.matcher)) {
     return Fail("--matcher must be patch, descriptor or both, got '" + FLAGS_matcher + "'");
   }
@@ -361,6 +364,9 @@ int Run() {
   std::map<double, std::string> name_at;  // Every frame's name by its timestamp.
   std::map<double, size_t> frame_at;      // And its index in the dataset.
   std::vector<double> tracking_ms, tracking_cpu_ms, decode_ms;
+  // Every frame's decoding and tracking (initialisation attempts included; the mapping and the
+  // waits for it excluded): what the run would take without its mapping.
+  double decode_and_tracking_ms = 0.0;
   // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
   std::set<size_t> forget_at;
   for (int k = 0; k < FLAGS_forget_pose_frames; ++k) {
@@ -416,6 +422,7 @@ int Run() {
                     r.relocalisation_inliers);
       relocalisations += row;
     }
+    decode_and_tracking_ms += decode_ms.back() + r.tracking_ms;
     if (slam.initialised()) {
       tracking_ms.push_back(r.tracking_ms);
       tracking_cpu_ms.push_back(r.tracking_cpu_ms);
@@ -560,6 +567,9 @@ int Run() {
   report.Set("excluded_measurements", mapping.excluded_measurements);
   report.Set("submaps", mapping.submaps);
   report.Set("wall_seconds", wall_seconds);
+  report.Set("decode_and_tracking_seconds", 1e-3 * decode_and_tracking_ms);
+  report.Set("wall_over_decode_and_tracking",
+             decode_and_tracking_ms > 0 ? wall_seconds / (1e-3 * decode_and_tracking_ms) : 0.0);
   if (dataset->size() > 1) {
     const double duration = dataset->timestamp(dataset->size() - 1) - dataset->timestamp(0);
     report.Set("sequence_seconds", duration);

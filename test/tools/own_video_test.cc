@@ -96,6 +96,13 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
   EXPECT_EQ(placed, 120) << report;
   EXPECT_EQ(JsonNumber(report, "ate_matched"), placed) << report;
   EXPECT_LT(JsonNumber(report, "ate_rmse_m"), 0.03) << report;
+  // The frames' decoding and tracking alone took part of the run, which also mapped.
+  const double frames_s = JsonNumber(report, "decode_and_tracking_seconds");
+  EXPECT_GT(frames_s, 0.0) << report;
+  EXPECT_LT(frames_s, JsonNumber(report, "wall_seconds")) << report;
+  EXPECT_NEAR(JsonNumber(report, "wall_over_decode_and_tracking"),
+              JsonNumber(report, "wall_seconds") / frames_s, 1e-3)
+      << report;
 
   // map.ply: the landmarks coloured from their keyframes' frames (grey levels of the render,
   // r = g = b, not the white of a map without images), the keyframe centres red.
