@@ -22,6 +22,7 @@ add_library(rba_frontend
   slam_system.cc
   synthetic_renderer.cc
   tracker.cc
+  trajectory_refiner.cc
   two_view_initializer.cc
 )
 add_library(rba::frontend ALIAS rba_frontend)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <utility>
 
 #include "frontend/feature_detector.h"
@@ -305,6 +306,26 @@ bool SegmentedSlam::FinalAdjustment(std::vector<AdjustmentSummary>* summaries, s
     }
   }
   return ok;
+}
+
+TrajectoryRefinement SegmentedSlam::RefineTrajectories() {
+  TrajectoryRefinement total;
+  for (Segment& segment : segments_) {
+    // A joined segment's frames are in the one it was joined into, with their records.
+    if (!segment.slam->initialised() || segment.joined_to >= 0) continue;
+    const TrajectoryRefinement refined = segment.slam->RefinedTrajectory();
+    std::map<double, Rigid3d> refined_at;
+    for (const StampedPose& pose : refined.poses) refined_at[pose.timestamp] = pose.T_world_camera;
+    for (StampedPose& pose : segment.trajectory) {
+      const auto it = refined_at.find(pose.timestamp);
+      if (it != refined_at.end()) pose.T_world_camera = it->second;
+    }
+    total.keyframes += refined.keyframes;
+    total.optimised += refined.optimised;
+    total.anchored += refined.anchored;
+    total.milliseconds += refined.milliseconds;
+  }
+  return total;
 }
 
 int SegmentedSlam::Largest() const {

@@ -8,7 +8,8 @@
 // is also offered to the older segments, whose trackers are lost and so try to relocalise it
 // (frontend/relocaliser.h); the first that places it becomes the current segment again (a
 // segment that never initialised is dropped then). A segment keeps its own map, world frame and
-// scale; the segments' frames are recorded as they were tracked.
+// scale; the segments' frames are recorded as they were tracked, and RefineTrajectories places
+// them again in the finished maps.
 //
 // Segments are joined (frontend/map_join.h) when they meet: now and then (join_every_frames)
 // a frame placed in the current segment is placed in the current map and in every other segment's
@@ -58,7 +59,9 @@ struct Segment {
   std::unique_ptr<SlamSystem> slam;
   int first_frame = -1;  // The caller's indices of the first and last frames placed in it.
   int last_frame = -1;
-  Trajectory trajectory;  // Every frame placed, as tracked, in the segment's world frame.
+  // Every frame placed, as tracked (after RefineTrajectories: as refined), in the segment's
+  // world frame.
+  Trajectory trajectory;
   // The caller's frame indices of `trajectory`.
   std::vector<int> frame_indices;
   int joined_to = -1;        // The segment it was joined into (-1: none).
@@ -102,6 +105,11 @@ class SegmentedSlam {
   // (SlamSystem::FinalAdjustment); summaries[i] is segment i's (default for one not
   // initialised). False with the first failure's message; the others are still adjusted.
   bool FinalAdjustment(std::vector<AdjustmentSummary>* summaries, std::string* error);
+
+  // After FinalAdjustment: every frame of each segment's trajectory placed again in its
+  // finished map (SlamSystem::RefinedTrajectory, frontend/trajectory_refiner.h); a frame
+  // without a record keeps its pose. Returns the refinements' totals (poses left empty).
+  TrajectoryRefinement RefineTrajectories();
 
   // The segments so far: only initialised ones, except possibly the current (last) one.
   const std::vector<Segment>& segments() const { return segments_; }

@@ -92,6 +92,10 @@ struct SlamOptions {
   // so that an offline run (frames faster than real time) never loses keyframes to a busy
   // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
   bool wait_for_mapper = true;
+  // Keep every tracked frame's record (its keyframe, its pose relative to it and the landmarks
+  // found in it, 16 bytes a landmark) for the final refinement of the trajectory
+  // (frontend/trajectory_refiner.h, SlamSystem::RefinedTrajectory).
+  bool keep_frame_records = true;
   // PTAM's adjustments (frontend/ptam_adjuster.h), when no adjuster factory is given.
   int local_ba_neighbours = 4;
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).

@@ -119,6 +119,21 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   // After the keyframe's mapping, which may have adjusted the latest keyframe's pose.
   result.T_world_camera =
       map_.T_root_keyframe(tracker_.latest()) * tracker_.T_camera_latest().Inverse();
+  if (options_.keep_frame_records) {
+    TrackedFrameRecord record;
+    record.timestamp = timestamp;
+    record.keyframe = result.new_keyframe ? tracker_.latest() : kInvalidKeyframe;
+    record.latest = tracker_.latest();
+    record.T_camera_latest = tracker_.T_camera_latest();
+    if (!result.new_keyframe) {  // A keyframe's measurements are in the map.
+      record.matches.reserve(tracked.inliers.size());
+      for (const FoundLandmark& f : tracked.inliers) {
+        record.matches.push_back({f.landmark, static_cast<float>(f.pixel.x()),
+                                  static_cast<float>(f.pixel.y()), static_cast<uint8_t>(f.level)});
+      }
+    }
+    frame_records_.push_back(std::move(record));
+  }
   return result;
 }
 
@@ -147,6 +162,9 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   result.new_keyframe = true;
   result.T_world_camera = map_.T_root_keyframe(1);
   result.message = init_message_;
+  if (options_.keep_frame_records) {
+    frame_records_.push_back({timestamp, 1, 1, Rigid3d::Identity(), {}});
+  }
   return result;
 }
 
@@ -384,6 +402,14 @@ bool SlamSystem::Absorb(SlamSystem* newer, const MapJoin& join, bool continue_fr
   std::lock(lock, newer_lock);
   CHECK(queue_.empty() && newer->queue_.empty()) << "Absorb with keyframes waiting to be mapped";
   *ids = AppendJoinedMap(newer->frontend_map_, join, &frontend_map_);
+  // Newer's frames in this map: its keyframes' and landmarks' ids here, in this map's scale.
+  for (TrackedFrameRecord record : newer->frame_records_) {
+    if (record.keyframe != kInvalidKeyframe) record.keyframe = ids->keyframes[record.keyframe];
+    record.latest = ids->keyframes[record.latest];
+    record.T_camera_latest.t *= join.older_from_newer.scale;
+    for (FrameMatch& match : record.matches) match.landmark = ids->landmarks[match.landmark];
+    frame_records_.push_back(std::move(record));
+  }
   if (continue_from_newer) {
     // The camera where newer's tracker has it, in this map's scale; the motion models at rest.
     Rigid3d T_camera_latest = newer->tracker_.T_camera_latest();
@@ -398,6 +424,14 @@ bool SlamSystem::Absorb(SlamSystem* newer, const MapJoin& join, bool continue_fr
   ba_ms_.push_back(MillisecondsSince(start));
   FlagOutliersAndCull(camera_, /*landmarks=*/nullptr, &map_);
   return ok;
+}
+
+TrajectoryRefinement SlamSystem::RefinedTrajectory() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  TrajectoryRefinerOptions options;
+  options.pose = options_.pose;
+  options.min_matches = options_.min_found;
+  return RefineTrajectory(map_, camera_, frame_records_, options);
 }
 
 Trajectory SlamSystem::KeyframeTrajectory() const {

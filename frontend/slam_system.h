@@ -39,6 +39,7 @@
 #include "frontend/relocaliser.h"
 #include "frontend/slam_options.h"
 #include "frontend/tracker.h"
+#include "frontend/trajectory_refiner.h"
 #include "frontend/two_view_initializer.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -114,6 +115,15 @@ class SlamSystem {
   // *ids: where newer's keyframes and landmarks are in this map.
   bool Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer, JoinedIds* ids,
               AdjustmentSummary* summary, std::string* error);
+
+  // Every frame this system tracked, as it was tracked (its keyframe, its pose relative to it,
+  // the landmarks found in it; joined segments' frames included, in this map's ids), in the
+  // order tracked: for the final refinement (frontend/trajectory_refiner.h). Kept only with
+  // SlamOptions::keep_frame_records.
+  const std::vector<TrackedFrameRecord>& frame_records() const { return frame_records_; }
+  // RefineTrajectory on frame_records() in the map as it is (call after FinalAdjustment, with
+  // the mapping idle).
+  TrajectoryRefinement RefinedTrajectory() const;
 
   bool initialised() const { return initialised_; }
   // The tracker forgets its pose: the next frame is relocalised as after a loss (a test hook,
@@ -191,6 +201,7 @@ class SlamSystem {
   std::vector<double> ba_ms_;
   std::vector<KeyframeInsertion> insertions_;
   std::unique_ptr<Relocaliser> place_relocaliser_;  // PlaceFrame's, made at its first call.
+  std::vector<TrackedFrameRecord> frame_records_;
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
   // above (the frontend map, the tracker's, the inserter's); the tracker holds it while it

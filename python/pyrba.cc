@@ -217,6 +217,13 @@ py::dict Reconstruct(const std::string& type, const std::string& path, int max_f
       poses.push_back(result.T_world_camera);
     }
     if (ok && slam->initialised()) ok = slam->FinalAdjustment(&summary, &error);
+    if (ok && slam->initialised()) {
+      // Every tracked frame placed again in the finished map (frontend/trajectory_refiner.h):
+      // one record per tracked frame, in order.
+      const TrajectoryRefinement refined = slam->RefinedTrajectory();
+      CHECK_EQ(refined.poses.size(), poses.size());
+      for (size_t k = 0; k < poses.size(); ++k) poses[k] = refined.poses[k].T_world_camera;
+    }
   }
   if (!ok) throw std::runtime_error(error);
   std::vector<double> keyframe_timestamps;
@@ -289,5 +296,6 @@ PYBIND11_MODULE(pyrba, m) {
         py::arg("max_frames") = 0, py::arg("calibration") = "",
         "Runs monocular SLAM over a dataset ('tum', 'euroc', 'kitti', 'folder' or 'video') frame "
         "by frame; returns a dict with the tracked frames' 'timestamps' (N), 'positions' (N, 3) "
-        "and 'poses' (N, 4, 4 camera to world), and the keyframes' after a final adjustment.");
+        "and 'poses' (N, 4, 4 camera to world), and the keyframes', after a final adjustment "
+        "(each frame then placed again in the finished map, as rba_reconstruct does).");
 }

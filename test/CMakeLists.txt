@@ -103,6 +103,7 @@ frontend_test(map_join_test frontend/map_join_test.cc)
 frontend_test(segmented_slam_test frontend/segmented_slam_test.cc)
 frontend_test(saved_map_test frontend/saved_map_test.cc)
 frontend_test(frame_placer_test frontend/frame_placer_test.cc)
+frontend_test(trajectory_refiner_test frontend/trajectory_refiner_test.cc)
 frontend_test(initializer_test frontend/initializer_test.cc)
 frontend_test(keyframe_triangulation_test frontend/keyframe_triangulation_test.cc)
 

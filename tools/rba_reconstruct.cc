@@ -4,8 +4,9 @@
 //
 // Frames are mapped in segments (frontend/segmented_slam.h): after --new_segment_after seconds
 // lost, a new map initialises. Writes to --out: trajectory.txt (every frame placed in the
-// largest map, TUM format, camera in world; frames no segment placed are placed in it after the
-// run, frontend/frame_placer.h), trajectory_segment_N.txt (each other segment's),
+// largest map, TUM format, camera in world; each tracked frame placed again in the finished map
+// after the final adjustment, frontend/trajectory_refiner.h; frames no segment placed are placed
+// in it after the run, frontend/frame_placer.h), trajectory_segment_N.txt (each other segment's),
 // keyframes.txt (same format), map.ply (landmarks and keyframe centres), adjustments.csv,
 // insertions.csv, checkpoints.csv (with --checkpoint_every), report.html (tools/html_report.h) and
 // report.json (fields in REPORT.md), as one set (tools/output_set.h): report.json last, with
@@ -164,6 +165,11 @@ DEFINE_string(load_map, "",
               "sequence is localised against it (its first frames relocalised, then tracked in "
               "the saved map's world frame and scale) and the map grows with it. The camera "
               "must be the map's.");
+DEFINE_bool(refine_trajectory, true,
+            "After the final adjustment, place every tracked frame again in the finished map: "
+            "its pose optimised against the final positions of the landmarks it was tracked "
+            "with (frontend/trajectory_refiner.h); false keeps each frame's pose as it was "
+            "tracked.");
 DEFINE_bool(place_unplaced, true,
             "After the run, place the frames no segment placed (before the initialisation, or "
             "lost) in the largest map by their descriptors, the map left as it is; they join "
@@ -287,6 +293,7 @@ int Run() {
   options.good_fraction = FLAGS_good_fraction;
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
+  options.keep_frame_records = FLAGS_refine_trajectory;
   if (!ParseLandmarkMatcher(FLAGS_matcher, &options.matcher)) {
     return Fail("--matcher must be patch, descriptor or both, got '" + FLAGS_matcher + "'");
   }
@@ -474,7 +481,6 @@ int Run() {
   const int largest = std::max(segmented->Largest(), 0);
   SlamSystem& slam = *segmented->segments()[largest].slam;
   const SlamSystem& first_slam = *segmented->segments()[0].slam;
-  Trajectory trajectory = segmented->segments()[largest].trajectory;
   progress.Finish();
   slam.WaitForMapping();
   const MapAdjusterStats mapping = slam.mapping_stats();
@@ -483,6 +489,10 @@ int Run() {
     std::cerr << "rba_reconstruct: final adjustment failed: " << error << "\n";
   }
   const AdjustmentSummary& final_summary = final_summaries[largest];
+  // Every tracked frame placed again in its finished map (frontend/trajectory_refiner.h).
+  TrajectoryRefinement refinement;
+  if (FLAGS_refine_trajectory) refinement = segmented->RefineTrajectories();
+  Trajectory trajectory = segmented->segments()[largest].trajectory;
   // Frames no segment placed (before the initialisation, lost), placed now in the largest map
   // as it is after its final adjustment (frontend/frame_placer.h).
   int placed_afterwards = 0;
@@ -524,6 +534,9 @@ int Run() {
   report.Set("frames_lost", lost);
   report.Set("frames_relocalised", frames_relocalised);
   report.Set("frames_placed_afterwards", placed_afterwards);
+  report.Set("refine_trajectory", FLAGS_refine_trajectory);
+  report.Set("frames_refined", refinement.optimised);
+  report.Set("refine_ms", refinement.milliseconds);
   report.Set("largest_map_frames", trajectory.size());
   report.Set("initialised", first_slam.initialised());
   report.Set("init_frame", first_slam.init_frame());

@@ -143,6 +143,11 @@ class ReconstructTest(unittest.TestCase):
         np.testing.assert_array_equal(run["poses"][:, 0:3, 3], run["positions"])
         self.assertTrue(np.all(np.diff(run["timestamps"]) > 0))
         self.assertGreaterEqual(len(run["keyframe_timestamps"]), 2)
+        # Refined after the final adjustment: a keyframe's frame is where the map has it.
+        at = {t: k for k, t in enumerate(run["timestamps"])}
+        for t, pose in zip(run["keyframe_timestamps"], run["keyframe_poses"]):
+            if t in at:
+                np.testing.assert_allclose(run["poses"][at[t]], pose, atol=1e-9)
 
     def test_bad_folder_names_it(self):
         with self.assertRaisesRegex(ValueError, "no_such_sequence"):

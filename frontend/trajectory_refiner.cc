@@ -1,0 +1,64 @@
+#include "frontend/trajectory_refiner.h"
+
+#include <glog/logging.h>
+
+#include <chrono>
+
+namespace rba {
+
+TrajectoryRefinement RefineTrajectory(const Map& map, const Camera& camera,
+                                      const std::vector<TrackedFrameRecord>& records,
+                                      const TrajectoryRefinerOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  TrajectoryRefinement out;
+  // Every keyframe's pose and every landmark's position in the root, once (parents come
+  // before their children).
+  std::vector<Rigid3d> T_root_keyframe(map.num_keyframes());
+  for (KeyframeId k = 0; k < map.num_keyframes(); ++k) {
+    const KeyframeId parent = map.keyframe(k).parent;
+    T_root_keyframe[k] = parent == kInvalidKeyframe
+                             ? Rigid3d::Identity()
+                             : T_root_keyframe[parent] * map.T_parent_keyframe(k);
+  }
+  std::vector<Eigen::Vector3d> p_root(map.num_landmarks());
+  for (LandmarkId l = 0; l < map.num_landmarks(); ++l) {
+    const Landmark& lm = map.landmark(l);
+    if (!lm.removed) p_root[l] = T_root_keyframe[lm.reference] * lm.position;
+  }
+  std::vector<PoseObservation> observations;
+  for (const TrackedFrameRecord& record : records) {
+    if (record.keyframe != kInvalidKeyframe) {
+      CHECK_LT(record.keyframe, map.num_keyframes());
+      out.poses.push_back({record.timestamp, T_root_keyframe[record.keyframe]});
+      ++out.keyframes;
+      continue;
+    }
+    CHECK_LT(record.latest, map.num_keyframes());
+    // The tracked pose relative to its keyframe, that keyframe as the adjustment left it.
+    const Rigid3d T_camera_root = record.T_camera_latest * T_root_keyframe[record.latest].Inverse();
+    observations.clear();
+    for (const FrameMatch& match : record.matches) {
+      if (match.landmark == kInvalidLandmark) continue;  // Culled in a join.
+      CHECK_LT(match.landmark, map.num_landmarks());
+      if (map.landmark(match.landmark).removed) continue;
+      observations.push_back({p_root[match.landmark], Eigen::Vector2d(match.x, match.y),
+                              static_cast<double>(1 << match.level)});
+    }
+    Rigid3d T = T_camera_root;
+    bool optimised = false;
+    if (static_cast<int>(observations.size()) >= options.min_matches) {
+      const PoseResult pose = OptimizePose(camera, observations, T_camera_root, options.pose);
+      if (pose.success && pose.num_inliers >= options.min_matches) {
+        T = pose.T_camera_reference;
+        optimised = true;
+      }
+    }
+    ++(optimised ? out.optimised : out.anchored);
+    out.poses.push_back({record.timestamp, T.Inverse()});
+  }
+  out.milliseconds =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+}  // namespace rba
