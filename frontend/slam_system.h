@@ -107,9 +107,9 @@ class SlamSystem {
   // tracker is not disturbed. Takes the map's mutex.
   Relocalisation PlaceFrame(const std::vector<Corner>& corners,
                             const CornerDescriptors& descriptors);
-  // Appends `newer`'s map to this one as `join` says (AppendJoinedMap), then adjusts the joined
-  // map completely. With continue_from_newer the tracker goes on from where newer's tracker
-  // has the camera (the frame just joined); otherwise it keeps its own pose.
+  // Appends `newer`'s map (and its frame records) to this one as `join` says (AppendJoinedMap),
+  // then adjusts the joined map completely. With continue_from_newer the tracker goes on from
+  // where newer's tracker has the camera (the frame just joined); otherwise it keeps its pose.
   // Call with both systems' mapping idle (WaitForMapping); `newer` processes no frame after.
   // False with a message if the adjustment fails (the map is joined all the same).
   // *ids: where newer's keyframes and landmarks are in this map.
@@ -117,9 +117,9 @@ class SlamSystem {
               AdjustmentSummary* summary, std::string* error);
 
   // Every frame this system tracked, as it was tracked (its keyframe, its pose relative to it,
-  // the landmarks found in it; joined segments' frames included, in this map's ids), in the
-  // order tracked: for the final refinement (frontend/trajectory_refiner.h). Kept only with
-  // SlamOptions::keep_frame_records.
+  // the landmarks found in it), in the order tracked, with a joined segment's frames appended
+  // (in this map's ids and scale) at the join: for the final refinement
+  // (frontend/trajectory_refiner.h). Kept only with SlamOptions::keep_frame_records.
   const std::vector<TrackedFrameRecord>& frame_records() const { return frame_records_; }
   // RefineTrajectory on frame_records() in the map as it is (call after FinalAdjustment, with
   // the mapping idle).

@@ -6,6 +6,8 @@
 
 namespace rba {
 
+static_assert(sizeof(FrameMatch) == 16, "a frame's match is documented as 16 bytes");
+
 TrajectoryRefinement RefineTrajectory(const Map& map, const Camera& camera,
                                       const std::vector<TrackedFrameRecord>& records,
                                       const TrajectoryRefinerOptions& options) {
