@@ -39,6 +39,7 @@
 #include "frontend/relocaliser.h"
 #include "frontend/slam_options.h"
 #include "frontend/tracker.h"
+#include "frontend/trajectory_refiner.h"
 #include "frontend/two_view_initializer.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
@@ -106,14 +107,23 @@ class SlamSystem {
   // tracker is not disturbed. Takes the map's mutex.
   Relocalisation PlaceFrame(const std::vector<Corner>& corners,
                             const CornerDescriptors& descriptors);
-  // Appends `newer`'s map to this one as `join` says (AppendJoinedMap), then adjusts the joined
-  // map completely. With continue_from_newer the tracker goes on from where newer's tracker
-  // has the camera (the frame just joined); otherwise it keeps its own pose.
+  // Appends `newer`'s map (and its frame records) to this one as `join` says (AppendJoinedMap),
+  // then adjusts the joined map completely. With continue_from_newer the tracker goes on from
+  // where newer's tracker has the camera (the frame just joined); otherwise it keeps its pose.
   // Call with both systems' mapping idle (WaitForMapping); `newer` processes no frame after.
   // False with a message if the adjustment fails (the map is joined all the same).
   // *ids: where newer's keyframes and landmarks are in this map.
   bool Absorb(SlamSystem* newer, const MapJoin& join, bool continue_from_newer, JoinedIds* ids,
               AdjustmentSummary* summary, std::string* error);
+
+  // Every frame this system tracked, as it was tracked (its keyframe, its pose relative to it,
+  // the landmarks found in it), in the order tracked, with a joined segment's frames appended
+  // (in this map's ids and scale) at the join: for the final refinement
+  // (frontend/trajectory_refiner.h). Kept only with SlamOptions::keep_frame_records.
+  const std::vector<TrackedFrameRecord>& frame_records() const { return frame_records_; }
+  // RefineTrajectory on frame_records() in the map as it is (call after FinalAdjustment, with
+  // the mapping idle).
+  TrajectoryRefinement RefinedTrajectory() const;
 
   bool initialised() const { return initialised_; }
   // The tracker forgets its pose: the next frame is relocalised as after a loss (a test hook,
@@ -191,6 +201,7 @@ class SlamSystem {
   std::vector<double> ba_ms_;
   std::vector<KeyframeInsertion> insertions_;
   std::unique_ptr<Relocaliser> place_relocaliser_;  // PlaceFrame's, made at its first call.
+  std::vector<TrackedFrameRecord> frame_records_;
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
   // above (the frontend map, the tracker's, the inserter's); the tracker holds it while it
