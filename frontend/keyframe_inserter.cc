@@ -42,6 +42,32 @@ KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe) {
   return best;
 }
 
+KeyframeId NearestViewingKeyframe(const FrontendMap& map, KeyframeId keyframe) {
+  const Map& m = map.map();
+  std::vector<int> shared(m.num_keyframes(), 0);
+  for (size_t i : m.keyframe_measurements(keyframe)) {
+    const Measurement& measurement = m.measurements()[i];
+    if (measurement.outlier || m.landmark(measurement.landmark).removed) continue;
+    for (KeyframeId k : map.observers(measurement.landmark)) ++shared[k];
+  }
+  shared[keyframe] = 0;
+  const int most = *std::max_element(shared.begin(), shared.end());
+  if (most == 0) return NearestKeyframe(m, keyframe);
+  const std::vector<Rigid3d> T_root = RootPoses(m);
+  const Eigen::Vector3d center = T_root[keyframe].t;
+  KeyframeId best = kInvalidKeyframe;
+  double best_distance = std::numeric_limits<double>::max();
+  for (KeyframeId k = 0; k < m.num_keyframes(); ++k) {
+    if (shared[k] == 0 || shared[k] < kViewingShare * most) continue;
+    const double d = (T_root[k].t - center).norm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = k;
+    }
+  }
+  return best;
+}
+
 void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* landmarks, Map* map) {
   // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
   // measurements, or with more outliers than inliers, are culled.
@@ -153,7 +179,7 @@ void KeyframeInserter::FlagOutliersAndCullNear(const Camera& camera, FrontendMap
 
 int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_keyframe,
                                               double median_depth) {
-  const KeyframeId other = NearestKeyframe(map->map(), new_keyframe);
+  const KeyframeId other = NearestViewingKeyframe(*map, new_keyframe);
   if (other == kInvalidKeyframe || !(median_depth > 0.0)) return 0;
   const KeyframeImage& data = map->image(new_keyframe);
   const KeyframeImage& other_data = map->image(other);

@@ -1,7 +1,8 @@
 // The keyframe inserter: a tracked frame becomes a keyframe of the map (its parent by the
 // paper's rule, its image data, the measurements of the landmarks tracked in it); then the
 // keyframe is searched for the other landmarks it should see, new landmarks are triangulated
-// against the spatially nearest keyframe by an epipolar patch search, and after an adjustment
+// against the spatially nearest keyframe that sees the same place (NearestViewingKeyframe) by an
+// epipolar patch search, and after an adjustment
 // outlier measurements are flagged and their landmarks culled.
 //
 // Each call changes the frontend map; the caller holds the map's lock (SlamSystem's mutex)
@@ -19,6 +20,13 @@ namespace rba {
 
 // The keyframe nearest to `keyframe` by camera centre, kInvalidKeyframe if it is alone.
 KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe);
+// The keyframe to triangulate `keyframe`'s new landmarks against: the nearest by camera centre
+// among those that share at least kViewingShare as many landmarks with it as the one that
+// shares the most (NearestKeyframe when none shares any). A camera that comes back near a
+// place looking the other way (a turn on a small loop) is near keyframes that see nothing of
+// its view: an epipolar search there finds no match.
+inline constexpr double kViewingShare = 0.25;
+KeyframeId NearestViewingKeyframe(const FrontendMap& map, KeyframeId keyframe);
 
 // Measurements beyond 3 sigma of their projection are flagged outliers; landmarks left with
 // fewer than two inlier measurements, or with more outliers than inliers, are removed. Over the

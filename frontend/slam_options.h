@@ -71,11 +71,12 @@ struct SlamOptions {
   // camera is keyframe_translation_ratio of the median scene depth from every keyframe, or
   // when the landmarks found fall under keyframe_reference_share of the most found in a frame
   // since the last keyframe and it is at least keyframe_min_translation_ratio of the depth away
-  // (the view has moved on: a car's forward motion, a hand's turn with a little translation).
+  // (the view has moved on: a car's forward motion, a hand's turn with a little translation; in
+  // a turn with almost none, waiting for more baseline loses the camera).
   int min_frames_between_keyframes = 1;
   double keyframe_translation_ratio = 0.08;
   double keyframe_reference_share = 0.5;
-  double keyframe_min_translation_ratio = 0.02;
+  double keyframe_min_translation_ratio = 0.01;
   int new_landmarks_per_keyframe = 400;
   // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
   // long forward motion (KITTI) the old landmarks' patches mislead more than they help.

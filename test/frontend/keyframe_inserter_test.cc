@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <opencv2/core.hpp>
 #include <vector>
 
 namespace rba {
@@ -73,6 +74,33 @@ TEST(KeyframeInserterTest, NearestKeyframeIsTheClosestCentre) {
   }
   EXPECT_EQ(NearestKeyframe(map, 0), 2u);
   EXPECT_EQ(NearestKeyframe(map, 3), 1u);
+}
+
+// New landmarks are triangulated against the nearest keyframe that sees the same place: keyframe
+// 3 is nearer than 1 but shares one landmark of ten (under a quarter of keyframe 1's ten), and
+// the root, as near, shares none (it looks the other way). Alone in its view, a keyframe takes
+// the nearest.
+TEST(KeyframeInserterTest, TriangulatesAgainstTheNearestKeyframeThatSeesItsView) {
+  const Camera camera = Camera::PinholeRadTan(450.0, 450.0, 319.5, 239.5, 0.0, 0.0, 0.0, 0.0);
+  FrontendMap map(camera, /*global_frame=*/false, OrbDescriptorOptions());
+  const cv::Mat gray(240, 320, CV_8UC1, cv::Scalar(128));
+  for (double x : {0.0, 0.3, 0.6, 0.05, 0.1}) {
+    Vector6d twist = Vector6d::Zero();
+    twist(0) = x;
+    map.map().AddKeyframe(x == 0.0 ? kInvalidKeyframe : KeyframeId(0), twist);
+    map.AddKeyframeImage(gray, FeatureDetectorOptions());
+  }
+  EXPECT_EQ(NearestKeyframe(map.map(), 4), 3u);
+  EXPECT_EQ(NearestViewingKeyframe(map, 4), 3u);  // No landmark yet: the nearest.
+  for (int i = 0; i < 10; ++i) {
+    const Eigen::Vector2d pixel(20.0 + 25.0 * i, 120.0);
+    const LandmarkId l = map.AddLandmark(1, Eigen::Vector3d(0.1 * i, 0.0, 3.0), pixel, 0);
+    for (uint32_t k : {1u, 2u, 4u}) map.AddMeasurement(l, k, pixel, 0);
+    if (i == 0) map.AddMeasurement(l, 3, pixel, 0);
+  }
+  EXPECT_EQ(NearestKeyframe(map.map(), 4), 3u);
+  EXPECT_EQ(NearestViewingKeyframe(map, 4), 1u);
+  EXPECT_EQ(NearestViewingKeyframe(map, 0), 3u);  // The root shares nothing: the nearest.
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -158,24 +159,36 @@ TEST(SegmentedSlamTest, BlankFramesStartANewSegment) {
   EXPECT_GT(summaries[1].num_residuals, 0);
 }
 
-// The kidnap scenario at 320 x 240: the first segment loses the camera at the jump (frame 120);
-// a second starts a second after and initialises on the unseen wall; the first segment places
-// the camera again on its way back (the return repeats the first quarter's frames), and every
-// frame of the return is placed there.
-TEST(SegmentedSlamTest, KidnappedCameraGetsASegmentAndReturnsToTheFirst) {
-  RenderOptions render = DefaultRenderOptions(kWidth, kHeight);
+// The kidnap scenario as rba_render renders it (640 x 480): the first segment loses the camera at
+// the jump (frame 120);
+// a second starts a second after and initialises on the unseen wall, tracks the camera through
+// the half turn and back into the first segment's places, and is joined into the first there.
+// One map at the end holds every frame placed, and its trajectory's ATE is within twice that of
+// the same places played without the jump (frames 120-479). (At 320 x 240 the second segment
+// loses the camera in the half turn, where it turns with almost no translation, and the first
+// places it again only after that: no frame is placed in both maps, BENCHMARKS.md.)
+TEST(SegmentedSlamTest, KidnappedCameraGetsASegmentThatIsJoinedIntoTheFirst) {
+  RenderOptions render = DefaultRenderOptions(640, 480);
   render.noise_sigma = 1.0;
   const SyntheticRoom room(render);
   const Trajectory truth = MakeTrajectory(RenderScenario::kKidnap);
+  std::vector<cv::Mat> images;
+  for (size_t i = 0; i < truth.size(); ++i)
+    images.push_back(room.Render(truth[i].T_world_camera, i));
   std::string error;
   std::unique_ptr<SegmentedSlam> slam =
       SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
   ASSERT_NE(slam, nullptr) << error;
+  int joined_at = -1;
   std::vector<int> segment_of(truth.size(), -1);
   for (size_t i = 0; i < truth.size(); ++i) {
-    const SegmentedFrameResult r = slam->ProcessFrame(room.Render(truth[i].T_world_camera, i),
-                                                      truth[i].timestamp, static_cast<int>(i));
+    const SegmentedFrameResult r =
+        slam->ProcessFrame(images[i], truth[i].timestamp, static_cast<int>(i));
     if (r.frame.tracked) segment_of[i] = r.segment;
+    if (r.joined >= 0) {
+      EXPECT_EQ(joined_at, -1) << "joined again at frame " << i;
+      joined_at = static_cast<int>(i);
+    }
   }
   ASSERT_EQ(slam->segments().size(), 2u);
   const Segment& first = slam->segments()[0];
@@ -183,16 +196,39 @@ TEST(SegmentedSlamTest, KidnappedCameraGetsASegmentAndReturnsToTheFirst) {
   EXPECT_LT(first.first_frame, 30);
   EXPECT_GE(second.first_frame, 150);  // A second after the jump at frame 120, and
   EXPECT_LT(second.first_frame, 190);  // within 40 frames of it.
-  for (int i = 360; i < 480; ++i) EXPECT_EQ(segment_of[i], 0) << "frame " << i;
-  EXPECT_GE(slam->frames_placed(), 400);
-  for (const Segment& segment : slam->segments()) {
-    AteResult ate;
-    ASSERT_TRUE(ComputeAte(segment.trajectory, truth, AteOptions(), &ate, &error)) << error;
-    EXPECT_LT(ate.rmse, 0.03);
-  }
-  // No wrong join: the two maps share no view here (the second loses the camera in the half
-  // turn before the first can place it), so none is joined; a join would have to be right.
+  std::printf("second segment %d-%d, joined at frame %d\n", second.first_frame, second.last_frame,
+              joined_at);
+  // One map: the second joined into the first, on the way back (the half turn ends at frame
+  // 359), holding every frame placed.
+  EXPECT_EQ(second.joined_to, 0);
+  EXPECT_EQ(second.joined_at_frame, joined_at);
+  EXPECT_GT(joined_at, 300);
+  EXPECT_EQ(slam->Largest(), 0);
+  EXPECT_EQ(static_cast<int>(first.trajectory.size()), slam->frames_placed());
+  EXPECT_EQ(first.last_frame, 479);
+  // Every frame from the second segment's initialisation on is placed (and the first's).
+  for (int i = second.first_frame; i < 480; ++i) EXPECT_GE(segment_of[i], 0) << "frame " << i;
+  EXPECT_GE(slam->frames_placed(), 420);
+  AteResult joined;
+  ASSERT_TRUE(ComputeAte(first.trajectory, truth, AteOptions(), &joined, &error)) << error;
   ExpectJoinsRight(*slam, truth);
+
+  // The same places without the jump.
+  std::unique_ptr<SegmentedSlam> straight =
+      SegmentedSlam::Create(render.camera, SlamOptions(), nullptr, SegmentedSlamOptions(), &error);
+  for (size_t i = 120; i < truth.size(); ++i) {
+    straight->ProcessFrame(images[i], truth[i].timestamp, static_cast<int>(i));
+  }
+  ASSERT_EQ(straight->segments().size(), 1u);
+  AteResult reference;
+  ASSERT_TRUE(
+      ComputeAte(straight->segments()[0].trajectory, truth, AteOptions(), &reference, &error))
+      << error;
+  std::printf("joined ATE %.4f m over %zu frames, straight %.4f m over %zu\n", joined.rmse,
+              first.trajectory.size(), reference.rmse, straight->segments()[0].trajectory.size());
+  EXPECT_LT(joined.rmse, 2.0 * reference.rmse)
+      << "joined " << joined.rmse << " m, straight " << reference.rmse << " m";
+  EXPECT_LT(joined.rmse, 0.03);
 }
 
 // The rendered exploration at 320 x 240 (1 grey level of noise), cut and played out of order:

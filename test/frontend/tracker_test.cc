@@ -277,7 +277,7 @@ TEST_F(TrackerKeyframeTest, AsksOnceTheCameraIsFarEnoughFromTheKeyframe) {
 
 // The view-moved-on rule alone (the distance rule out of reach): the first request comes when
 // the landmarks found fall under keyframe_reference_share (0.5) of their peak, the camera being
-// more than keyframe_min_translation_ratio (0.02) of the depth away (measured: frame 19, share
+// more than keyframe_min_translation_ratio (0.01) of the depth away (measured: frame 19, share
 // 0.497, 0.068 of the depth).
 TEST_F(TrackerKeyframeTest, AsksWhenTheLandmarksFoundFallUnderTheirShare) {
   SlamOptions options;
