@@ -3,7 +3,8 @@
 #  - "split": the rendered exploration (640 x 480) played out of order, its second half (frames
 #    150-299), 45 black frames, then all of it from the start, with and without joins, and the
 #    exploration played straight for reference;
-#  - the rendered kidnap with default flags;
+#  - the rendered kidnap with default flags, and its frames 120-479 alone ("kidnap_straight":
+#    the same places without the jump, for the issue's "within 2 times" of the joined ATE);
 #  - "loaded": the exploration's second half mapped and saved ("half"), then the whole
 #    exploration run against it (--load_map), its first frames in a segment of their own.
 # Usage: bash benchmarks/joins.sh [OUT_DIR]   (default /tmp/joins; the build in build/)
@@ -39,6 +40,12 @@ mkdir -p "$out/half"
 ln -sfn "$out/explore/rgb" "$out/half/rgb"
 cp "$out/explore/calibration.yaml" "$out/half/"
 for list in rgb.txt groundtruth.txt; do awk 'NR == 1 || NR >= 152' "$out/explore/$list" > "$out/half/$list"; done
+mkdir -p "$out/kidnap_straight"
+ln -sfn "$out/kidnap/rgb" "$out/kidnap_straight/rgb"
+cp "$out/kidnap/calibration.yaml" "$out/kidnap_straight/"
+for list in rgb.txt groundtruth.txt; do
+  awk 'NR == 1 || NR >= 122' "$out/kidnap/$list" > "$out/kidnap_straight/$list"
+done
 report() {  # name, report.json
   python3 - "$1" "$2" << 'EOF'
 import json, sys
@@ -53,7 +60,7 @@ print("%-14s placed %d, largest map %d, ATE %.2f cm, %.1f s; segments: %s" % (
 EOF
 }
 for run in "explore $out/explore" "split $out/split" "split_nojoin $out/split --join_segments=false" \
-           "kidnap $out/kidnap" "half $out/half" "loaded $out/explore --load_map=$out/half/map.rbamap"; do
+           "kidnap $out/kidnap" "kidnap_straight $out/kidnap_straight" "half $out/half" "loaded $out/explore --load_map=$out/half/map.rbamap"; do
   set -- $run
   name=$1 path=$2
   shift 2

@@ -2,8 +2,8 @@
 // paper's rule, its image data, the measurements of the landmarks tracked in it); then the
 // keyframe is searched for the other landmarks it should see, new landmarks are triangulated
 // against the spatially nearest keyframe that sees the same place (NearestViewingKeyframe) by an
-// epipolar patch search, and after an adjustment
-// outlier measurements are flagged and their landmarks culled.
+// epipolar patch search, and after an adjustment outlier measurements are flagged and their
+// landmarks culled.
 //
 // Each call changes the frontend map; the caller holds the map's lock (SlamSystem's mutex)
 // through it.

@@ -71,6 +71,7 @@ void ExpectJoinsRight(const SegmentedSlam& slam, const Trajectory& truth) {
     double rmse = 0.0;
     std::string error;
     ASSERT_TRUE(test::JoinError(slam, static_cast<int>(s), truth, &rmse, &error)) << error;
+    std::printf("segment %zu joined %.3f m from the truth, path %.2f m\n", s, rmse, length);
     EXPECT_LT(rmse, 0.05 * length) << "segment " << s << ", path " << length << " m";
   }
 }
