@@ -123,6 +123,10 @@ bool BundleAdjusterOptions::Check(std::string* error) const {
     *error = "loss_scale must be finite and > 0, got " + std::to_string(loss_scale);
     return false;
   }
+  if (!(outlier_sigma >= 0.0) || !std::isfinite(outlier_sigma)) {
+    *error = "outlier_sigma must be finite and >= 0 (0: off), got " + std::to_string(outlier_sigma);
+    return false;
+  }
   if (known_first_keyframes < 0) {
     *error = "known_first_keyframes must be >= 0, got " + std::to_string(known_first_keyframes);
     return false;
@@ -227,8 +231,9 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
   // Sorted ids keep Ceres' order of the parameter blocks (by address within an elimination
   // group) that of the map, so that a solve's arithmetic, and its result, do not depend on
   // what else the map holds.
-  auto add = [&](const Measurement& z) {
+  auto add = [&](const Measurement& z, size_t index) {
     Residual r;
+    r.measurement = index;
     r.landmark = static_cast<int>(z.landmark);
     r.observer = static_cast<int>(z.keyframe);
     r.pixel = z.pixel;
@@ -249,11 +254,11 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
     residuals_.push_back(r);
   };
   if (selection.all_measurements) {
-    for (const Measurement& z : map.measurements()) {
-      if (!z.outlier) add(z);
+    for (size_t m = 0; m < map.num_measurements(); ++m) {
+      if (!map.measurements()[m].outlier) add(map.measurements()[m], m);
     }
   } else {
-    for (size_t m : selection.measurements) add(map.measurements()[m]);
+    for (size_t m : selection.measurements) add(map.measurements()[m], m);
   }
   auto sort_unique = [](auto* ids) {
     std::sort(ids->begin(), ids->end());
@@ -354,19 +359,23 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   ceres::Problem::Options problem_options;
   if (use_cache) problem_options.evaluation_callback = &cache;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  // Residual blocks are only added, never removed: skip the bookkeeping that removal needs.
-  problem_options.enable_fast_removal = false;
+  // Residual blocks are removed only to leave outliers out (outlier_sigma): otherwise skip the
+  // bookkeeping that removal needs.
+  problem_options.enable_fast_removal = options_.outlier_sigma > 0.0;
   ceres::Problem problem(problem_options);
   const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options_.loss, options_.loss_scale);
 
   keyframe_optimised_.assign(num_keyframes, 0);
   landmark_optimised_.assign(points_.size(), 0);
+  outlier_measurements_.clear();
+  std::vector<ceres::ResidualBlockId> block_of(residuals_.size(), nullptr);  // Null: left out.
   std::vector<double*> blocks;
   const std::vector<double> no_intrinsics;
   ChainLayout layout;
   layout.block_size = block_size_;
   layout.reject_behind_camera = options_.reject_behind_camera;
-  for (const Residual& r : residuals_) {
+  for (size_t i = 0; i < residuals_.size(); ++i) {
+    const Residual& r = residuals_[i];
     const Camera& camera = cameras_[r.camera];
     if (options_.reject_behind_camera) {
       Eigen::Vector2d uv;
@@ -408,7 +417,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       }
       UsePoseCache(cost, camera.model, std::move(links));
     }
-    problem.AddResidualBlock(cost, loss.get(), blocks);
+    block_of[i] = problem.AddResidualBlock(cost, loss.get(), blocks);
     landmark_optimised_[r.landmark] = 1;
   }
   for (size_t k = 0; k < num_keyframes; ++k) {
@@ -442,15 +451,67 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
                         &solver_options);
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
 
+  // The cameras at the current values: with optimize_intrinsics each camera's intrinsics as
+  // solved, from its keyframe's block.
+  std::vector<Camera> solved_cameras;
+  auto current_cameras = [&]() -> const std::vector<Camera>& {
+    if (!options_.optimize_intrinsics) return cameras_;
+    solved_cameras = cameras_;
+    for (const Residual& r : residuals_) {
+      std::vector<double>& params = solved_cameras[r.camera].params;
+      std::copy_n(block(r.observer) + 6, params.size(), params.begin());
+    }
+    return solved_cameras;
+  };
+
   const auto solve_start = std::chrono::steady_clock::now();
+  // With outlier_sigma, a short first solve finds the outliers (a quarter of the iterations:
+  // they stand out long before convergence) and the second one, without them, finishes.
+  const bool find_outliers = options_.outlier_sigma > 0.0;
+  const int max_iterations = solver_options.max_num_iterations;
+  if (find_outliers) {
+    solver_options.max_num_iterations = std::min(max_iterations, std::max(2, max_iterations / 4));
+  }
   ceres::Solve(solver_options, &problem, &summary->ceres);
+  summary->solves = 1;
+  int iterations = 0;
+  // Ceres lists iteration 0 (the starting point) among its iterations.
+  auto count_iterations = [&iterations](const ceres::Solver::Summary& s) {
+    iterations += s.iterations.empty() ? 0 : static_cast<int>(s.iterations.size()) - 1;
+  };
+  count_iterations(summary->ceres);
+  solver_options.max_num_iterations = max_iterations;
+  const double initial_cost = summary->ceres.initial_cost;
+  if (find_outliers && summary->ceres.IsSolutionUsable()) {
+    // Leave out the measurements beyond outlier_sigma at the solution, and solve again.
+    update_transforms();
+    const std::vector<Camera>& cameras = current_cameras();
+    for (size_t i = 0; i < residuals_.size(); ++i) {
+      if (block_of[i] == nullptr) continue;
+      const Residual& r = residuals_[i];
+      Eigen::Vector2d uv;
+      if (cameras[r.camera].Project(PointInObserver(r, T, T_inverse), &uv) &&
+          (uv - r.pixel).norm() <= options_.outlier_sigma * r.sigma) {
+        continue;
+      }
+      problem.RemoveResidualBlock(block_of[i]);
+      block_of[i] = nullptr;
+      outlier_measurements_.push_back(r.measurement);
+    }
+    summary->outliers = static_cast<int>(outlier_measurements_.size());
+    const bool converged = summary->ceres.termination_type == ceres::CONVERGENCE;
+    if ((!outlier_measurements_.empty() || !converged) && problem.NumResidualBlocks() > 0) {
+      ceres::Solve(solver_options, &problem, &summary->ceres);
+      summary->solves = 2;
+      count_iterations(summary->ceres);
+    }
+  }
   summary->solve_seconds = SecondsSince(solve_start);
   summary->solve_cpu_seconds = ThreadCpuSeconds() - cpu_start;
   const ceres::Solver::Summary& s = summary->ceres;
-  summary->initial_cost = s.initial_cost;
+  summary->initial_cost = initial_cost;
   summary->final_cost = s.final_cost;
-  // Ceres lists iteration 0 (the starting point) among its iterations.
-  summary->iterations = s.iterations.empty() ? 0 : static_cast<int>(s.iterations.size()) - 1;
+  summary->iterations = iterations;
   summary->termination = s.message;
   summary->converged = s.termination_type == ceres::CONVERGENCE;
   summary->num_residuals = s.num_residual_blocks;
@@ -458,6 +519,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     *error = "solve failed: " + s.message;
     keyframe_optimised_.assign(num_keyframes, 0);
     landmark_optimised_.assign(points_.size(), 0);
+    outlier_measurements_.clear();
     return false;
   }
   for (char used : keyframe_optimised_) summary->num_keyframes += used;
@@ -466,15 +528,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   // The final reprojection error over every prepared measurement, behind the camera or not.
   update_transforms();
   double sum_squared_px = 0.0;
-  std::vector<Camera> solved_cameras;
-  if (options_.optimize_intrinsics) {
-    solved_cameras = cameras_;  // Each camera's intrinsics as solved, from its keyframe's block.
-    for (const Residual& r : residuals_) {
-      std::vector<double>& params = solved_cameras[r.camera].params;
-      std::copy_n(block(r.observer) + 6, params.size(), params.begin());
-    }
-  }
-  const std::vector<Camera>& cameras = options_.optimize_intrinsics ? solved_cameras : cameras_;
+  const std::vector<Camera>& cameras = current_cameras();
   for (const Residual& r : residuals_) {
     Eigen::Vector2d uv = Eigen::Vector2d::Zero();
     cameras[r.camera].Project(PointInObserver(r, T, T_inverse), &uv);
@@ -502,6 +556,7 @@ void PreparedAdjustment::WriteBack(Map* map) const {
   for (size_t i = 0; i < landmark_optimised_.size(); ++i) {
     if (landmark_optimised_[i]) map->mutable_position(landmark_ids_[i]) = points_[i];
   }
+  for (size_t m : outlier_measurements_) map->mutable_measurement(m).outlier = true;
 }
 
 std::vector<KeyframeId> PreparedAdjustment::optimised_keyframes() const {

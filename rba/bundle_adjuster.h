@@ -63,6 +63,16 @@ struct BundleAdjusterOptions {
   // the trust region and tries again), and a measurement whose point is behind its camera at
   // the start is left out of the solve (AdjustmentSummary::behind_camera counts them).
   bool reject_behind_camera = true;
+  // Outliers found in the solve: with outlier_sigma > 0, a first Ceres solve of a quarter of
+  // solver.max_num_iterations (at least 2), then every measurement whose reprojection error
+  // exceeds outlier_sigma times its sigma is left out and the rest solved on from there (a
+  // second solve of up to solver.max_num_iterations; none if the first converged with no
+  // outlier), and WriteBack flags those left out as outliers in the map. AdjustmentSummary's
+  // initial cost is then the first solve's, its final cost the second's (without them). A robust
+  // loss bounds a wrong match's pull but does not remove it; this does, as a SLAM system's local
+  // adjustment wants (3 is usual). 0 (the default) leaves every selected measurement in and the
+  // flags alone.
+  double outlier_sigma = 0.0;
 
   // False, with the field and value at fault in *error, if an option is invalid.
   bool Check(std::string* error) const;
@@ -97,11 +107,13 @@ struct AdjustmentSummary {
   // CPU time of the calling thread in Solve (building the Ceres problem and solving it): with
   // one solver thread, the adjustment's work whatever else the machine runs.
   double solve_cpu_seconds = 0.0;
-  double rms_reprojection_px = 0.0;  // Final, over the selected measurements, in pixels.
+  double rms_reprojection_px = 0.0;  // Final, over the selected measurements (outliers too), px.
   int num_residuals = 0;
   int num_keyframes = 0;  // Keyframes whose twists were optimised.
   int num_landmarks = 0;
   int behind_camera = 0;    // Measurements left out: point behind the camera at the start.
+  int outliers = 0;         // Left out after the first solve (outlier_sigma), then flagged.
+  int solves = 0;           // Ceres solves: 2 when the outlier search solved on (outlier_sigma).
   bool converged = false;   // Ceres reported CONVERGENCE.
   std::string termination;  // Why it stopped (Ceres' message).
   ceres::Solver::Summary ceres;
@@ -116,7 +128,7 @@ struct AdjustmentSummary {
 //      with their directions) and the cameras.
 //   2. Solve, without the lock: builds the Ceres problem on those copies and solves it.
 //   3. WriteBack, under the lock again: stores the optimised twists and positions (and, with
-//      optimize_intrinsics, the intrinsics).
+//      optimize_intrinsics, the intrinsics), and flags the outliers found (outlier_sigma).
 // Between the phases the map may grow (keyframes, landmarks and measurements appended) and
 // values that the adjustment does not optimise may change; the structure of what was copied
 // (parents, references) may not. Time and memory of each phase are proportional to the
@@ -147,6 +159,7 @@ class PreparedAdjustment {
     Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
     double sigma = 1.0;
     CameraId camera = 0;
+    size_t measurement = 0;  // Index into the map's measurements.
   };
   struct Link {
     int keyframe = 0;  // Local index.
@@ -167,6 +180,7 @@ class PreparedAdjustment {
   std::vector<Eigen::Vector3d> points_;
   std::vector<char> keyframe_held_, landmark_held_;
   std::vector<char> keyframe_optimised_, landmark_optimised_;  // Filled by Solve.
+  std::vector<size_t> outlier_measurements_;                   // Found by Solve.
   int scale_anchor_ = -1;                                      // Local index, or -1.
   std::vector<Residual> residuals_;
   std::vector<Link> links_;

@@ -11,7 +11,8 @@
 // calls the adjuster; the adjuster takes the mutex for its own reads and writes (it solves on
 // copies without it: rba::PreparedAdjustment copies what the problem holds, not the map) and may
 // keep adjusting in threads of its own after OnKeyframeAdded returns. Adjusters only change values
-// (twists, landmark positions); the map's structure is the caller's.
+// (twists, landmark positions and, with BundleAdjusterOptions::outlier_sigma, the outlier flags
+// of the measurements they adjusted); the map's structure is the caller's.
 #ifndef RBA_MAP_ADJUSTER_H_
 #define RBA_MAP_ADJUSTER_H_
 

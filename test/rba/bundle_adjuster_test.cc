@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <random>
 
 #include "rba/keyframe_tree.h"
@@ -320,6 +321,82 @@ INSTANTIATE_TEST_SUITE_P(Trajectories, SyntheticConvergenceTest,
                                            SceneCase{SyntheticTrajectory::kLoop, "loop"},
                                            SceneCase{SyntheticTrajectory::kTurn90, "turn90"}),
                          [](const auto& info) { return std::string(info.param.name); });
+
+// outlier_sigma: after the first solve the measurements beyond 3 sigma are left out, the rest
+// is solved again, and WriteBack flags them. On a scene with 0.5 px noise and 5 percent of the
+// measurements replaced by uniformly random pixels, nearly every replaced one is flagged and
+// few true ones (about 1 percent of them lie beyond 3 sigma of the noise alone), and the
+// keyframes end nearer the truth than under the Huber loss alone. A listed selection's flags
+// stay within the list.
+TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 20;
+  scene_options.pixel_noise = 0.5;
+  scene_options.outlier_fraction = 0.05;
+  scene_options.seed = 11;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  Map start = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 23, &start);
+  BundleAdjusterOptions options = TightOptions();
+
+  Map huber = start;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &huber, &summary, &error)) << error;
+  EXPECT_EQ(summary.outliers, 0);
+  EXPECT_EQ(summary.solves, 1);
+  for (const Measurement& z : huber.measurements()) ASSERT_FALSE(z.outlier);
+
+  options.outlier_sigma = 3.0;
+  Map rejected = start;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &rejected, &summary, &error)) << error;
+  EXPECT_EQ(summary.solves, 2);
+  int true_outliers = 0, caught = 0, false_alarms = 0, flagged = 0;
+  for (size_t m = 0; m < rejected.num_measurements(); ++m) {
+    const bool is_flagged = rejected.measurements()[m].outlier;
+    flagged += is_flagged;
+    if (scene.outlier[m]) {
+      ++true_outliers;
+      caught += is_flagged;
+    } else {
+      false_alarms += is_flagged;
+    }
+  }
+  EXPECT_EQ(flagged, summary.outliers);
+  ASSERT_GT(true_outliers, 50);
+  EXPECT_GE(caught, 0.95 * true_outliers);
+  EXPECT_LE(false_alarms, 0.03 * (rejected.num_measurements() - true_outliers));
+  // The true measurements fit better once the wrong ones no longer pull.
+  std::vector<size_t> inliers;
+  for (size_t m = 0; m < scene.outlier.size(); ++m) {
+    if (!scene.outlier[m]) inliers.push_back(m);
+  }
+  const double rms_rejected = ComputeReprojectionStats(rejected, &inliers).rms_px;
+  const double rms_huber = ComputeReprojectionStats(huber, &inliers).rms_px;
+  EXPECT_LT(rms_rejected, rms_huber);
+  std::printf(
+      "%d of %d outliers flagged, %d true measurements flagged of %zu; true ones' rms "
+      "%.4f px, %.4f under Huber alone; keyframes %.4f m from the truth, %.4f\n",
+      caught, true_outliers, false_alarms, rejected.num_measurements() - true_outliers,
+      rms_rejected, rms_huber, PositionRmse(rejected, scene.T_world_keyframe),
+      PositionRmse(huber, scene.T_world_keyframe));
+
+  // Only the listed measurements (the first half) are in the problem, and only they get flags.
+  ProblemSelection half;
+  half.all_measurements = false;
+  for (size_t m = 0; m < start.num_measurements() / 2; ++m) half.measurements.push_back(m);
+  Map listed = start;
+  ASSERT_TRUE(Adjust(options, half, &listed, &summary, &error)) << error;
+  EXPECT_GT(summary.outliers, 0);
+  for (size_t m = start.num_measurements() / 2; m < listed.num_measurements(); ++m) {
+    ASSERT_FALSE(listed.measurements()[m].outlier) << m;
+  }
+
+  options.outlier_sigma = -1.0;
+  EXPECT_FALSE(Adjust(options, ProblemSelection(), &listed, &summary, &error));
+  EXPECT_EQ(error, "outlier_sigma must be finite and >= 0 (0: off), got -1.000000");
+}
 
 TEST(BundleAdjusterTest, AnalyticAndAutomaticJacobiansSolveAlike) {
   SyntheticSceneOptions scene_options;

@@ -759,6 +759,8 @@ TEST_F(RbaReconstructTest, OutOfRangeFlagValuesAreRefused) {
       {"--max_dt=-1", "--max_dt must be finite and >= 0, got -1.000000"},
       {"--loss_scale=inf", "loss_scale must be finite and > 0, got inf"},
       {"--lost_fraction=nan", "need 0 <= lost_fraction < good_fraction <= 1"},
+      {"--outlier_sigma=-1",
+       "--outlier_sigma: outlier_sigma must be finite and >= 0 (0: off), got -1.000000"},
   };
   for (const auto& [flags, message] : cases) {
     const Result result = RunReconstruct(arguments + " " + flags);
