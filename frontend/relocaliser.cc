@@ -25,8 +25,9 @@ bool RelocaliserOptions::Check(std::string* error) const {
     *error = "relocaliser candidate_keyframes must be >= 1 and covisible_keyframes >= 0";
   } else if (!(ransac_threshold_px > 0.0) || ransac_iterations < 1) {
     *error = "relocaliser ransac_threshold_px must be > 0 and ransac_iterations >= 1";
-  } else if (min_inliers < 6) {
-    *error = "relocaliser min_inliers must be >= 6, got " + std::to_string(min_inliers);
+  } else if (min_inliers < 6 || min_pnp_inliers < 6) {
+    *error = "relocaliser min_inliers and min_pnp_inliers must be >= 6, got " +
+             std::to_string(min_inliers) + " and " + std::to_string(min_pnp_inliers);
   } else {
     return true;
   }
@@ -120,6 +121,7 @@ std::vector<Relocaliser::Match> Relocaliser::MatchCorners(const FrontendMap& map
 
 bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
                                const std::vector<Corner>& corners,
+                               const CornerDescriptors& descriptors,
                                const std::vector<Match>& matches, Relocalisation* result) const {
   const Map& m = map.map();
   std::vector<char> nearby(m.num_keyframes(), 0);
@@ -148,7 +150,10 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
     observations.push_back({p, pixel, ImagePyramid::Scale(corner.level)});
     observed.push_back(&match);
   }
-  if (static_cast<int>(points.size()) < options_.min_inliers) return false;
+  // Fewer matches than min_inliers may still give a first pose (min_pnp_inliers), which the
+  // landmarks projected at it then confirm or not (below).
+  const int min_first = std::min(options_.min_inliers, options_.min_pnp_inliers);
+  if (static_cast<int>(points.size()) < min_first) return false;
   cv::Mat rvec, tvec;
   std::vector<int> ransac_inliers;
   const double focal = 0.5 * (camera.params[0] + camera.params[1]);
@@ -156,7 +161,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
                           /*useExtrinsicGuess=*/false, options_.ransac_iterations,
                           static_cast<float>(options_.ransac_threshold_px / focal), 0.999,
                           ransac_inliers, cv::SOLVEPNP_EPNP) ||
-      static_cast<int>(ransac_inliers.size()) < options_.min_inliers) {
+      static_cast<int>(ransac_inliers.size()) < min_first) {
     return false;
   }
   cv::Mat R_cv;
@@ -167,21 +172,46 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   // Refined on every nearby match (the robust loss weighs the RANSAC outliers down again).
   PoseOptimizerOptions pose;
   pose.loss = PoseRobustLoss::kTukey;
-  pose.min_inliers = options_.min_inliers;
+  pose.min_inliers = min_first;
   const PoseResult refined = OptimizePose(camera, observations, T_camera_root, pose);
-  if (!refined.success || refined.num_inliers < options_.min_inliers) return false;
-  result->success = true;
-  result->T_root_camera = refined.T_camera_reference.Inverse();
-  result->keyframe = candidate;
-  result->inliers = refined.num_inliers;
-  result->inlier_matches.clear();
+  if (!refined.success || refined.num_inliers < min_first) return false;
+  Relocalisation found;
+  found.T_root_camera = refined.T_camera_reference.Inverse();
+  found.keyframe = candidate;
+  found.inliers = refined.num_inliers;
   std::unordered_map<LandmarkId, int> paired;  // Two corners matched to one landmark: the first.
   for (size_t i = 0; i < observations.size(); ++i) {
     if (refined.inlier[i] && paired.emplace(observed[i]->landmark, 0).second) {
-      result->inlier_matches.push_back(
+      found.inlier_matches.push_back(
           {observed[i]->landmark, observed[i]->corner, observations[i].point});
     }
   }
+  if (found.inliers < options_.min_inliers) {
+    // Too few to accept: the place's landmarks projected at the pose, each paired with a corner
+    // near its projection that matches its descriptor, and the pose optimised again on all of
+    // them. A right pose gathers many; a wrong one, few.
+    AddProjectedMatches(map, corners, descriptors, &found);
+    std::vector<PoseObservation> all;
+    for (const RelocalisationInlier& m : found.inlier_matches) {
+      all.push_back(
+          {m.p_root, corners[m.corner].Level0(), ImagePyramid::Scale(corners[m.corner].level)});
+    }
+    pose.min_inliers = options_.min_inliers;
+    const PoseResult confirmed = OptimizePose(camera, all, refined.T_camera_reference, pose);
+    if (!confirmed.success || confirmed.num_inliers < options_.min_inliers) return false;
+    found.T_root_camera = confirmed.T_camera_reference.Inverse();
+    found.inliers = confirmed.num_inliers;
+    std::vector<RelocalisationInlier> kept;
+    for (size_t i = 0; i < all.size(); ++i) {
+      if (confirmed.inlier[i]) kept.push_back(found.inlier_matches[i]);
+    }
+    found.inlier_matches = std::move(kept);
+  }
+  result->success = true;
+  result->T_root_camera = found.T_root_camera;
+  result->keyframe = candidate;
+  result->inliers = found.inliers;
+  result->inlier_matches = std::move(found.inlier_matches);
   return true;
 }
 
@@ -299,9 +329,9 @@ Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector
   std::sort(ranked.begin(), ranked.end());
   for (const auto& [negative_votes, candidate] : ranked) {
     if (result.candidates_tried >= options_.candidate_keyframes) break;
-    if (-negative_votes < options_.min_inliers / 2) break;  // Too few to hold a pose.
+    if (-negative_votes < std::min(options_.min_inliers, options_.min_pnp_inliers)) break;
     ++result.candidates_tried;
-    if (TryCandidate(map, candidate, corners, matches, &result)) {
+    if (TryCandidate(map, candidate, corners, descriptors, matches, &result)) {
       if (options_.project_landmarks) AddProjectedMatches(map, corners, descriptors, &result);
       break;
     }

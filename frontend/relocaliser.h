@@ -10,6 +10,10 @@
 //     most covisible keyframes (the place it saw).
 //  3. A pose by PnP in RANSAC (cv::solvePnPRansac on undistorted normalised points), then the
 //     tracker's robust pose optimiser on the RANSAC inliers; accepted with min_inliers or more.
+//     With fewer (at least min_pnp_inliers), the place's landmarks are projected at the pose
+//     and paired with the corners near their projections by descriptor, and the pose
+//     optimised again on all of them must hold min_inliers (ORB-SLAM's guided second round):
+//     a view that shares few distinctive descriptors with the map is placed all the same.
 //
 // The index is rebuilt when the map has grown by a tenth since it was built, and the landmarks
 // added since are compared one by one, so a relocaliser can be asked every frame while lost.
@@ -43,6 +47,10 @@ struct RelocaliserOptions {
   double ransac_threshold_px = 4.0;
   int ransac_iterations = 300;
   int min_inliers = 30;  // Of the refined pose, for a relocalisation to count.
+  // A candidate whose matches give a pose with fewer inliers, but at least these, has the
+  // landmarks of its place projected at that pose and paired with the corners there by
+  // descriptor, and its pose optimised again on all of them: with min_inliers then, it counts.
+  int min_pnp_inliers = 12;
   // After a pose is found, the landmarks of the place are projected at it and each is paired
   // with the corner nearest its projection (within ransac_threshold_px at the corner's level)
   // that matches its descriptor (max_distance): Relocalisation::inlier_matches then holds
@@ -92,10 +100,11 @@ class Relocaliser {
   };
   void UpdateIndex(const FrontendMap& map);
   std::vector<Match> MatchCorners(const FrontendMap& map, const CornerDescriptors& descriptors);
-  // The pose from the matches to landmarks seen from `candidate` or its covisible keyframes.
+  // The pose from the matches to landmarks seen from `candidate` or its covisible keyframes,
+  // confirmed by the place's landmarks projected at it when those matches alone are too few.
   bool TryCandidate(const FrontendMap& map, KeyframeId candidate,
-                    const std::vector<Corner>& corners, const std::vector<Match>& matches,
-                    Relocalisation* result) const;
+                    const std::vector<Corner>& corners, const CornerDescriptors& descriptors,
+                    const std::vector<Match>& matches, Relocalisation* result) const;
   // project_landmarks: the landmarks of the candidate's place found at the pose, appended.
   void AddProjectedMatches(const FrontendMap& map, const std::vector<Corner>& corners,
                            const CornerDescriptors& descriptors, Relocalisation* result) const;

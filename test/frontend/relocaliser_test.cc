@@ -173,7 +173,11 @@ TEST(RelocaliserOptionsTest, BadOptionsAreRefused) {
   RelocaliserOptions options;
   options.min_inliers = 3;
   EXPECT_FALSE(options.Check(&error));
-  EXPECT_EQ(error, "relocaliser min_inliers must be >= 6, got 3");
+  EXPECT_EQ(error, "relocaliser min_inliers and min_pnp_inliers must be >= 6, got 3 and 12");
+  options = RelocaliserOptions();
+  options.min_pnp_inliers = 5;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "relocaliser min_inliers and min_pnp_inliers must be >= 6, got 30 and 5");
 }
 
 }  // namespace
