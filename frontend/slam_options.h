@@ -41,7 +41,13 @@ struct SlamOptions {
   PoseOptimizerOptions pose;
   TwoViewOptions two_view;
   ParentRuleOptions tree;
-  BundleAdjusterOptions ba;
+  // The mapping's adjustments: measurements beyond 3 sigma after a short first solve are left
+  // out and flagged (BundleAdjusterOptions::outlier_sigma).
+  BundleAdjusterOptions ba = [] {
+    BundleAdjusterOptions ba;
+    ba.outlier_sigma = 3.0;
+    return ba;
+  }();
   bool global_frame = false;  // Keep the map as a star tree (global-frame BA) instead.
 
   // Initialisation: corners of a reference frame followed by pyramidal Lucas-Kanade.

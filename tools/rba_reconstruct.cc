@@ -147,10 +147,10 @@ DEFINE_int32(keyframe_search_budget, 3000,
 DEFINE_int32(new_landmarks_per_keyframe, 400,
              "At most this many landmarks triangulated in each new keyframe.");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
-DEFINE_double(outlier_sigma, 0.0,
-              "When > 0, the mapping's adjustments leave out the measurements beyond this many "
-              "sigma after a short first solve, solve on without them and flag them outliers "
-              "(3 is usual; 0: off, the robust loss alone).");
+DEFINE_double(outlier_sigma, 3.0,
+              "The mapping's adjustments leave out the measurements beyond this many sigma "
+              "after a short first solve, solve on without them and flag them outliers (0: off, "
+              "the robust loss alone).");
 DEFINE_string(matcher, "both",
               "How landmarks are found: patch (PTAM's warped patches), descriptor (ORB) or both "
               "(patches verified by descriptors, descriptors where patches find nothing).");
