@@ -29,6 +29,15 @@ double PositionRmse(const Map& map, const std::vector<Rigid3d>& truth) {
   return std::sqrt(sum / map.num_keyframes());
 }
 
+// The measurements of a synthetic scene that were not replaced by outliers.
+std::vector<size_t> TrueMeasurements(const SyntheticScene& scene) {
+  std::vector<size_t> measurements;
+  for (size_t m = 0; m < scene.outlier.size(); ++m) {
+    if (!scene.outlier[m]) measurements.push_back(m);
+  }
+  return measurements;
+}
+
 // Two keyframes looking at a cloud; half of the landmarks are stored in keyframe 1, so the
 // relative problem is parameterised differently from the global one.
 Map TwoKeyframeScene() {
@@ -306,10 +315,7 @@ TEST_P(SyntheticConvergenceTest, NoisyBothFramesAgreeAndStayNearGroundTruth) {
       << GetParam().name;
   EXPECT_LT(relative_error, 0.1) << GetParam().name;
   EXPECT_LT(std::abs(relative_error - global_error), 1e-3) << GetParam().name;
-  std::vector<size_t> inliers;
-  for (size_t m = 0; m < scene_.outlier.size(); ++m) {
-    if (!scene_.outlier[m]) inliers.push_back(m);
-  }
+  const std::vector<size_t> inliers = TrueMeasurements(scene_);
   // 2D residual RMS of pure noise is sqrt(2) * 0.5 px; the fit absorbs a little of it.
   const double rms = ComputeReprojectionStats(relative_, &inliers).rms_px;
   EXPECT_LT(rms, 0.5 * std::sqrt(2.0)) << GetParam().name;
@@ -368,10 +374,7 @@ TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
   EXPECT_GE(caught, 0.95 * true_outliers);
   EXPECT_LE(false_alarms, 0.03 * (rejected.num_measurements() - true_outliers));
   // The true measurements fit better once the wrong ones no longer pull.
-  std::vector<size_t> inliers;
-  for (size_t m = 0; m < scene.outlier.size(); ++m) {
-    if (!scene.outlier[m]) inliers.push_back(m);
-  }
+  const std::vector<size_t> inliers = TrueMeasurements(scene);
   const double rms_rejected = ComputeReprojectionStats(rejected, &inliers).rms_px;
   const double rms_huber = ComputeReprojectionStats(huber, &inliers).rms_px;
   EXPECT_LT(rms_rejected, rms_huber);
