@@ -99,6 +99,7 @@ void PtamMapAdjuster::RecordAdjustment(double ms, int map_keyframes,
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_problem_residuals.push_back(summary.num_residuals);
   stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+  stats_.stopped += summary.stopped;
 }
 
 void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
@@ -108,6 +109,7 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
       CHECK_LT(keyframe, map_->num_keyframes());
       newest_ = keyframe;
       ++waiting_;
+      if (running_full_ && options_.stop_full_for_new_keyframe) stop_adjustment_ = true;
     }
     changed_.notify_all();
     return;
@@ -148,6 +150,9 @@ void PtamMapAdjuster::Worker() {
     AdjustmentSummary summary;
     std::string error;
     Plan(keyframe, arrived, &options, &selection);
+    running_full_ = selection.all_measurements;
+    stop_adjustment_ = false;
+    options.stop = &stop_adjustment_;
     const int map_keyframes = static_cast<int>(map_->num_keyframes());
     PreparedAdjustment adjustment;
     bool ok = adjustment.Prepare(options, selection, *map_, &error);
@@ -163,6 +168,7 @@ void PtamMapAdjuster::Worker() {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
         map_keyframes, summary);
     running_ = false;
+    running_full_ = false;
     changed_.notify_all();
   }
 }

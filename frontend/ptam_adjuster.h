@@ -13,11 +13,13 @@
 // mutex (rba::PreparedAdjustment), solved without it, and its values written back under it;
 // the caller only appends to the map meanwhile (and flags outliers), so every id prepared stays
 // valid. The full adjustment comes when full_ba_interval keyframes have arrived since the last
-// one. KeyframesBehind counts the keyframes announced that no adjustment has started on, and
-// Flush waits until every keyframe announced has been adjusted.
+// one, and ends early when another arrives (stop_full_for_new_keyframe). KeyframesBehind counts the
+// keyframes announced that no adjustment has started on, and Flush waits until every keyframe
+// announced has been adjusted.
 #ifndef FRONTEND_PTAM_ADJUSTER_H_
 #define FRONTEND_PTAM_ADJUSTER_H_
 
+#include <atomic>
 #include <condition_variable>
 #include <mutex>
 #include <string>
@@ -35,6 +37,11 @@ struct PtamAdjusterOptions {
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;
   int full_ba_iterations = 15;
+  // With a mutex: a keyframe that arrives while a full adjustment runs ends it at the end of
+  // its iteration (BundleAdjusterOptions::stop), the values reached kept, so that the newest
+  // keyframe's local adjustment comes next, as PTAM's mapper abandons its global adjustment
+  // for a new keyframe. A stopped full adjustment counts as its interval's.
+  bool stop_full_for_new_keyframe = true;
 
   // False, with the field and value at fault in *error, if an option is invalid.
   bool Check(std::string* error) const;
@@ -75,7 +82,9 @@ class PtamMapAdjuster : public MapAdjuster {
   KeyframeId newest_ = kInvalidKeyframe;  // The newest keyframe announced.
   int waiting_ = 0;                       // Announced since the last adjustment started.
   bool running_ = false;
+  bool running_full_ = false;  // The running adjustment is a full one.
   bool stop_ = false;
+  std::atomic<bool> stop_adjustment_{false};  // BundleAdjusterOptions::stop of the running one.
   std::thread worker_;
 };
 

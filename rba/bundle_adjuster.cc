@@ -331,6 +331,23 @@ Eigen::Vector3d PreparedAdjustment::PointInObserver(const Residual& r,
   return p;
 }
 
+namespace {
+
+// Ends a Ceres solve at the end of an iteration once *stop reads true.
+class StopCallback : public ceres::IterationCallback {
+ public:
+  explicit StopCallback(const std::atomic<bool>* stop) : stop_(stop) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return stop_->load(std::memory_order_relaxed) ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
+                                                  : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const std::atomic<bool>* stop_;
+};
+
+}  // namespace
+
 bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   CHECK(summary != nullptr);
   CHECK(error != nullptr);
@@ -464,6 +481,13 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     return solved_cameras;
   };
 
+  StopCallback stop_callback(options_.stop);
+  if (options_.stop != nullptr) solver_options.callbacks.push_back(&stop_callback);
+  auto stopped = [&] {
+    return options_.stop != nullptr && options_.stop->load() &&
+           summary->ceres.termination_type == ceres::USER_SUCCESS;
+  };
+
   const auto solve_start = std::chrono::steady_clock::now();
   // With outlier_sigma, a short first solve finds the outliers (a quarter of the iterations:
   // they stand out long before convergence) and the second one, without them, finishes.
@@ -482,7 +506,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   count_iterations(summary->ceres);
   solver_options.max_num_iterations = max_iterations;
   const double initial_cost = summary->ceres.initial_cost;
-  if (find_outliers && summary->ceres.IsSolutionUsable()) {
+  if (find_outliers && summary->ceres.IsSolutionUsable() && !stopped()) {
     // Leave out the measurements beyond outlier_sigma at the solution, and solve again.
     update_transforms();
     const std::vector<Camera>& cameras = current_cameras();
@@ -514,6 +538,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   summary->iterations = iterations;
   summary->termination = s.message;
   summary->converged = s.termination_type == ceres::CONVERGENCE;
+  summary->stopped = stopped();
   summary->num_residuals = s.num_residual_blocks;
   if (!s.IsSolutionUsable()) {
     *error = "solve failed: " + s.message;

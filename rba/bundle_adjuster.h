@@ -20,6 +20,7 @@
 #include <ceres/solver.h>
 
 #include <Eigen/Core>
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,11 @@ struct BundleAdjusterOptions {
   // adjustment wants (3 is usual). 0 (the default) leaves every selected measurement in and the
   // flags alone.
   double outlier_sigma = 0.0;
+  // Not owned; null: never. When it reads true at the end of an iteration the solve ends there
+  // (AdjustmentSummary::stopped) and keeps the values reached, each step so far having lowered
+  // the cost; with outlier_sigma nothing more is solved. What a mapping thread sets when a new
+  // keyframe waits, as PTAM's mapper abandons a global adjustment for the newest keyframe.
+  const std::atomic<bool>* stop = nullptr;
 
   // False, with the field and value at fault in *error, if an option is invalid.
   bool Check(std::string* error) const;
@@ -115,6 +121,7 @@ struct AdjustmentSummary {
   int outliers = 0;         // Left out after the first solve (outlier_sigma), then flagged.
   int solves = 0;           // Ceres solves: 2 when the outlier search solved on (outlier_sigma).
   bool converged = false;   // Ceres reported CONVERGENCE.
+  bool stopped = false;     // Ended early by BundleAdjusterOptions::stop.
   std::string termination;  // Why it stopped (Ceres' message).
   ceres::Solver::Summary ceres;
 

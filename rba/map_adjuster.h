@@ -47,6 +47,7 @@ struct MapAdjusterStats {
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.
   size_t excluded_measurements = 0;  // SCISM: measurements crossing the partition, now.
   int submaps = 0;                   // Submapping: submaps spawned (the first included).
+  int stopped = 0;  // Adjustments ended early for a new keyframe (BundleAdjusterOptions::stop).
 };
 
 class MapAdjuster {

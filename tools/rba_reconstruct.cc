@@ -495,12 +495,17 @@ int Run() {
   SlamSystem& slam = *segmented->segments()[largest].slam;
   const SlamSystem& first_slam = *segmented->segments()[0].slam;
   progress.Finish();
+  // Where the wall time after the last frame goes: the mapping catching up, then the final
+  // adjustments (the report's mapping_tail_seconds and final_adjustment_seconds).
+  const auto frames_done = std::chrono::steady_clock::now();
   slam.WaitForMapping();
+  const auto mapping_done = std::chrono::steady_clock::now();
   const MapAdjusterStats mapping = slam.mapping_stats();
   std::vector<AdjustmentSummary> final_summaries;
   if (!segmented->FinalAdjustment(&final_summaries, &error)) {
     std::cerr << "rba_reconstruct: final adjustment failed: " << error << "\n";
   }
+  const auto final_done = std::chrono::steady_clock::now();
   const AdjustmentSummary& final_summary = final_summaries[largest];
   // Every tracked frame placed again in its finished map (frontend/trajectory_refiner.h).
   TrajectoryRefinement refinement;
@@ -583,10 +588,19 @@ int Run() {
   report.Set("local_ba_ms_max", Percentile(mapping.local_ms, 1.0));
   report.Set("bulk_ba_count", mapping.bulk_ms.size());
   report.Set("limbo_count", mapping.limbo_count);
+  report.Set("adjustments_stopped", mapping.stopped);
   report.Set("excluded_measurements", mapping.excluded_measurements);
   report.Set("submaps", mapping.submaps);
   report.Set("wall_seconds", wall_seconds);
   report.Set("decode_and_tracking_seconds", 1e-3 * decode_and_tracking_ms);
+  report.Set("frames_seconds", std::chrono::duration<double>(frames_done - wall_start).count());
+  report.Set("mapping_tail_seconds",
+             std::chrono::duration<double>(mapping_done - frames_done).count());
+  report.Set("final_adjustment_seconds",
+             std::chrono::duration<double>(final_done - mapping_done).count());
+  report.Set("final_adjustment_iterations", final_summary.iterations);
+  report.Set("final_adjustment_solve_seconds", final_summary.solve_seconds);
+  report.Set("final_adjustment_setup_seconds", final_summary.setup_seconds);
   report.Set("wall_over_decode_and_tracking",
              decode_and_tracking_ms > 0 ? wall_seconds / (1e-3 * decode_and_tracking_ms) : 0.0);
   if (dataset->size() > 1) {

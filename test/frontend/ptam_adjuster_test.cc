@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <mutex>
 #include <string>
+#include <thread>
 
 #include "rba/synthetic_scene.h"
 
@@ -73,6 +74,40 @@ TEST(PtamAdjusterTest, ThreadedAdjustsTheKeyframesThatArrivedTogether) {
                        static_cast<int>(scene.map.num_keyframes()) - 1),
             1);
   EXPECT_LT(MaxPositionError(scene.map, scene), 0.2 * before);
+}
+
+// Threaded: a keyframe that arrives while a full adjustment runs ends it early (its progress
+// kept), and its own adjustment follows; without stop_full_for_new_keyframe it waits.
+TEST(PtamAdjusterTest, ThreadedFullAdjustmentGivesWayToANewKeyframe) {
+  for (const bool stop_full : {true, false}) {
+    SyntheticScene scene = PerturbedScene(40);
+    const double before = MaxPositionError(scene.map, scene);
+    PtamAdjusterOptions options;
+    options.full_ba_interval = 1;  // Every adjustment is full.
+    options.full_ba_iterations = 200;
+    options.ba.solver.function_tolerance = 1e-16;
+    options.ba.solver.gradient_tolerance = 1e-16;
+    options.ba.solver.parameter_tolerance = 1e-16;
+    options.stop_full_for_new_keyframe = stop_full;
+    std::mutex mutex;
+    PtamMapAdjuster adjuster(&scene.map, &mutex, options);
+    adjuster.OnKeyframeAdded(38);
+    // Once the full adjustment runs (the worker has taken the announcement), the next one.
+    while (true) {
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (adjuster.KeyframesBehind() == 0) break;
+      }
+      std::this_thread::yield();
+    }
+    adjuster.OnKeyframeAdded(39);
+    adjuster.Flush();
+    std::lock_guard<std::mutex> lock(mutex);
+    const MapAdjusterStats stats = adjuster.stats();
+    ASSERT_EQ(stats.local_ms.size(), 2u);
+    EXPECT_EQ(stats.stopped, stop_full ? 1 : 0);
+    EXPECT_LT(MaxPositionError(scene.map, scene), 0.5 * before) << stop_full;
+  }
 }
 
 }  // namespace

@@ -1,8 +1,10 @@
 #include "rba/bundle_adjuster.h"
 
+#include <ceres/iteration_callback.h>
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstdio>
 #include <random>
 
@@ -399,6 +401,64 @@ TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
   options.outlier_sigma = -1.0;
   EXPECT_FALSE(Adjust(options, ProblemSelection(), &listed, &summary, &error));
   EXPECT_EQ(error, "outlier_sigma must be finite and >= 0 (0: off), got -1.000000");
+}
+
+// Raises a stop flag at a given iteration, as another thread would.
+class RaiseAt : public ceres::IterationCallback {
+ public:
+  RaiseAt(int iteration, std::atomic<bool>* flag) : iteration_(iteration), flag_(flag) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (summary.iteration == iteration_) *flag_ = true;
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  int iteration_;
+  std::atomic<bool>* flag_;
+};
+
+TEST(BundleAdjusterTest, AStopFlagEndsTheSolveWithTheValuesReached) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 12;
+  scene_options.pixel_noise = 0.5;
+  scene_options.seed = 5;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  Map start = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 29, &start);
+  BundleAdjusterOptions options = TightOptions();
+  options.outlier_sigma = 3.0;  // A stopped first solve has no second one.
+  std::atomic<bool> stop{false};
+  options.stop = &stop;
+
+  // Never raised: the solve runs as without the flag.
+  Map unstopped = start;
+  AdjustmentSummary full;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &unstopped, &full, &error)) << error;
+  EXPECT_FALSE(full.stopped);
+  EXPECT_GT(full.iterations, 3);
+
+  // Raised at the end of iteration 2: the solve ends there, its progress kept.
+  RaiseAt raise(2, &stop);
+  options.solver.callbacks.push_back(&raise);
+  Map stopped = start;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &stopped, &summary, &error)) << error;
+  EXPECT_TRUE(summary.stopped);
+  EXPECT_EQ(summary.iterations, 2);
+  EXPECT_EQ(summary.solves, 1);
+  EXPECT_LT(summary.final_cost, summary.initial_cost);
+  EXPECT_GT(summary.final_cost, full.final_cost);
+  EXPECT_LT(ComputeReprojectionStats(stopped).rms_px, ComputeReprojectionStats(start).rms_px);
+
+  // Raised before the solve: nothing moves.
+  options.solver.callbacks.clear();
+  Map untouched = start;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &untouched, &summary, &error)) << error;
+  EXPECT_TRUE(summary.stopped);
+  EXPECT_EQ(summary.iterations, 0);
+  EXPECT_EQ(ComputeReprojectionStats(untouched).rms_px, ComputeReprojectionStats(start).rms_px);
 }
 
 TEST(BundleAdjusterTest, AnalyticAndAutomaticJacobiansSolveAlike) {
