@@ -601,6 +601,8 @@ int Run() {
   report.Set("final_adjustment_iterations", final_summary.iterations);
   report.Set("final_adjustment_solve_seconds", final_summary.solve_seconds);
   report.Set("final_adjustment_setup_seconds", final_summary.setup_seconds);
+  report.Set("final_adjustment_residuals", final_summary.num_residuals);
+  report.Set("final_adjustment_cpu_seconds", final_summary.solve_cpu_seconds);
   report.Set("wall_over_decode_and_tracking",
              decode_and_tracking_ms > 0 ? wall_seconds / (1e-3 * decode_and_tracking_ms) : 0.0);
   if (dataset->size() > 1) {
