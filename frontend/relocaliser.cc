@@ -191,6 +191,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
     // near its projection that matches its descriptor, and the pose optimised again on all of
     // them. A right pose gathers many; a wrong one, few.
     AddProjectedMatches(map, corners, descriptors, &found);
+    found.guided = true;
     std::vector<PoseObservation> all;
     for (const RelocalisationInlier& m : found.inlier_matches) {
       all.push_back(
@@ -212,6 +213,7 @@ bool Relocaliser::TryCandidate(const FrontendMap& map, KeyframeId candidate,
   result->keyframe = candidate;
   result->inliers = found.inliers;
   result->inlier_matches = std::move(found.inlier_matches);
+  result->guided = found.guided;
   return true;
 }
 
@@ -332,7 +334,9 @@ Relocalisation Relocaliser::Relocalise(const FrontendMap& map, const std::vector
     if (-negative_votes < std::min(options_.min_inliers, options_.min_pnp_inliers)) break;
     ++result.candidates_tried;
     if (TryCandidate(map, candidate, corners, descriptors, matches, &result)) {
-      if (options_.project_landmarks) AddProjectedMatches(map, corners, descriptors, &result);
+      if (options_.project_landmarks && !result.guided) {
+        AddProjectedMatches(map, corners, descriptors, &result);
+      }
       break;
     }
   }

@@ -73,10 +73,12 @@ struct Relocalisation {
   int matches = 0;                         // Descriptor matches over the whole map.
   int inliers = 0;                         // Of the refined pose.
   // The landmark-corner pairs of those inliers (when success; a landmark matched at two corners
-  // once), then, with project_landmarks,
-  // those found at the pose: what two maps that place the same frame have in common
-  // (frontend/map_join.h). One pair per corner and per landmark.
+  // once), then, with project_landmarks, those found at the pose: what two maps that place the
+  // same frame have in common (frontend/map_join.h). One pair per corner and per landmark.
   std::vector<RelocalisationInlier> inlier_matches;
+  // The descriptor matches' pose had too few inliers and the place's projected landmarks made
+  // up the rest (min_pnp_inliers): inlier_matches holds those found at the pose already.
+  bool guided = false;
   int candidates_tried = 0;
   double milliseconds = 0.0;
 };

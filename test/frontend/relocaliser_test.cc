@@ -157,6 +157,33 @@ TEST_F(RelocaliserTest, InlierMatchesAreTheLandmarksAtTheirCorners) {
   std::printf("pairs: %zu inliers, %zu with the projected landmarks\n", pairs[0], pairs[1]);
 }
 
+// The guided second round: when the descriptor matches' pose has fewer than min_inliers
+// inliers (but at least min_pnp_inliers), the place's landmarks projected at that pose make up
+// the rest, and the pose found on all of them is as exact as a first-round one.
+TEST_F(RelocaliserTest, TooFewDescriptorInliersAreMadeUpByTheProjectedLandmarks) {
+  Relocaliser first_round{RelocaliserOptions()};
+  const cv::Mat image = room_->Render(truth(37), 1037);
+  const Relocalisation plain = RelocaliseFrame(&first_round, image);
+  ASSERT_TRUE(plain.success);
+  EXPECT_FALSE(plain.guided);
+  // Ask for half as many inliers again as the descriptor matches gave (RANSAC varies by a few
+  // between runs): only the second round reaches them.
+  RelocaliserOptions options;
+  options.min_inliers = plain.inliers + plain.inliers / 2;
+  options.min_pnp_inliers = 12;
+  Relocaliser guided_round{options};
+  const Relocalisation r = RelocaliseFrame(&guided_round, image);
+  ASSERT_TRUE(r.success) << plain.inliers << " inliers in the first round";
+  EXPECT_TRUE(r.guided);
+  EXPECT_GE(r.inliers, options.min_inliers);
+  EXPECT_EQ(static_cast<int>(r.inlier_matches.size()), r.inliers);
+  const Rigid3d expected = Expected(37);
+  EXPECT_LT((r.T_root_camera.t - expected.t).norm(), 0.01);
+  EXPECT_LT(AngleDeg(r.T_root_camera.R.transpose() * expected.R), 0.5);
+  std::printf("%d inliers in the first round, %d with the projected landmarks\n", plain.inliers,
+              r.inliers);
+}
+
 // An image of nothing the map holds (pure noise) is not placed.
 TEST_F(RelocaliserTest, AnUnknownViewIsNotPlaced) {
   Relocaliser relocaliser{RelocaliserOptions()};
