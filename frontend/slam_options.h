@@ -73,12 +73,13 @@ struct SlamOptions {
   int min_found = 25;
 
   // Keyframes.
-  // A keyframe is added after good tracking, with fewer than three keyframes queued, when the
-  // camera is keyframe_translation_ratio of the median scene depth from every keyframe, or
-  // when the landmarks found fall under keyframe_reference_share of the most found in a frame
-  // since the last keyframe and it is at least keyframe_min_translation_ratio of the depth away
-  // (the view has moved on: a car's forward motion, a hand's turn with a little translation; in
-  // a turn with almost none, waiting for more baseline loses the camera).
+  // A keyframe is added after good tracking (good_fraction, or at least 2 min_found inliers),
+  // with fewer than three keyframes queued, when the camera is keyframe_translation_ratio of
+  // the median scene depth from every keyframe, or when the landmarks found fall under
+  // keyframe_reference_share of the most found in a frame since the last keyframe and it is at
+  // least keyframe_min_translation_ratio of the depth away (the view has moved on: a car's
+  // forward motion, a hand's turn with a little translation; in a turn with almost none,
+  // waiting for more baseline loses the camera).
   int min_frames_between_keyframes = 1;
   double keyframe_translation_ratio = 0.08;
   double keyframe_reference_share = 0.5;

@@ -264,13 +264,16 @@ bool Tracker::TrackFrom(const FrontendMap& map, const ImageFeatures& image,
   }
   tracking_seed_ =
       static_cast<KeyframeId>(std::max_element(shared.begin(), shared.end()) - shared.begin());
-  // A keyframe needs good tracking, except when the view is running out of landmarks: then a
-  // keyframe from the inliers left is what keeps the camera on the map (as ORB-SLAM does).
-  const bool running_out = result->reference_share < options_.keyframe_reference_share &&
-                           result->found >= 2 * options_.min_found;
+  // A keyframe needs a pose the map can build on: good tracking, or at least 2 min_found
+  // inliers, a pose well determined whatever share of the attempted landmarks they are. The
+  // count serves a view whose found fraction stays low while its pose is sound (a camera moving
+  // backward: what it saw stays in view, shrinking, while new ground enters at the borders),
+  // and one running out of landmarks, where a keyframe from the inliers left is what keeps the
+  // camera on the map (as ORB-SLAM does).
+  const bool sound = result->found >= 2 * options_.min_found;
   tracked->tracked = true;
   tracked->make_keyframe =
-      (good || running_out) &&
+      (good || sound) &&
       ShouldAddKeyframe(map.map(), T, Median(depths), result->reference_share, keyframes_queued);
   tracked->inliers = std::move(inliers);
   return true;

@@ -34,7 +34,10 @@ struct RunStats {
   double max_cpu_over_wall_ms = -1e9;  // Of tracking_cpu_ms - tracking_ms over the frames.
 };
 
-RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& options) {
+// With `backward`, the frames are played last to first, each stamped with the time of the frame
+// at its place in the forward order (the ground truth likewise): the camera moves backward.
+RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& options,
+                     bool backward = false) {
   RunStats stats;
   std::unique_ptr<Dataset> dataset;
   std::string error;
@@ -43,8 +46,9 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
   SlamSystem slam(dataset->camera(), options);
   Trajectory trajectory;
   cv::Mat image;
-  for (size_t i = 0; i < dataset->size(); ++i) {
-    EXPECT_TRUE(dataset->LoadImage(i, &image, &error)) << error;
+  const size_t n = dataset->size();
+  for (size_t i = 0; i < n; ++i) {
+    EXPECT_TRUE(dataset->LoadImage(backward ? n - 1 - i : i, &image, &error)) << error;
     const FrameResult r = slam.ProcessFrame(image, dataset->timestamp(i));
     ++stats.frames;
     if (r.tracked && !(r.tracking_cpu_ms > 0.0)) ++stats.frames_without_cpu_time;
@@ -62,13 +66,28 @@ RunStats RunSequence(const DatasetOptions& dataset_options, const SlamOptions& o
   stats.initialised = slam.initialised();
   stats.message = slam.init_message();
   stats.keyframes = slam.map().num_keyframes();
-  if (stats.initialised && trajectory.size() >= 3 && !dataset->ground_truth().empty()) {
+  Trajectory truth = dataset->ground_truth();
+  if (backward && !truth.empty()) {
+    // Frame i's pose (at timestamp(i), forward) goes to the played frame n - 1 - i's time.
+    Trajectory played;
+    for (const StampedPose& pose : truth) {
+      for (size_t i = 0; i < n; ++i) {
+        if (std::abs(pose.timestamp - dataset->timestamp(i)) < 1e-6) {
+          played.push_back({dataset->timestamp(n - 1 - i), pose.T_world_camera});
+        }
+      }
+    }
+    std::sort(played.begin(), played.end(),
+              [](const StampedPose& a, const StampedPose& b) { return a.timestamp < b.timestamp; });
+    truth = std::move(played);
+  }
+  if (stats.initialised && trajectory.size() >= 3 && !truth.empty()) {
     AteResult ate;
-    if (ComputeAte(trajectory, dataset->ground_truth(), AteOptions(), &ate, &error)) {
+    if (ComputeAte(trajectory, truth, AteOptions(), &ate, &error)) {
       stats.ate_rmse = ate.rmse;
     }
     const StampedPose* previous = nullptr;
-    for (const StampedPose& pose : dataset->ground_truth()) {
+    for (const StampedPose& pose : truth) {
       if (pose.timestamp < dataset->timestamp(0) ||
           pose.timestamp > dataset->timestamp(dataset->size() - 1)) {
         continue;
@@ -283,14 +302,14 @@ TEST(SlamSystemTest, InitialisationOnARenderedPairRecoversTheRelativePose) {
 // initialised within 15 frames, at least 98 percent of the frames after initialisation tracked.
 // `data` is the dataset's folder under the data directory, `marker` a file in it that must exist.
 RunStats ExpectTrackedWithDefaults(const std::string& type, const std::string& data,
-                                   const std::string& marker) {
+                                   const std::string& marker, bool backward = false) {
   const std::string path = test::DataPath(data);
   RunStats stats;
   if (!test::RequireDataFile(path + "/" + marker)) return stats;
   DatasetOptions dataset_options;
   dataset_options.type = type;
   dataset_options.path = path;
-  stats = RunSequence(dataset_options, SlamOptions());
+  stats = RunSequence(dataset_options, SlamOptions(), backward);
   EXPECT_TRUE(stats.initialised) << stats.message;
   EXPECT_LE(stats.init_frame, 15);
   EXPECT_GE(stats.tracked_after_init, 0.98 * stats.frames_after_init);
@@ -307,6 +326,18 @@ TEST(SlamSystemTest, KittiForwardMotionIsTracked) {
   if (stats.frames > 0) {
     EXPECT_LT(stats.ate_rmse, 0.06);
   }
+}
+
+// KITTI 06 played backward (a rear-view camera, or a car reversing): what the camera saw stays
+// in view, shrinking, so that the share of the attempted landmarks it finds falls to 10-25 %
+// while 100 or more are found; keyframes must still come as it moves on (before they did not:
+// lost after frame 42 of 51). Measured: all 45 frames after initialisation, 5.4 cm over 60 m.
+TEST(SlamSystemTest, KittiBackwardMotionIsTracked) {
+  const RunStats stats = ExpectTrackedWithDefaults("kitti", "kitti/odometry_06_first51",
+                                                   "sequences/06/times.txt", /*backward=*/true);
+  if (stats.frames == 0) return;
+  EXPECT_GT(stats.path_length, 40.0);
+  EXPECT_LT(stats.ate_rmse, 0.005 * stats.path_length);
 }
 
 // KITTI 07, frames 0-159 (91 m of driving with two turns, 0.1 to 0.85 m per frame, parked cars
