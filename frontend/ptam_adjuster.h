@@ -13,9 +13,9 @@
 // mutex (rba::PreparedAdjustment), solved without it, and its values written back under it;
 // the caller only appends to the map meanwhile (and flags outliers), so every id prepared stays
 // valid. The full adjustment comes when full_ba_interval keyframes have arrived since the last
-// one, and ends early when another arrives (stop_full_for_new_keyframe). KeyframesBehind counts the
-// keyframes announced that no adjustment has started on, and Flush waits until every keyframe
-// announced has been adjusted.
+// one, and ends early when another arrives (stop_full_for_new_keyframe). KeyframesBehind
+// counts the keyframes announced that no adjustment has started on, and Flush waits until every
+// keyframe announced has been adjusted.
 #ifndef FRONTEND_PTAM_ADJUSTER_H_
 #define FRONTEND_PTAM_ADJUSTER_H_
 
