@@ -8,6 +8,7 @@ add_library(rba
   keyframe_tree.cc
   linear_solver_choice.cc
   scale_anchor_manifold.cc
+  schur_minimizer.cc
   map.cc
   map_adjuster.cc
   map_file.cc

@@ -15,6 +15,7 @@
 #include "rba/linear_solver_choice.h"
 #include "rba/pose_cache.h"
 #include "rba/scale_anchor_manifold.h"
+#include "rba/schur_minimizer.h"
 
 namespace rba {
 namespace {
@@ -97,6 +98,20 @@ bool ParseJacobianType(const std::string& name, JacobianType* out) {
   else
     return false;
   return true;
+}
+
+bool ParseMinimizerType(const std::string& name, MinimizerType* out) {
+  if (name == "ceres")
+    *out = MinimizerType::kCeres;
+  else if (name == "schur")
+    *out = MinimizerType::kSchur;
+  else
+    return false;
+  return true;
+}
+
+const char* MinimizerTypeName(MinimizerType minimizer) {
+  return minimizer == MinimizerType::kSchur ? "schur" : "ceres";
 }
 
 const char* LossTypeName(LossType loss) {
@@ -488,6 +503,25 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
            summary->ceres.termination_type == ceres::USER_SUCCESS;
   };
 
+  // rba's minimiser where it applies (MinimizerType::kSchur), Ceres' otherwise.
+  const bool try_schur = options_.minimizer == MinimizerType::kSchur &&
+                         solver_options.linear_solver_type == ceres::DENSE_SCHUR;
+  auto solve = [&](ceres::Solver::Summary* out) {
+    if (try_schur) {
+      std::string why_not;
+      SchurMinimizerLimits limits;
+      limits.max_dimension = kDenseMaxFilledDimension;
+      if (SchurMinimize(solver_options, landmark_blocks, use_cache ? &cache : nullptr, limits,
+                        &problem, out, &why_not)) {
+        summary->minimizer = MinimizerType::kSchur;
+        return;
+      }
+      VLOG(1) << "Schur minimiser not used: " << why_not;
+    }
+    summary->minimizer = MinimizerType::kCeres;
+    ceres::Solve(solver_options, &problem, out);
+  };
+
   const auto solve_start = std::chrono::steady_clock::now();
   // With outlier_sigma, a short first solve finds the outliers (a quarter of the iterations:
   // they stand out long before convergence) and the second one, without them, finishes.
@@ -496,7 +530,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   if (find_outliers) {
     solver_options.max_num_iterations = std::min(max_iterations, std::max(2, max_iterations / 4));
   }
-  ceres::Solve(solver_options, &problem, &summary->ceres);
+  solve(&summary->ceres);
   summary->solves = 1;
   int iterations = 0;
   // Ceres lists iteration 0 (the starting point) among its iterations.
@@ -525,7 +559,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     summary->outliers = static_cast<int>(outlier_measurements_.size());
     const bool converged = summary->ceres.termination_type == ceres::CONVERGENCE;
     if ((!outlier_measurements_.empty() || !converged) && problem.NumResidualBlocks() > 0) {
-      ceres::Solve(solver_options, &problem, &summary->ceres);
+      solve(&summary->ceres);
       summary->solves = 2;
       count_iterations(summary->ceres);
     }

@@ -31,10 +31,16 @@ namespace rba {
 
 enum class LossType { kNone, kHuber, kCauchy };
 enum class JacobianType { kAnalytic, kAutomatic };
+// Who runs Levenberg-Marquardt on the problem Adjust builds: ceres::Solve, or rba's minimiser
+// on the reduced camera system (rba/schur_minimizer.h) where the linear solver is DENSE_SCHUR
+// (chosen or given) and the problem fits it, ceres::Solve elsewhere.
+enum class MinimizerType { kCeres, kSchur };
 
 bool ParseLossType(const std::string& name, LossType* out);
 bool ParseJacobianType(const std::string& name, JacobianType* out);
+bool ParseMinimizerType(const std::string& name, MinimizerType* out);  // "ceres", "schur".
 const char* LossTypeName(LossType loss);
+const char* MinimizerTypeName(MinimizerType minimizer);
 
 struct BundleAdjusterOptions {
   BundleAdjusterOptions();
@@ -49,6 +55,7 @@ struct BundleAdjusterOptions {
   LossType loss = LossType::kHuber;
   double loss_scale = 1.0;  // In units of sigma (the residual is already divided by it).
   JacobianType jacobian = JacobianType::kAnalytic;
+  MinimizerType minimizer = MinimizerType::kCeres;
   bool optimize_intrinsics = false;
   // The gauge: what the measurements cannot determine. The root keyframe is always the world.
   // Monocular input has a free scale too: with fix_scale the scale anchor keeps its distance
@@ -117,11 +124,13 @@ struct AdjustmentSummary {
   int num_residuals = 0;
   int num_keyframes = 0;  // Keyframes whose twists were optimised.
   int num_landmarks = 0;
-  int behind_camera = 0;    // Measurements left out: point behind the camera at the start.
-  int outliers = 0;         // Left out after the first solve (outlier_sigma), then flagged.
-  int solves = 0;           // Ceres solves: 2 when the outlier search solved on (outlier_sigma).
-  bool converged = false;   // Ceres reported CONVERGENCE.
-  bool stopped = false;     // Ended early by BundleAdjusterOptions::stop.
+  int behind_camera = 0;   // Measurements left out: point behind the camera at the start.
+  int outliers = 0;        // Left out after the first solve (outlier_sigma), then flagged.
+  int solves = 0;          // Ceres solves: 2 when the outlier search solved on (outlier_sigma).
+  bool converged = false;  // Ceres reported CONVERGENCE.
+  bool stopped = false;    // Ended early by BundleAdjusterOptions::stop.
+  // The minimiser that ran (the last solve's): kSchur only where it was asked for and fits.
+  MinimizerType minimizer = MinimizerType::kCeres;
   std::string termination;  // Why it stopped (Ceres' message).
   ceres::Solver::Summary ceres;
 

@@ -1,0 +1,842 @@
+#include "rba/schur_minimizer.h"
+
+#include <ceres/cost_function.h>
+#include <ceres/loss_function.h>
+#include <ceres/manifold.h>
+#include <glog/logging.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <unordered_map>
+
+namespace rba {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+std::string Format(const char* format, double a, double b) {
+  char text[256];
+  std::snprintf(text, sizeof(text), format, a, b);
+  return text;
+}
+
+// S -= A B^T for D x 3 column-major A and B into the D x D block at S (column stride
+// `stride`): the inner loop runs down A's contiguous columns and S's, which the compiler
+// vectorises; Eigen's lazy product of the same is about a third slower here.
+template <int D>
+inline void SubtractProductTransposed(const double* A, const double* B, double* S,
+                                      Eigen::Index stride) {
+  for (int j = 0; j < D; ++j) {
+    const double b0 = B[j], b1 = B[D + j], b2 = B[2 * D + j];
+    double* column = S + j * stride;
+    for (int i = 0; i < D; ++i) column[i] -= A[i] * b0 + A[D + i] * b1 + A[2 * D + i] * b2;
+  }
+}
+
+// One residual block: its cost and loss, and its parameter blocks in the cost's order, each a
+// landmark (the eliminated block), a camera, or held constant.
+struct Residual {
+  const ceres::CostFunction* cost = nullptr;
+  const ceres::LossFunction* loss = nullptr;
+  int landmark = -1;     // Index of its non-constant landmark, or -1.
+  int first_slot = 0;    // Into the slot arrays: slot_* [first_slot, first_slot + num_slots).
+  int num_slots = 0;     // Its parameter blocks.
+  int first_camera = 0;  // Into camera_slot_*: its non-constant camera blocks.
+  int num_cameras = 0;
+  size_t jacobian = 0;  // Offset of its Jacobian: E (2x3, if a landmark), then 2xD per camera.
+};
+
+// The part of the Jacobian's normal equations that does not depend on the damping, and the
+// damping's diagonal, for one evaluation point.
+template <int D>
+struct Normal {
+  // Column-major D x 3, so that the products below run down contiguous columns.
+  using MatrixD3 = Eigen::Matrix<double, D, 3>;
+  std::vector<Eigen::Matrix3d> V;        // Per landmark: sum of E^T E.
+  std::vector<Eigen::Vector3d> g_point;  // Per landmark: sum of E^T r.
+  std::vector<MatrixD3> WT;              // Per (landmark, camera) pair: sum of F^T E.
+  Eigen::MatrixXd U;                     // Camera-camera J^T J (lower block triangle).
+  Eigen::VectorXd g_camera;              // Sum of F^T r.
+  std::vector<double> point_diagonal;    // Column squared norms, 3 per landmark.
+  Eigen::VectorXd camera_diagonal;       // Column squared norms of the camera columns.
+};
+
+template <int D>
+class Minimizer {
+ public:
+  using RowMajor2D = Eigen::Matrix<double, 2, D, Eigen::RowMajor>;
+  using RowMajor23 = Eigen::Matrix<double, 2, 3, Eigen::RowMajor>;
+  using MatrixD3 = Eigen::Matrix<double, D, 3>;
+  using VectorD = Eigen::Matrix<double, D, 1>;
+
+  Minimizer(const ceres::Solver::Options& options, ceres::EvaluationCallback* callback)
+      : options_(options), callback_(callback) {}
+
+  // The structure, from the problem; false with the reason if it does not fit.
+  bool Build(ceres::Problem* problem, const std::vector<double*>& landmark_blocks,
+             const SchurMinimizerLimits& limits, std::string* why_not);
+  void Minimize(ceres::Solver::Summary* summary);
+
+ private:
+  // Residuals (and Jacobians, corrected for the loss, in the tangent spaces) at the values the
+  // parameter blocks hold: the cost, or false if a cost function failed or returned a value that
+  // is not finite.
+  // With jacobians, into r_ and jacobian_; without, the residuals into candidate_r_.
+  bool Evaluate(bool jacobians, double* cost);
+  void FormNormalEquations();
+  // The damped step at the current point for `radius`; false if the reduced system is not
+  // positive definite.
+  bool SolveStep(double radius);
+  // -(r . J delta + |J delta|^2 / 2): the decrease of the linear model's cost.
+  double ModelCostChange() const;
+  double GradientMaxNorm() const;
+
+  ceres::Solver::Options options_;
+  ceres::EvaluationCallback* callback_;
+
+  std::vector<double*> landmarks_, cameras_;
+  std::vector<const ceres::Manifold*> camera_manifold_;  // Null: Euclidean.
+  std::vector<Residual> residuals_;
+  std::vector<double*> slot_block_;      // Per slot: its parameter block.
+  std::vector<int> camera_slot_index_;   // Per residual camera: its slot (cost's block order).
+  std::vector<int> camera_slot_camera_;  // Per residual camera: the camera.
+  std::vector<int> camera_slot_pair_;    // Per residual camera: its (landmark, camera) pair.
+  // Per landmark: its pairs [pair_begin_[i], pair_begin_[i + 1]), cameras ascending.
+  std::vector<int> pair_begin_, pair_camera_;
+  // Per landmark: its residuals [residual_begin_[i], residual_begin_[i + 1]) (residuals_ is
+  // sorted by landmark; those without one come before residual_begin_[0]).
+  std::vector<int> residual_begin_;
+  int num_residual_rows_ = 0;
+  int num_parameters_ = 0;  // Non-constant, the landmarks' and the cameras'.
+
+  std::vector<double> jacobian_;     // Per residual, at residual.jacobian.
+  std::vector<double> r_;            // 2 per residual, corrected for the loss.
+  std::vector<double> candidate_r_;  // The same at a candidate point (not kept).
+
+  Normal<D> normal_;
+  // The last step (tangent): per landmark 3, per camera D.
+  std::vector<Eigen::Vector3d> step_point_;
+  Eigen::VectorXd step_camera_;
+  // Scratch of SolveStep.
+  Eigen::MatrixXd S_;
+  Eigen::VectorXd rhs_;
+  std::vector<Eigen::Matrix3d> V_inverse_;
+  std::vector<MatrixD3> YT_;  // (V^-1 W)^T per pair.
+  std::vector<Eigen::Vector3d> V_inverse_g_;
+  Eigen::VectorXd camera_damping_;
+  std::vector<double> saved_;  // The values of the current point while a candidate is tried.
+
+  double jacobian_seconds_ = 0.0, residual_seconds_ = 0.0, linear_seconds_ = 0.0;
+  int jacobian_evaluations_ = 0, residual_evaluations_ = 0, linear_solves_ = 0;
+};
+
+template <int D>
+bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& landmark_blocks,
+                         const SchurMinimizerLimits& limits, std::string* why_not) {
+  std::unordered_map<const double*, int> landmark_of, camera_of;
+  landmark_of.reserve(landmark_blocks.size());
+  for (double* block : landmark_blocks) {
+    if (problem->IsParameterBlockConstant(block)) continue;
+    if (problem->ParameterBlockSize(block) != 3 || problem->GetManifold(block) != nullptr) {
+      *why_not = "a landmark block is not a plain 3-vector";
+      return false;
+    }
+    landmark_of.emplace(block, static_cast<int>(landmarks_.size()));
+    landmarks_.push_back(block);
+  }
+  auto has_bounds = [problem](double* block, int size) {
+    for (int i = 0; i < size; ++i) {
+      if (problem->GetParameterLowerBound(block, i) > -std::numeric_limits<double>::max() ||
+          problem->GetParameterUpperBound(block, i) < std::numeric_limits<double>::max()) {
+        return true;
+      }
+    }
+    return false;
+  };
+  for (double* block : landmark_blocks) {
+    if (landmark_of.count(block) && has_bounds(block, 3)) {
+      *why_not = "a landmark block has bounds";
+      return false;
+    }
+  }
+
+  std::vector<ceres::ResidualBlockId> ids;
+  problem->GetResidualBlocks(&ids);
+  residuals_.resize(ids.size());
+  std::vector<double*> blocks;
+  size_t jacobian_size = 0;
+  for (size_t k = 0; k < ids.size(); ++k) {
+    Residual& residual = residuals_[k];
+    residual.cost = problem->GetCostFunctionForResidualBlock(ids[k]);
+    residual.loss = problem->GetLossFunctionForResidualBlock(ids[k]);
+    if (residual.cost->num_residuals() != 2) {
+      *why_not = "a residual block is not a 2-vector";
+      return false;
+    }
+    problem->GetParameterBlocksForResidualBlock(ids[k], &blocks);
+    residual.first_slot = static_cast<int>(slot_block_.size());
+    residual.num_slots = static_cast<int>(blocks.size());
+    residual.first_camera = static_cast<int>(camera_slot_index_.size());
+    for (size_t s = 0; s < blocks.size(); ++s) {
+      double* block = blocks[s];
+      slot_block_.push_back(block);
+      if (problem->IsParameterBlockConstant(block)) continue;
+      const auto landmark = landmark_of.find(block);
+      if (landmark != landmark_of.end()) {
+        if (residual.landmark >= 0) {
+          *why_not = "a residual block has two landmark blocks";
+          return false;
+        }
+        residual.landmark = landmark->second;
+        continue;
+      }
+      auto camera = camera_of.find(block);
+      if (camera == camera_of.end()) {
+        if (problem->ParameterBlockSize(block) != D ||
+            problem->ParameterBlockTangentSize(block) != D) {
+          *why_not = "camera blocks of different sizes";
+          return false;
+        }
+        if (has_bounds(block, D)) {
+          *why_not = "a camera block has bounds";
+          return false;
+        }
+        camera = camera_of.emplace(block, static_cast<int>(cameras_.size())).first;
+        cameras_.push_back(block);
+        camera_manifold_.push_back(problem->GetManifold(block));
+      }
+      camera_slot_index_.push_back(static_cast<int>(s));
+      camera_slot_camera_.push_back(camera->second);
+    }
+    residual.num_cameras = static_cast<int>(camera_slot_index_.size()) - residual.first_camera;
+  }
+  // Grouped by landmark (those without one first), so that the normal equations are formed
+  // one landmark at a time.
+  std::stable_sort(residuals_.begin(), residuals_.end(),
+                   [](const Residual& a, const Residual& b) { return a.landmark < b.landmark; });
+  residual_begin_.assign(landmarks_.size() + 1, static_cast<int>(residuals_.size()));
+  for (size_t k = residuals_.size(); k-- > 0;) {
+    Residual& residual = residuals_[k];
+    if (residual.landmark >= 0) residual_begin_[residual.landmark] = static_cast<int>(k);
+  }
+  for (size_t i = landmarks_.size(); i-- > 0;) {
+    residual_begin_[i] = std::min(residual_begin_[i], residual_begin_[i + 1]);
+  }
+  for (Residual& residual : residuals_) {
+    residual.jacobian = jacobian_size;
+    jacobian_size += (residual.landmark >= 0 ? 6 : 0) + 2 * D * residual.num_cameras;
+  }
+  const int dimension = static_cast<int>(cameras_.size()) * D;
+  if (dimension > limits.max_dimension) {
+    *why_not = "the reduced camera system has " + std::to_string(dimension) +
+               " rows, more than the dense limit of " + std::to_string(limits.max_dimension);
+    return false;
+  }
+  num_residual_rows_ = 2 * static_cast<int>(residuals_.size());
+  num_parameters_ = 3 * static_cast<int>(landmarks_.size()) + dimension;
+
+  // The (landmark, camera) pairs, cameras ascending per landmark.
+  std::vector<std::vector<int>> cameras_of(landmarks_.size());
+  for (const Residual& residual : residuals_) {
+    if (residual.landmark < 0) continue;
+    for (int c = 0; c < residual.num_cameras; ++c) {
+      cameras_of[residual.landmark].push_back(camera_slot_camera_[residual.first_camera + c]);
+    }
+  }
+  pair_begin_.assign(1, 0);
+  for (std::vector<int>& list : cameras_of) {
+    std::sort(list.begin(), list.end());
+    list.erase(std::unique(list.begin(), list.end()), list.end());
+    pair_camera_.insert(pair_camera_.end(), list.begin(), list.end());
+    pair_begin_.push_back(static_cast<int>(pair_camera_.size()));
+  }
+  camera_slot_pair_.assign(camera_slot_camera_.size(), -1);
+  for (const Residual& residual : residuals_) {
+    if (residual.landmark < 0) continue;
+    const auto begin = pair_camera_.begin() + pair_begin_[residual.landmark];
+    const auto end = pair_camera_.begin() + pair_begin_[residual.landmark + 1];
+    for (int c = residual.first_camera; c < residual.first_camera + residual.num_cameras; ++c) {
+      camera_slot_pair_[c] = static_cast<int>(std::lower_bound(begin, end, camera_slot_camera_[c]) -
+                                              pair_camera_.begin());
+    }
+  }
+
+  jacobian_.resize(jacobian_size);
+  r_.resize(num_residual_rows_);
+  candidate_r_.resize(num_residual_rows_);
+  const size_t num_pairs = pair_camera_.size();
+  normal_.V.resize(landmarks_.size());
+  normal_.g_point.resize(landmarks_.size());
+  normal_.WT.resize(num_pairs);
+  normal_.U.resize(dimension, dimension);
+  normal_.g_camera.resize(dimension);
+  normal_.point_diagonal.resize(3 * landmarks_.size());
+  normal_.camera_diagonal.resize(dimension);
+  step_point_.resize(landmarks_.size());
+  step_camera_.resize(dimension);
+  V_inverse_.resize(landmarks_.size());
+  V_inverse_g_.resize(landmarks_.size());
+  YT_.resize(num_pairs);
+  return true;
+}
+
+template <int D>
+bool Minimizer<D>::Evaluate(bool jacobians, double* cost) {
+  const auto start = Clock::now();
+  double total = 0.0;
+  double* pointers[64];
+  double ambient[2 * D];
+  std::vector<double*> heap_pointers;
+  double* residuals = jacobians ? r_.data() : candidate_r_.data();
+  bool ok = true;
+  for (size_t k = 0; k < residuals_.size() && ok; ++k) {
+    const Residual& residual = residuals_[k];
+    double* r = residuals + 2 * k;
+    const double* const* values = slot_block_.data() + residual.first_slot;
+    double** J = nullptr;
+    if (jacobians) {
+      J = pointers;
+      if (residual.num_slots > 64) {
+        heap_pointers.resize(residual.num_slots);
+        J = heap_pointers.data();
+      }
+      std::fill_n(J, residual.num_slots, nullptr);
+      double* out = jacobian_.data() + residual.jacobian;
+      if (residual.landmark >= 0) {
+        for (int s = 0; s < residual.num_slots; ++s) {
+          if (slot_block_[residual.first_slot + s] == landmarks_[residual.landmark]) J[s] = out;
+        }
+        out += 6;
+      }
+      for (int c = 0; c < residual.num_cameras; ++c) {
+        J[camera_slot_index_[residual.first_camera + c]] = out + 2 * D * c;
+      }
+    }
+    if (!residual.cost->Evaluate(values, r, J) || !std::isfinite(r[0]) || !std::isfinite(r[1])) {
+      ok = false;
+      break;
+    }
+    const double squared_norm = r[0] * r[0] + r[1] * r[1];
+    if (residual.loss == nullptr) {
+      total += 0.5 * squared_norm;
+    } else {
+      double rho[3];
+      residual.loss->Evaluate(squared_norm, rho);
+      total += 0.5 * rho[0];
+      // Ceres' Corrector: the robustified Gauss-Newton model of Triggs et al.
+      const double sqrt_rho1 = std::sqrt(std::max(rho[1], 0.0));
+      double residual_scaling = sqrt_rho1;
+      double alpha_squared_norm = 0.0;
+      if (squared_norm > 0.0 && rho[2] > 0.0 && rho[1] > 0.0) {
+        const double alpha = 1.0 - std::sqrt(1.0 + 2.0 * squared_norm * rho[2] / rho[1]);
+        residual_scaling = sqrt_rho1 / (1.0 - alpha);
+        alpha_squared_norm = alpha / squared_norm;
+      }
+      if (jacobians) {
+        double* block = jacobian_.data() + residual.jacobian;
+        // The landmark's 2x3 and each camera's 2xD are row-major blocks one after the other.
+        auto correct = [&](double* M, int cols) {
+          for (int col = 0; col < cols; ++col) {
+            const double rt_j = r[0] * M[col] + r[1] * M[cols + col];
+            M[col] = sqrt_rho1 * (M[col] - alpha_squared_norm * r[0] * rt_j);
+            M[cols + col] = sqrt_rho1 * (M[cols + col] - alpha_squared_norm * r[1] * rt_j);
+          }
+        };
+        if (residual.landmark >= 0) {
+          correct(block, 3);
+          block += 6;
+        }
+        for (int c = 0; c < residual.num_cameras; ++c) correct(block + 2 * D * c, D);
+      }
+      r[0] *= residual_scaling;
+      r[1] *= residual_scaling;
+    }
+    if (jacobians) {
+      // Into the tangent spaces: J_tangent = J_ambient * PlusJacobian.
+      double* block = jacobian_.data() + residual.jacobian + (residual.landmark >= 0 ? 6 : 0);
+      for (int c = 0; c < residual.num_cameras; ++c) {
+        const int camera = camera_slot_camera_[residual.first_camera + c];
+        const ceres::Manifold* manifold = camera_manifold_[camera];
+        if (manifold == nullptr) continue;
+        Eigen::Matrix<double, D, D, Eigen::RowMajor> plus_jacobian;
+        if (!manifold->PlusJacobian(cameras_[camera], plus_jacobian.data())) {
+          ok = false;
+          break;
+        }
+        Eigen::Map<RowMajor2D> F(block + 2 * D * c);
+        std::copy_n(F.data(), 2 * D, ambient);
+        F = Eigen::Map<const RowMajor2D>(ambient) * plus_jacobian;
+      }
+    }
+  }
+  const double seconds = SecondsSince(start);
+  if (jacobians) {
+    jacobian_seconds_ += seconds;
+    ++jacobian_evaluations_;
+  } else {
+    residual_seconds_ += seconds;
+    ++residual_evaluations_;
+  }
+  *cost = total;
+  return ok && std::isfinite(total);
+}
+
+template <int D>
+void Minimizer<D>::FormNormalEquations() {
+  Normal<D>& n = normal_;
+  n.U.setZero();
+  n.g_camera.setZero();
+  // The camera-camera part of residual k.
+  auto add_cameras = [&](const Residual& residual, const double* F, const double* r_data) {
+    const Eigen::Map<const Eigen::Vector2d> r(r_data);
+    for (int a = 0; a < residual.num_cameras; ++a) {
+      const int ca = camera_slot_camera_[residual.first_camera + a];
+      const Eigen::Map<const RowMajor2D> Fa(F + 2 * D * a);
+      n.g_camera.template segment<D>(D * ca).noalias() += Fa.transpose() * r;
+      for (int b = 0; b < residual.num_cameras; ++b) {
+        const int cb = camera_slot_camera_[residual.first_camera + b];
+        if (cb < ca) continue;  // The lower block triangle (and whole diagonal blocks).
+        const Eigen::Map<const RowMajor2D> Fb(F + 2 * D * b);
+        n.U.template block<D, D>(D * cb, D * ca).noalias() += Fb.transpose().lazyProduct(Fa);
+      }
+    }
+  };
+  for (int k = 0; k < residual_begin_[0]; ++k) {
+    const Residual& residual = residuals_[k];
+    add_cameras(residual, jacobian_.data() + residual.jacobian, &r_[2 * k]);
+  }
+  for (size_t i = 0; i < landmarks_.size(); ++i) {
+    Eigen::Matrix3d V = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) n.WT[p].setZero();
+    for (int k = residual_begin_[i]; k < residual_begin_[i + 1]; ++k) {
+      const Residual& residual = residuals_[k];
+      const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
+      const double* block = jacobian_.data() + residual.jacobian;
+      const Eigen::Map<const RowMajor23> E(block);
+      V.noalias() += E.transpose() * E;
+      g.noalias() += E.transpose() * r;
+      for (int c = 0; c < residual.num_cameras; ++c) {
+        const Eigen::Map<const RowMajor2D> F(block + 6 + 2 * D * c);
+        n.WT[camera_slot_pair_[residual.first_camera + c]].noalias() +=
+            F.transpose().lazyProduct(E);
+      }
+      add_cameras(residual, block + 6, &r_[2 * k]);
+    }
+    n.V[i] = V;
+    n.g_point[i] = g;
+    for (int j = 0; j < 3; ++j) n.point_diagonal[3 * i + j] = V(j, j);
+  }
+  n.camera_diagonal = n.U.diagonal();
+}
+
+template <int D>
+bool Minimizer<D>::SolveStep(double radius) {
+  const auto start = Clock::now();
+  ++linear_solves_;
+  const Normal<D>& n = normal_;
+  const double min_diagonal = options_.min_lm_diagonal;
+  const double max_diagonal = options_.max_lm_diagonal;
+  // Ceres' Levenberg-Marquardt damping on the Jacobi-scaled problem (columns scaled by
+  // 1 / (1 + |column|)): diag(J_s^T J_s) clamped, over the radius; in unscaled variables that
+  // is the clamped scaled diagonal over the square of the column's scale.
+  auto damping = [&](double diagonal) {
+    if (!options_.jacobi_scaling) return std::clamp(diagonal, min_diagonal, max_diagonal) / radius;
+    const double scale = 1.0 / (1.0 + std::sqrt(diagonal));
+    const double scaled = scale * scale * diagonal;
+    return std::clamp(scaled, min_diagonal, max_diagonal) / (radius * scale * scale);
+  };
+  const int dimension = static_cast<int>(n.g_camera.size());
+  S_ = n.U;
+  rhs_ = n.g_camera;
+  camera_damping_.resize(dimension);
+  for (int j = 0; j < dimension; ++j) {
+    camera_damping_[j] = damping(n.camera_diagonal[j]);
+    S_(j, j) += camera_damping_[j];
+  }
+  for (size_t i = 0; i < landmarks_.size(); ++i) {
+    Eigen::Matrix3d V = n.V[i];
+    for (int j = 0; j < 3; ++j) V(j, j) += damping(n.point_diagonal[3 * i + j]);
+    const Eigen::LLT<Eigen::Matrix3d> llt(V);
+    if (llt.info() != Eigen::Success) {
+      linear_seconds_ += SecondsSince(start);
+      return false;
+    }
+    V_inverse_[i] = llt.solve(Eigen::Matrix3d::Identity());
+    V_inverse_g_[i] = V_inverse_[i] * n.g_point[i];
+    const int begin = pair_begin_[i], end = pair_begin_[i + 1];
+    for (int p = begin; p < end; ++p) {
+      YT_[p].noalias() = n.WT[p].lazyProduct(V_inverse_[i]);  // (V^-1 W)^T: V is symmetric.
+      rhs_.template segment<D>(D * pair_camera_[p]).noalias() -= n.WT[p] * V_inverse_g_[i];
+    }
+    for (int q = begin; q < end; ++q) {
+      const int cb = pair_camera_[q];
+      for (int p = begin; p <= q; ++p) {
+        SubtractProductTransposed<D>(n.WT[q].data(), YT_[p].data(),
+                                     S_.data() + D * cb + D * pair_camera_[p] * S_.outerStride(),
+                                     S_.outerStride());
+      }
+    }
+  }
+  const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(S_);
+  bool ok = llt.info() == Eigen::Success;
+  if (ok) {
+    step_camera_ = -llt.solve(rhs_);
+    ok = step_camera_.allFinite();
+  }
+  if (ok) {
+    for (size_t i = 0; i < landmarks_.size(); ++i) {
+      Eigen::Vector3d coupled = Eigen::Vector3d::Zero();
+      for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) {
+        coupled.noalias() +=
+            YT_[p].transpose() * step_camera_.template segment<D>(D * pair_camera_[p]);
+      }
+      // delta_i = -V^-1 (g_i + W delta_c).
+      step_point_[i] = -V_inverse_g_[i] - coupled;
+    }
+  }
+  linear_seconds_ += SecondsSince(start);
+  return ok;
+}
+
+template <int D>
+double Minimizer<D>::ModelCostChange() const {
+  double change = 0.0;
+  for (size_t k = 0; k < residuals_.size(); ++k) {
+    const Residual& residual = residuals_[k];
+    const double* block = jacobian_.data() + residual.jacobian;
+    Eigen::Vector2d J_delta = Eigen::Vector2d::Zero();
+    if (residual.landmark >= 0) {
+      J_delta.noalias() += Eigen::Map<const RowMajor23>(block) * step_point_[residual.landmark];
+      block += 6;
+    }
+    for (int c = 0; c < residual.num_cameras; ++c) {
+      const int camera = camera_slot_camera_[residual.first_camera + c];
+      J_delta.noalias() += Eigen::Map<const RowMajor2D>(block + 2 * D * c) *
+                           step_camera_.template segment<D>(D * camera);
+    }
+    const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
+    change -= r.dot(J_delta) + 0.5 * J_delta.squaredNorm();
+  }
+  return change;
+}
+
+template <int D>
+double Minimizer<D>::GradientMaxNorm() const {
+  double norm = normal_.g_camera.size() > 0 ? normal_.g_camera.cwiseAbs().maxCoeff() : 0.0;
+  for (const Eigen::Vector3d& g : normal_.g_point) norm = std::max(norm, g.cwiseAbs().maxCoeff());
+  return norm;
+}
+
+template <int D>
+void Minimizer<D>::Minimize(ceres::Solver::Summary* summary) {
+  const auto start = Clock::now();
+  ceres::Solver::Summary& s = *summary;
+  s.minimizer_type = ceres::TRUST_REGION;
+  s.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  s.linear_solver_type_given = options_.linear_solver_type;
+  s.linear_solver_type_used = ceres::DENSE_SCHUR;
+  s.num_threads_given = options_.num_threads;
+  s.num_threads_used = 1;
+  s.num_parameter_blocks = static_cast<int>(landmarks_.size() + cameras_.size());
+  s.num_parameters = num_parameters_;
+  s.num_effective_parameters = num_parameters_;
+  s.num_residual_blocks = static_cast<int>(residuals_.size());
+  s.num_residuals = num_residual_rows_;
+  s.num_parameter_blocks_reduced = s.num_parameter_blocks;
+  s.num_parameters_reduced = s.num_parameters;
+  s.num_effective_parameters_reduced = s.num_effective_parameters;
+  s.num_residual_blocks_reduced = s.num_residual_blocks;
+  s.num_residuals_reduced = s.num_residuals;
+  s.schur_structure_given = s.schur_structure_used = "2,3," + std::to_string(D);
+  s.iterations.clear();
+
+  // The non-constant parameters, flat: landmarks then cameras.
+  auto save = [this] {
+    saved_.resize(num_parameters_);
+    double* out = saved_.data();
+    for (double* block : landmarks_) out = std::copy_n(block, 3, out);
+    for (double* block : cameras_) out = std::copy_n(block, D, out);
+  };
+  auto restore = [this] {
+    const double* in = saved_.data();
+    for (double* block : landmarks_) {
+      std::copy_n(in, 3, block);
+      in += 3;
+    }
+    for (double* block : cameras_) {
+      std::copy_n(in, D, block);
+      in += D;
+    }
+  };
+  auto finish = [&](ceres::TerminationType type, const std::string& message) {
+    s.termination_type = type;
+    s.message = message;
+    s.jacobian_evaluation_time_in_seconds = jacobian_seconds_;
+    s.residual_evaluation_time_in_seconds = residual_seconds_;
+    s.linear_solver_time_in_seconds = linear_seconds_;
+    s.num_jacobian_evaluations = jacobian_evaluations_;
+    s.num_residual_evaluations = residual_evaluations_;
+    s.num_linear_solves = linear_solves_;
+    s.minimizer_time_in_seconds = SecondsSince(start);
+    s.total_time_in_seconds = s.preprocessor_time_in_seconds + s.minimizer_time_in_seconds;
+  };
+  auto run_callbacks = [&](const ceres::IterationSummary& it) -> bool {
+    for (ceres::IterationCallback* callback : options_.callbacks) {
+      const ceres::CallbackReturnType result = (*callback)(it);
+      if (result == ceres::SOLVER_TERMINATE_SUCCESSFULLY) {
+        finish(ceres::USER_SUCCESS, "User callback returned SOLVER_TERMINATE_SUCCESSFULLY.");
+        return false;
+      }
+      if (result == ceres::SOLVER_ABORT) {
+        finish(ceres::USER_FAILURE, "User callback returned SOLVER_ABORT.");
+        return false;
+      }
+    }
+    return true;
+  };
+  auto norm_of_parameters = [this] {
+    double sum = 0.0;
+    for (double* block : landmarks_) sum += Eigen::Map<const Eigen::Vector3d>(block).squaredNorm();
+    for (double* block : cameras_) sum += Eigen::Map<const VectorD>(block).squaredNorm();
+    return std::sqrt(sum);
+  };
+
+  double cost = 0.0;
+  if (callback_ != nullptr) callback_->PrepareForEvaluation(true, true);
+  if (!Evaluate(true, &cost)) {
+    finish(ceres::FAILURE, "Residual and Jacobian evaluation failed.");
+    return;
+  }
+  s.initial_cost = cost;
+  s.final_cost = cost;
+  FormNormalEquations();
+
+  ceres::IterationSummary it;
+  it.iteration = 0;
+  it.cost = cost;
+  it.gradient_max_norm = GradientMaxNorm();
+  it.gradient_norm = std::sqrt(normal_.g_camera.squaredNorm() + [&] {
+    double sum = 0.0;
+    for (const Eigen::Vector3d& g : normal_.g_point) sum += g.squaredNorm();
+    return sum;
+  }());
+  it.trust_region_radius = options_.initial_trust_region_radius;
+  it.step_is_valid = false;
+  it.step_is_successful = false;
+  it.iteration_time_in_seconds = SecondsSince(start);
+  it.cumulative_time_in_seconds = it.iteration_time_in_seconds + s.preprocessor_time_in_seconds;
+  s.iterations.push_back(it);
+  if (it.gradient_max_norm <= options_.gradient_tolerance) {
+    finish(ceres::CONVERGENCE, Format("Gradient tolerance reached. Gradient max norm: %e <= %e",
+                                      it.gradient_max_norm, options_.gradient_tolerance));
+    return;
+  }
+  if (!run_callbacks(it)) return;
+
+  double radius = options_.initial_trust_region_radius;
+  double decrease_factor = 2.0;
+  int invalid_steps = 0;
+  double x_norm = norm_of_parameters();
+  int successful = 0, unsuccessful = 0;
+  for (;;) {
+    if (it.iteration >= options_.max_num_iterations) {
+      finish(ceres::NO_CONVERGENCE, "Maximum number of iterations reached. Number of iterations: " +
+                                        std::to_string(it.iteration) + ".");
+      break;
+    }
+    if (SecondsSince(start) >= options_.max_solver_time_in_seconds) {
+      finish(ceres::NO_CONVERGENCE,
+             Format("Maximum solver time reached. Total solver time: %e >= %e.",
+                    SecondsSince(start), options_.max_solver_time_in_seconds));
+      break;
+    }
+    const auto iteration_start = Clock::now();
+    it = ceres::IterationSummary();
+    it.iteration = static_cast<int>(s.iterations.size());
+    it.trust_region_radius = radius;
+    it.linear_solver_iterations = 1;
+    bool valid = SolveStep(radius);
+    it.step_solver_time_in_seconds = SecondsSince(iteration_start);
+    const double model_cost_change = valid ? ModelCostChange() : 0.0;
+    valid = valid && model_cost_change > 0.0;
+    it.step_is_valid = valid;
+    double candidate_cost = std::numeric_limits<double>::max();
+    bool accept = false;
+    if (!valid) {
+      ++invalid_steps;
+      if (invalid_steps > options_.max_num_consecutive_invalid_steps) {
+        finish(ceres::FAILURE,
+               "Number of consecutive invalid steps more than "
+               "Solver::Options::max_num_consecutive_invalid_steps: " +
+                   std::to_string(options_.max_num_consecutive_invalid_steps));
+        break;
+      }
+      radius /= decrease_factor;
+      decrease_factor *= 2.0;
+    } else {
+      invalid_steps = 0;
+      // The candidate x + delta, written into the parameter blocks.
+      save();
+      double step_squared = 0.0;
+      for (size_t i = 0; i < landmarks_.size(); ++i) {
+        Eigen::Map<Eigen::Vector3d> point(landmarks_[i]);
+        point += step_point_[i];
+        step_squared += step_point_[i].squaredNorm();
+      }
+      for (size_t c = 0; c < cameras_.size(); ++c) {
+        const VectorD delta = step_camera_.template segment<D>(D * c);
+        const double* x = saved_.data() + 3 * landmarks_.size() + D * c;
+        Eigen::Map<VectorD> camera(cameras_[c]);
+        if (camera_manifold_[c] == nullptr ||
+            !camera_manifold_[c]->Plus(x, delta.data(), cameras_[c])) {
+          camera = Eigen::Map<const VectorD>(x) + delta;
+        }
+        step_squared += (camera - Eigen::Map<const VectorD>(x)).squaredNorm();
+      }
+      it.step_norm = std::sqrt(step_squared);
+      if (it.step_norm <= (x_norm + options_.parameter_tolerance) * options_.parameter_tolerance) {
+        restore();
+        if (callback_ != nullptr) callback_->PrepareForEvaluation(false, true);
+        finish(ceres::CONVERGENCE,
+               Format("Parameter tolerance reached. Relative step_norm: %e <= %e.",
+                      it.step_norm / (x_norm + options_.parameter_tolerance),
+                      options_.parameter_tolerance));
+        break;
+      }
+      if (callback_ != nullptr) callback_->PrepareForEvaluation(false, true);
+      if (!Evaluate(false, &candidate_cost)) candidate_cost = std::numeric_limits<double>::max();
+      it.cost_change = cost - candidate_cost;
+      if (std::fabs(it.cost_change) <= options_.function_tolerance * cost) {
+        restore();
+        if (callback_ != nullptr) callback_->PrepareForEvaluation(false, true);
+        it.cost = cost;
+        finish(ceres::CONVERGENCE,
+               Format("Function tolerance reached. |cost_change|/cost: %e <= %e",
+                      std::fabs(it.cost_change) / cost, options_.function_tolerance));
+        break;
+      }
+      it.relative_decrease = it.cost_change / model_cost_change;
+      accept = it.relative_decrease > options_.min_relative_decrease;
+      if (accept) {
+        if (callback_ != nullptr) callback_->PrepareForEvaluation(true, false);
+        double new_cost = 0.0;
+        if (!Evaluate(true, &new_cost)) {
+          finish(ceres::FAILURE, "Residual and Jacobian evaluation failed.");
+          break;
+        }
+        cost = new_cost;
+        FormNormalEquations();
+        x_norm = norm_of_parameters();
+        radius = radius / std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * it.relative_decrease - 1.0, 3));
+        radius = std::min(radius, options_.max_trust_region_radius);
+        decrease_factor = 2.0;
+      } else {
+        restore();
+        radius /= decrease_factor;
+        decrease_factor *= 2.0;
+      }
+    }
+    accept ? ++successful : ++unsuccessful;
+    it.step_is_successful = accept;
+    it.cost = cost;
+    s.final_cost = cost;
+    if (accept) {
+      it.gradient_max_norm = GradientMaxNorm();
+      double sum = normal_.g_camera.squaredNorm();
+      for (const Eigen::Vector3d& g : normal_.g_point) sum += g.squaredNorm();
+      it.gradient_norm = std::sqrt(sum);
+    } else {
+      it.gradient_max_norm = s.iterations.back().gradient_max_norm;
+      it.gradient_norm = s.iterations.back().gradient_norm;
+    }
+    it.iteration_time_in_seconds = SecondsSince(iteration_start);
+    it.cumulative_time_in_seconds = SecondsSince(start) + s.preprocessor_time_in_seconds;
+    s.iterations.push_back(it);
+    s.num_successful_steps = successful;
+    s.num_unsuccessful_steps = unsuccessful;
+    if (!run_callbacks(it)) break;
+    if (accept && it.gradient_max_norm <= options_.gradient_tolerance) {
+      finish(ceres::CONVERGENCE, Format("Gradient tolerance reached. Gradient max norm: %e <= %e",
+                                        it.gradient_max_norm, options_.gradient_tolerance));
+      break;
+    }
+    if (radius < options_.min_trust_region_radius) {
+      finish(ceres::CONVERGENCE, Format("Minimum trust region radius reached. Trust region radius: "
+                                        "%e <= %e",
+                                        radius, options_.min_trust_region_radius));
+      break;
+    }
+  }
+  s.num_successful_steps = successful;
+  s.num_unsuccessful_steps = unsuccessful;
+}
+
+template <int D>
+bool Run(const ceres::Solver::Options& options, const std::vector<double*>& landmark_blocks,
+         ceres::EvaluationCallback* callback, const SchurMinimizerLimits& limits,
+         ceres::Problem* problem, ceres::Solver::Summary* summary, std::string* why_not) {
+  const auto start = Clock::now();
+  auto minimizer = std::make_unique<Minimizer<D>>(options, callback);
+  if (!minimizer->Build(problem, landmark_blocks, limits, why_not)) return false;
+  *summary = ceres::Solver::Summary();
+  summary->preprocessor_time_in_seconds = SecondsSince(start);
+  minimizer->Minimize(summary);
+  return true;
+}
+
+}  // namespace
+
+bool SchurMinimize(const ceres::Solver::Options& options,
+                   const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
+                   const SchurMinimizerLimits& limits, ceres::Problem* problem,
+                   ceres::Solver::Summary* summary, std::string* why_not) {
+  CHECK(problem != nullptr);
+  CHECK(summary != nullptr);
+  CHECK(why_not != nullptr);
+  if (options.minimizer_type != ceres::TRUST_REGION ||
+      options.trust_region_strategy_type != ceres::LEVENBERG_MARQUARDT) {
+    *why_not = "only Levenberg-Marquardt";
+    return false;
+  }
+  if (options.use_inner_iterations || options.use_nonmonotonic_steps) {
+    *why_not = "no inner iterations or non-monotonic steps";
+    return false;
+  }
+  // The camera block size: that of any non-constant block that is not a landmark.
+  std::vector<double*> blocks;
+  problem->GetParameterBlocks(&blocks);
+  std::vector<double*> sorted_landmarks = landmark_blocks;
+  std::sort(sorted_landmarks.begin(), sorted_landmarks.end());
+  int camera_size = 0;
+  for (double* block : blocks) {
+    if (problem->IsParameterBlockConstant(block) ||
+        std::binary_search(sorted_landmarks.begin(), sorted_landmarks.end(), block)) {
+      continue;
+    }
+    camera_size = problem->ParameterBlockSize(block);
+    break;
+  }
+  switch (camera_size) {
+    case 0:  // No camera to solve for: any size serves.
+    case 6:
+      return Run<6>(options, landmark_blocks, callback, limits, problem, summary, why_not);
+    case 9:
+      return Run<9>(options, landmark_blocks, callback, limits, problem, summary, why_not);
+    default:
+      *why_not = "camera blocks of size " + std::to_string(camera_size) + " (6 or 9 only)";
+      return false;
+  }
+}
+
+}  // namespace rba

@@ -1,0 +1,53 @@
+// Levenberg-Marquardt for bundle adjustment on the reduced camera system, in place of
+// ceres::Solve for the problems it fits: Ceres still holds the model (the ceres::Problem with
+// its cost functions, losses, manifolds and constant blocks), and this minimiser replaces
+// Ceres' TrustRegionMinimizer with DENSE_SCHUR. It runs the same algorithm (the same
+// Levenberg-Marquardt radius updates, Jacobi scaling, damping clamps, step acceptance and
+// termination tests, so the same iterations to within rounding), with bundle adjustment's
+// structure written out instead of discovered: every residual has 2 rows, at most one landmark
+// block of size 3 (eliminated) and any number of camera blocks of one size, 6 or 9. Per
+// Jacobian it forms J^T J's landmark blocks, landmark-camera blocks and the camera-camera part
+// of S once; a rejected step only redoes the elimination with its new damping. The reduced
+// system is dense (Eigen's Cholesky), so it serves up to a few thousand camera parameters, the
+// sizes for which Ceres' own choice would be DENSE_SCHUR. One thread.
+//
+// Why: on these problems Ceres spends more time in its generic machinery (per residual block
+// bookkeeping, per cell mutexes, block-sparse scaling) than in the arithmetic
+// (BENCHMARKS.md, "The Schur minimiser").
+#ifndef RBA_SCHUR_MINIMIZER_H_
+#define RBA_SCHUR_MINIMIZER_H_
+
+#include <ceres/evaluation_callback.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <string>
+#include <vector>
+
+namespace rba {
+
+struct SchurMinimizerLimits {
+  int max_dimension = 2000;  // Rows of the reduced camera system (camera blocks x their size).
+};
+
+// Minimises `problem` with the options that apply to Levenberg-Marquardt (max_num_iterations,
+// max_solver_time_in_seconds, the three tolerances, the trust region radii, min_lm_diagonal,
+// max_lm_diagonal, min_relative_decrease, jacobi_scaling, max_num_consecutive_invalid_steps,
+// callbacks), eliminating `landmark_blocks`. The parameter blocks hold the result, and
+// *summary is filled as ceres::Solve fills it (termination, costs, iterations, timings).
+// `callback`, if not null, is the problem's evaluation callback (Ceres gives no access to it):
+// it is told of each evaluation point, as Ceres tells it.
+//
+// Returns false, with the reason in *why_not and nothing changed, when the problem or the
+// options are outside what it handles (another minimiser or strategy, inner iterations,
+// non-monotonic steps, bounds, residuals other than 2-vectors, a residual with two landmark
+// blocks, camera blocks of different sizes or of a size other than 6 or 9, a reduced system
+// beyond `limits`): solve those with ceres::Solve.
+bool SchurMinimize(const ceres::Solver::Options& options,
+                   const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
+                   const SchurMinimizerLimits& limits, ceres::Problem* problem,
+                   ceres::Solver::Summary* summary, std::string* why_not);
+
+}  // namespace rba
+
+#endif  // RBA_SCHUR_MINIMIZER_H_
