@@ -15,10 +15,13 @@
 #include <memory>
 #include <unordered_map>
 
+#include "rba/huge_page_allocator.h"
+
 namespace rba {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using HugeVector = std::vector<double, HugePageAllocator<double>>;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -62,13 +65,15 @@ template <int D>
 struct Normal {
   // Column-major D x 3, so that the products below run down contiguous columns.
   using MatrixD3 = Eigen::Matrix<double, D, 3>;
-  std::vector<Eigen::Matrix3d> V;        // Per landmark: sum of E^T E.
-  std::vector<Eigen::Vector3d> g_point;  // Per landmark: sum of E^T r.
-  std::vector<MatrixD3> WT;              // Per (landmark, camera) pair: sum of F^T E.
-  Eigen::MatrixXd U;                     // Camera-camera J^T J (lower block triangle).
-  Eigen::VectorXd g_camera;              // Sum of F^T r.
-  std::vector<double> point_diagonal;    // Column squared norms, 3 per landmark.
-  Eigen::VectorXd camera_diagonal;       // Column squared norms of the camera columns.
+  std::vector<Eigen::Matrix3d> V;                         // Per landmark: sum of E^T E.
+  std::vector<Eigen::Vector3d> g_point;                   // Per landmark: sum of E^T r.
+  std::vector<MatrixD3, HugePageAllocator<MatrixD3>> WT;  // Per (landmark, camera) pair: F^T E.
+  // Camera-camera J^T J (lower block triangle), dimension x dimension, column-major.
+  HugeVector u_storage;
+  Eigen::Map<Eigen::MatrixXd> U{nullptr, 0, 0};
+  Eigen::VectorXd g_camera;            // Sum of F^T r.
+  std::vector<double> point_diagonal;  // Column squared norms, 3 per landmark.
+  Eigen::VectorXd camera_diagonal;     // Column squared norms of the camera columns.
 };
 
 template <int D>
@@ -119,7 +124,7 @@ class Minimizer {
   int num_residual_rows_ = 0;
   int num_parameters_ = 0;  // Non-constant, the landmarks' and the cameras'.
 
-  std::vector<double> jacobian_;     // Per residual, at residual.jacobian.
+  HugeVector jacobian_;              // Per residual, at residual.jacobian.
   std::vector<double> r_;            // 2 per residual, corrected for the loss.
   std::vector<double> candidate_r_;  // The same at a candidate point (not kept).
 
@@ -128,10 +133,11 @@ class Minimizer {
   std::vector<Eigen::Vector3d> step_point_;
   Eigen::VectorXd step_camera_;
   // Scratch of SolveStep.
-  Eigen::MatrixXd S_;
+  HugeVector s_storage_;  // The damped reduced camera system, factored in place.
+  Eigen::Map<Eigen::MatrixXd> S_{nullptr, 0, 0};
   Eigen::VectorXd rhs_;
   std::vector<Eigen::Matrix3d> V_inverse_;
-  std::vector<MatrixD3> YT_;  // (V^-1 W)^T per pair.
+  std::vector<MatrixD3> YT_;  // (V^-1 W)^T of one landmark's pairs.
   std::vector<Eigen::Vector3d> V_inverse_g_;
   Eigen::VectorXd camera_damping_;
   std::vector<double> saved_;  // The values of the current point while a candidate is tried.
@@ -278,7 +284,10 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   normal_.V.resize(landmarks_.size());
   normal_.g_point.resize(landmarks_.size());
   normal_.WT.resize(num_pairs);
-  normal_.U.resize(dimension, dimension);
+  normal_.u_storage.resize(size_t(dimension) * dimension);
+  new (&normal_.U) Eigen::Map<Eigen::MatrixXd>(normal_.u_storage.data(), dimension, dimension);
+  s_storage_.resize(size_t(dimension) * dimension);
+  new (&S_) Eigen::Map<Eigen::MatrixXd>(s_storage_.data(), dimension, dimension);
   normal_.g_camera.resize(dimension);
   normal_.point_diagonal.resize(3 * landmarks_.size());
   normal_.camera_diagonal.resize(dimension);
@@ -286,7 +295,11 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   step_camera_.resize(dimension);
   V_inverse_.resize(landmarks_.size());
   V_inverse_g_.resize(landmarks_.size());
-  YT_.resize(num_pairs);
+  int most_pairs = 0;
+  for (size_t i = 0; i < landmarks_.size(); ++i) {
+    most_pairs = std::max(most_pairs, pair_begin_[i + 1] - pair_begin_[i]);
+  }
+  YT_.resize(most_pairs);
   return true;
 }
 
@@ -476,19 +489,21 @@ bool Minimizer<D>::SolveStep(double radius) {
     V_inverse_g_[i] = V_inverse_[i] * n.g_point[i];
     const int begin = pair_begin_[i], end = pair_begin_[i + 1];
     for (int p = begin; p < end; ++p) {
-      YT_[p].noalias() = n.WT[p].lazyProduct(V_inverse_[i]);  // (V^-1 W)^T: V is symmetric.
+      // (V^-1 W)^T: V is symmetric.
+      YT_[p - begin].noalias() = n.WT[p].lazyProduct(V_inverse_[i]);
       rhs_.template segment<D>(D * pair_camera_[p]).noalias() -= n.WT[p] * V_inverse_g_[i];
     }
     for (int q = begin; q < end; ++q) {
       const int cb = pair_camera_[q];
       for (int p = begin; p <= q; ++p) {
-        SubtractProductTransposed<D>(n.WT[q].data(), YT_[p].data(),
+        SubtractProductTransposed<D>(n.WT[q].data(), YT_[p - begin].data(),
                                      S_.data() + D * cb + D * pair_camera_[p] * S_.outerStride(),
                                      S_.outerStride());
       }
     }
   }
-  const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(S_);
+  // In place: a copy of S each step would be fresh pages for every factorisation.
+  const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(S_);
   bool ok = llt.info() == Eigen::Success;
   if (ok) {
     step_camera_ = -llt.solve(rhs_);
@@ -496,13 +511,13 @@ bool Minimizer<D>::SolveStep(double radius) {
   }
   if (ok) {
     for (size_t i = 0; i < landmarks_.size(); ++i) {
-      Eigen::Vector3d coupled = Eigen::Vector3d::Zero();
+      Eigen::Vector3d w_delta = Eigen::Vector3d::Zero();
       for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) {
-        coupled.noalias() +=
-            YT_[p].transpose() * step_camera_.template segment<D>(D * pair_camera_[p]);
+        w_delta.noalias() +=
+            n.WT[p].transpose() * step_camera_.template segment<D>(D * pair_camera_[p]);
       }
       // delta_i = -V^-1 (g_i + W delta_c).
-      step_point_[i] = -V_inverse_g_[i] - coupled;
+      step_point_[i] = -V_inverse_g_[i] - V_inverse_[i] * w_delta;
     }
   }
   linear_seconds_ += SecondsSince(start);
