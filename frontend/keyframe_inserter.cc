@@ -26,6 +26,24 @@ std::vector<Rigid3d> RootPoses(const Map& map) {
 
 }  // namespace
 
+PatchMatch ScanEpipolarSegment(const WarpedPatch& patch, const KeyframeImage& other,
+                               const Eigen::Vector2d& near_px, const Eigen::Vector2d& far_px,
+                               double radius, int width, int height,
+                               const PatchSearchOptions& options, EpipolarScanScratch* scratch) {
+  const double length = (far_px - near_px).norm();
+  const int steps = std::min(200, static_cast<int>(length / radius) + 1);
+  std::vector<Eigen::Vector2d>& centers = scratch->centers;
+  centers.clear();
+  for (int s = 0; s <= steps; ++s) {
+    const Eigen::Vector2d at = near_px + (far_px - near_px) * (double(s) / std::max(1, steps));
+    if (at.x() < 0 || at.y() < 0 || at.x() >= width || at.y() >= height) continue;
+    centers.push_back(at);
+  }
+  return SearchPatchOverCircles(patch, other.pyramid, other.corners,
+                                other.grids[patch.search_level()], centers, radius, options,
+                                &scratch->search);
+}
+
 KeyframeId NearestKeyframe(const Map& map, KeyframeId keyframe) {
   const std::vector<Rigid3d> T_root = RootPoses(map);
   const Eigen::Vector3d center = T_root[keyframe].t;
@@ -209,6 +227,7 @@ int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_k
   const double max_depth = 4.0 * median_depth;
   int added = 0;
   WarpedPatch patch;
+  EpipolarScanScratch scratch;
   for (const Corner* corner : candidates) {
     if (added >= options_.new_landmarks_per_keyframe) break;
     const Eigen::Vector2d pixel = corner->Level0();
@@ -227,17 +246,8 @@ int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_k
     const Eigen::Matrix2d warp = PatchWarp(map->camera(), median_depth * ray, T_other_new);
     if (!(warp.determinant() > 0.1)) continue;
     if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
-    const double length = (far_px - near_px).norm();
-    const int steps = std::min(200, static_cast<int>(length / radius) + 1);
-    PatchMatch best;
-    for (int s = 0; s <= steps; ++s) {
-      const Eigen::Vector2d at = near_px + (far_px - near_px) * (double(s) / std::max(1, steps));
-      if (at.x() < 0 || at.y() < 0 || at.x() >= width || at.y() >= height) continue;
-      const PatchMatch match =
-          SearchPatch(patch, other_data.pyramid, other_data.corners,
-                      other_data.grids[patch.search_level()], at, radius, options_.patch);
-      if (match.found && (!best.found || match.mean_zssd < best.mean_zssd)) best = match;
-    }
+    const PatchMatch best = ScanEpipolarSegment(patch, other_data, near_px, far_px, radius, width,
+                                                height, options_.patch, &scratch);
     if (!best.found) continue;
     // Midpoint triangulation in the new keyframe's frame.
     Eigen::Vector2d other_normalized;

@@ -14,6 +14,7 @@
 
 #include "frontend/frontend_map.h"
 #include "frontend/landmark_search.h"
+#include "frontend/patch_search.h"
 #include "frontend/slam_options.h"
 
 namespace rba {
@@ -36,6 +37,22 @@ void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* la
 // The median depth of the landmarks found in a keyframe, given every keyframe's pose in it.
 double MedianDepth(const Map& map, const std::vector<FoundLandmark>& found,
                    const std::vector<Rigid3d>& T_frame_keyframe);
+
+// The epipolar scan of TriangulateNewLandmarks for one corner's patch: the points of the segment
+// near_px .. far_px (level-0 pixels of `other`) at steps of at most `radius`, min(200,
+// length / radius + 1) + 1 of them, those outside [0, width) x [0, height) skipped, are each
+// searched with SearchPatch within `radius`, and the best found match (lowest mean_zssd, the
+// first of equals) wins; not found (all default) if none is. Bit for bit the result of calling
+// SearchPatch at every point, but each corner's ZSSD and refinement are computed once
+// (SearchPatchOverCircles). The scratch is reused across calls (no allocation once grown).
+struct EpipolarScanScratch {
+  std::vector<Eigen::Vector2d> centers;
+  PatchSearchScratch search;
+};
+PatchMatch ScanEpipolarSegment(const WarpedPatch& patch, const KeyframeImage& other,
+                               const Eigen::Vector2d& near_px, const Eigen::Vector2d& far_px,
+                               double radius, int width, int height,
+                               const PatchSearchOptions& options, EpipolarScanScratch* scratch);
 
 class KeyframeInserter {
  public:

@@ -201,50 +201,25 @@ bool WarpedPatch::Build(const ImagePyramid& source, const Eigen::Vector2d& sourc
   return true;
 }
 
-PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
-                       const std::vector<Corner>& corners, const CornerGrid& grid,
-                       const Eigen::Vector2d& predicted_level0, double radius_level0,
-                       const PatchSearchOptions& options) {
-  CHECK_GT(patch.size_, 0) << "SearchPatch with a WarpedPatch that was not built";
-  const int level = patch.search_level_;
-  CHECK_LT(level, static_cast<int>(current.levels.size()));
-  CHECK_EQ(grid.level(), level) << "the CornerGrid is of another level";
-  const cv::Mat& image = current.levels[level];
-  CHECK_EQ(image.type(), CV_8UC1);
-  const int n = patch.size_;
+float WarpedPatch::CornerZssd(const cv::Mat& image, int x, int y, float* image_squares) const {
+  const int h = size_ / 2;
+  const float* t = values_ + kStride + 1;  // The patch proper, offset (-h, -h).
+  return Zssd(image, x - h, y - h, size_, t, kStride, sum_squares_, image_squares);
+}
+
+PatchMatch WarpedPatch::RefineCorner(const cv::Mat& image, int corner_index, int best_x, int best_y,
+                                     float best_zssd, float best_image_squares,
+                                     const PatchSearchOptions& options) const {
+  const int n = size_;
   const int h = n / 2;
-  constexpr int kStride = WarpedPatch::kStride;
-  const float* t = patch.values_ + kStride + 1;  // The patch proper, offset (-h, -h).
-
+  const float* t = values_ + kStride + 1;  // The patch proper, offset (-h, -h).
   PatchMatch match;
-  match.level = level;
-  const Eigen::Vector2f center = LevelFromLevel0(predicted_level0, level).cast<float>();
-  const float radius = static_cast<float>(radius_level0 / ImagePyramid::Scale(level));
-
-  // The best corner by ZSSD. Corner positions of a level are integers (FAST).
-  float best_zssd = std::numeric_limits<float>::infinity();
-  float best_image_squares = 0;
-  int best_x = 0, best_y = 0;
-  grid.ForEachInRadius(center, radius, [&](int index, const Eigen::Vector2f& position) {
-    DCHECK_LT(index, static_cast<int>(corners.size()));
-    const int x = static_cast<int>(std::lround(position.x()));
-    const int y = static_cast<int>(std::lround(position.y()));
-    if (x - h < 0 || y - h < 0 || x + h > image.cols || y + h > image.rows) return;
-    float image_squares;
-    const float zssd = Zssd(image, x - h, y - h, n, t, kStride, patch.sum_squares_, &image_squares);
-    if (zssd < best_zssd) {
-      best_zssd = zssd;
-      best_image_squares = image_squares;
-      best_x = x, best_y = y;
-      match.corner_index = index;
-    }
-  });
-  (void)corners;  // Only for the indices (checked in debug builds).
-  if (match.corner_index < 0) return match;
+  match.level = search_level_;
+  match.corner_index = corner_index;
   match.mean_zssd = best_zssd / static_cast<float>(n * n);
-  match.pixel_level0 = Level0FromLevel(Eigen::Vector2d(best_x, best_y), level);
+  match.pixel_level0 = Level0FromLevel(Eigen::Vector2d(best_x, best_y), search_level_);
   if (options.subpixel_iterations == 0) {
-    match.relative_zssd = best_zssd / std::max(patch.sum_squares_ + best_image_squares, 1e-6f);
+    match.relative_zssd = best_zssd / std::max(sum_squares_ + best_image_squares, 1e-6f);
     match.found = match.mean_zssd <= options.max_mean_zssd &&
                   match.relative_zssd <= options.max_relative_zssd;
     return match;
@@ -281,8 +256,8 @@ PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
     float b0 = 0, b1 = 0, b2 = 0, e2 = 0, v1 = 0, v2 = 0;
     for (int r = 0; r < n; ++r) {
       const float* tr = t + r * kStride;
-      const float* gx = patch.gradient_x_ + r * kMaxPatchSize;
-      const float* gy = patch.gradient_y_ + r * kMaxPatchSize;
+      const float* gx = gradient_x_ + r * kMaxPatchSize;
+      const float* gy = gradient_y_ + r * kMaxPatchSize;
       for (int c = 0; c < n; ++c) {
         const float value = wy[0] * rows[r][c] + wy[1] * rows[r + 1][c] + wy[2] * rows[r + 2][c] +
                             wy[3] * rows[r + 3][c];
@@ -297,7 +272,7 @@ PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
     }
     refined_zssd = e2 - b2 * b2 * inv_n2;   // The ZSSD at (px, py).
     image_squares = v2 - v1 * v1 * inv_n2;  // sum (I - mean I)^2 at (px, py).
-    const Eigen::Vector3f delta = patch.h_inverse_ * Eigen::Vector3f(b0, b1, b2);
+    const Eigen::Vector3f delta = h_inverse_ * Eigen::Vector3f(b0, b1, b2);
     px -= delta(0);
     py -= delta(1);
     const float sx = px - best_x, sy = py - best_y;
@@ -309,11 +284,116 @@ PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
   }
   if (!converged) return match;
   match.mean_zssd = refined_zssd * inv_n2;
-  match.relative_zssd = refined_zssd / std::max(patch.sum_squares_ + image_squares, 1e-6f);
-  match.pixel_level0 = Level0FromLevel(Eigen::Vector2d(px, py), level);
+  match.relative_zssd = refined_zssd / std::max(sum_squares_ + image_squares, 1e-6f);
+  match.pixel_level0 = Level0FromLevel(Eigen::Vector2d(px, py), search_level_);
   match.found =
       match.mean_zssd <= options.max_mean_zssd && match.relative_zssd <= options.max_relative_zssd;
   return match;
+}
+
+PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
+                       const std::vector<Corner>& corners, const CornerGrid& grid,
+                       const Eigen::Vector2d& predicted_level0, double radius_level0,
+                       const PatchSearchOptions& options) {
+  CHECK_GT(patch.size_, 0) << "SearchPatch with a WarpedPatch that was not built";
+  const int level = patch.search_level_;
+  CHECK_LT(level, static_cast<int>(current.levels.size()));
+  CHECK_EQ(grid.level(), level) << "the CornerGrid is of another level";
+  const cv::Mat& image = current.levels[level];
+  CHECK_EQ(image.type(), CV_8UC1);
+  const int h = patch.size_ / 2;
+
+  const Eigen::Vector2f center = LevelFromLevel0(predicted_level0, level).cast<float>();
+  const float radius = static_cast<float>(radius_level0 / ImagePyramid::Scale(level));
+
+  // The best corner by ZSSD. Corner positions of a level are integers (FAST).
+  float best_zssd = std::numeric_limits<float>::infinity();
+  float best_image_squares = 0;
+  int best_x = 0, best_y = 0, best_index = -1;
+  grid.ForEachInRadius(center, radius, [&](int index, const Eigen::Vector2f& position) {
+    DCHECK_LT(index, static_cast<int>(corners.size()));
+    const int x = static_cast<int>(std::lround(position.x()));
+    const int y = static_cast<int>(std::lround(position.y()));
+    if (x - h < 0 || y - h < 0 || x + h > image.cols || y + h > image.rows) return;
+    float image_squares;
+    const float zssd = patch.CornerZssd(image, x, y, &image_squares);
+    if (zssd < best_zssd) {
+      best_zssd = zssd;
+      best_image_squares = image_squares;
+      best_x = x, best_y = y;
+      best_index = index;
+    }
+  });
+  (void)corners;  // Only for the indices (checked in debug builds).
+  if (best_index < 0) {
+    PatchMatch match;
+    match.level = level;
+    return match;
+  }
+  return patch.RefineCorner(image, best_index, best_x, best_y, best_zssd, best_image_squares,
+                            options);
+}
+
+void PatchSearchScratch::Begin(size_t num_corners) {
+  if (scored_.size() < num_corners) scored_.resize(num_corners);
+  if (refined_.size() < num_corners) refined_.resize(num_corners);
+  if (++generation_ == 0) {  // Wrapped: no stamp may equal a future generation.
+    for (Scored& s : scored_) s.stamp = 0;
+    for (Refined& r : refined_) r.stamp = 0;
+    generation_ = 1;
+  }
+}
+
+PatchMatch SearchPatchOverCircles(const WarpedPatch& patch, const ImagePyramid& current,
+                                  const std::vector<Corner>& corners, const CornerGrid& grid,
+                                  const std::vector<Eigen::Vector2d>& centers_level0,
+                                  double radius_level0, const PatchSearchOptions& options,
+                                  PatchSearchScratch* scratch) {
+  CHECK_GT(patch.size_, 0) << "SearchPatchOverCircles with a WarpedPatch that was not built";
+  const int level = patch.search_level_;
+  CHECK_LT(level, static_cast<int>(current.levels.size()));
+  CHECK_EQ(grid.level(), level) << "the CornerGrid is of another level";
+  const cv::Mat& image = current.levels[level];
+  CHECK_EQ(image.type(), CV_8UC1);
+  const int h = patch.size_ / 2;
+  scratch->Begin(corners.size());
+  const unsigned generation = scratch->generation_;
+  const float radius = static_cast<float>(radius_level0 / ImagePyramid::Scale(level));
+
+  PatchMatch best;
+  for (const Eigen::Vector2d& predicted_level0 : centers_level0) {
+    // SearchPatch's choice of the best corner, each corner's ZSSD computed at its first circle.
+    const Eigen::Vector2f center = LevelFromLevel0(predicted_level0, level).cast<float>();
+    float best_zssd = std::numeric_limits<float>::infinity();
+    int best_index = -1;
+    grid.ForEachInRadius(center, radius, [&](int index, const Eigen::Vector2f& position) {
+      DCHECK_LT(index, static_cast<int>(corners.size()));
+      PatchSearchScratch::Scored& scored = scratch->scored_[index];
+      if (scored.stamp != generation) {
+        scored.stamp = generation;
+        const int x = static_cast<int>(std::lround(position.x()));
+        const int y = static_cast<int>(std::lround(position.y()));
+        scored.x = x, scored.y = y;
+        scored.inside = !(x - h < 0 || y - h < 0 || x + h > image.cols || y + h > image.rows);
+        if (scored.inside) scored.zssd = patch.CornerZssd(image, x, y, &scored.image_squares);
+      }
+      if (scored.inside && scored.zssd < best_zssd) {
+        best_zssd = scored.zssd;
+        best_index = index;
+      }
+    });
+    if (best_index < 0) continue;  // SearchPatch's match is not found.
+    PatchSearchScratch::Refined& refined = scratch->refined_[best_index];
+    if (refined.stamp != generation) {
+      refined.stamp = generation;
+      const PatchSearchScratch::Scored& scored = scratch->scored_[best_index];
+      refined.match = patch.RefineCorner(image, best_index, scored.x, scored.y, scored.zssd,
+                                         scored.image_squares, options);
+    }
+    const PatchMatch& match = refined.match;
+    if (match.found && (!best.found || match.mean_zssd < best.mean_zssd)) best = match;
+  }
+  return best;
 }
 
 }  // namespace rba

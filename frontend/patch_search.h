@@ -18,6 +18,8 @@
 
 namespace rba {
 
+class PatchSearchScratch;
+
 struct PatchSearchOptions {
   int patch_size = 8;  // PTAM's 8x8 patch; even, in [4, kMaxPatchSize].
   // Acceptance threshold on the per-pixel mean of the zero-mean SSD at the refined position, in
@@ -110,7 +112,19 @@ class WarpedPatch {
   friend PatchMatch SearchPatch(const WarpedPatch&, const ImagePyramid&, const std::vector<Corner>&,
                                 const CornerGrid&, const Eigen::Vector2d&, double,
                                 const PatchSearchOptions&);
+  friend PatchMatch SearchPatchOverCircles(const WarpedPatch&, const ImagePyramid&,
+                                           const std::vector<Corner>&, const CornerGrid&,
+                                           const std::vector<Eigen::Vector2d>&, double,
+                                           const PatchSearchOptions&, PatchSearchScratch*);
   static constexpr int kStride = kMaxPatchSize + 2;
+
+  // SearchPatch's two stages. The ZSSD of the patch centred on the integer pixel (x, y) of
+  // `image` (which holds the whole patch), and the image patch's sum of squares about its mean.
+  float CornerZssd(const cv::Mat& image, int x, int y, float* image_squares) const;
+  // The match refined from the best corner (`corner_index`, at (x, y) of `image`, the search
+  // level, with CornerZssd's zssd and image_squares): SearchPatch's result.
+  PatchMatch RefineCorner(const cv::Mat& image, int corner_index, int x, int y, float zssd,
+                          float image_squares, const PatchSearchOptions& options) const;
 
   // (n + 2)^2 mean-subtracted samples, row-major with stride kStride; the patch proper is rows
   // and columns 1..n. Left uninitialised until Build (it is large and written in full there).
@@ -140,6 +154,54 @@ PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
                        const std::vector<Corner>& corners, const CornerGrid& grid,
                        const Eigen::Vector2d& predicted_level0, double radius_level0,
                        const PatchSearchOptions& options);
+
+// The per-corner results of one patch against one image, kept by SearchPatchOverCircles for the
+// length of a call; reused across calls, it allocates only when a call has more corners than any
+// before it.
+class PatchSearchScratch {
+ private:
+  friend PatchMatch SearchPatchOverCircles(const WarpedPatch&, const ImagePyramid&,
+                                           const std::vector<Corner>&, const CornerGrid&,
+                                           const std::vector<Eigen::Vector2d>&, double,
+                                           const PatchSearchOptions&, PatchSearchScratch*);
+  struct Scored {  // A corner's CornerZssd (of the current call when stamp is its generation).
+    unsigned stamp = 0;
+    bool inside = false;  // Far enough from the border for the patch; zssd is set only if so.
+    int x = 0, y = 0;     // Its pixel at the search level.
+    float zssd = 0;
+    float image_squares = 0;
+  };
+  struct Refined {  // A corner's RefineCorner (of the current call when stamp is its generation).
+    unsigned stamp = 0;
+    PatchMatch match;
+  };
+  void Begin(size_t num_corners);
+
+  unsigned generation_ = 0;
+  std::vector<Scored> scored_;
+  std::vector<Refined> refined_;
+};
+
+// The best SearchPatch over several search circles of the same radius, as the epipolar search
+// of new landmarks asks (KeyframeInserter::TriangulateNewLandmarks): bit for bit the PatchMatch
+// of
+//   PatchMatch best;
+//   for (const Eigen::Vector2d& c : centers_level0) {
+//     const PatchMatch m = SearchPatch(patch, current, corners, grid, c, radius_level0, options);
+//     if (m.found && (!best.found || m.mean_zssd < best.mean_zssd)) best = m;
+//   }
+// (not found, all default, when no circle's match is found), but each corner's ZSSD and each
+// refinement computed once however many circles share them. A circle's best corner is chosen as
+// SearchPatch chooses it (the first of the lowest ZSSD in ForEachInRadius' order, corners too
+// near the border skipped), and SearchPatch's result is a function of the patch and that corner
+// alone, so it is kept per corner. Circles a radius apart overlap and neighbouring ones often
+// share their best corner: on KITTI 06 this computes 60 % of the loop's ZSSDs and 63 % of its
+// refinements (which take most of the time).
+PatchMatch SearchPatchOverCircles(const WarpedPatch& patch, const ImagePyramid& current,
+                                  const std::vector<Corner>& corners, const CornerGrid& grid,
+                                  const std::vector<Eigen::Vector2d>& centers_level0,
+                                  double radius_level0, const PatchSearchOptions& options,
+                                  PatchSearchScratch* scratch);
 
 }  // namespace rba
 
