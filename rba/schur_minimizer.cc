@@ -46,6 +46,18 @@ inline void SubtractProductTransposed(const double* A, const double* B, double* 
   }
 }
 
+// U += Fb^T Fa for 2 x D row-major Fb and Fa into the D x D block at U (column stride
+// `stride`), in the same column-wise way.
+template <int D>
+inline void AddProductTransposed2(const double* Fb, const double* Fa, double* U,
+                                  Eigen::Index stride) {
+  for (int j = 0; j < D; ++j) {
+    const double a0 = Fa[j], a1 = Fa[D + j];
+    double* column = U + j * stride;
+    for (int i = 0; i < D; ++i) column[i] += Fb[i] * a0 + Fb[D + i] * a1;
+  }
+}
+
 // One residual block: its cost and loss, and its parameter blocks in the cost's order, each a
 // landmark (the eliminated block), a camera, or held constant.
 struct Residual {
@@ -116,6 +128,7 @@ class Minimizer {
   std::vector<int> camera_slot_index_;   // Per residual camera: its slot (cost's block order).
   std::vector<int> camera_slot_camera_;  // Per residual camera: the camera.
   std::vector<int> camera_slot_pair_;    // Per residual camera: its (landmark, camera) pair.
+  std::vector<char> camera_slot_first_;  // Per residual camera: the first to add to its pair.
   // Per landmark: its pairs [pair_begin_[i], pair_begin_[i + 1]), cameras ascending.
   std::vector<int> pair_begin_, pair_camera_;
   // Per landmark: its residuals [residual_begin_[i], residual_begin_[i + 1]) (residuals_ is
@@ -277,6 +290,15 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     }
   }
 
+  camera_slot_first_.assign(camera_slot_camera_.size(), 0);
+  std::vector<char> pair_seen(pair_camera_.size(), 0);
+  for (const Residual& residual : residuals_) {  // In the order FormNormalEquations visits.
+    if (residual.landmark < 0) continue;
+    for (int c = residual.first_camera; c < residual.first_camera + residual.num_cameras; ++c) {
+      if (!pair_seen[camera_slot_pair_[c]])
+        camera_slot_first_[c] = pair_seen[camera_slot_pair_[c]] = 1;
+    }
+  }
   jacobian_.resize(jacobian_size);
   r_.resize(num_residual_rows_);
   candidate_r_.resize(num_residual_rows_);
@@ -419,8 +441,9 @@ void Minimizer<D>::FormNormalEquations() {
       for (int b = 0; b < residual.num_cameras; ++b) {
         const int cb = camera_slot_camera_[residual.first_camera + b];
         if (cb < ca) continue;  // The lower block triangle (and whole diagonal blocks).
-        const Eigen::Map<const RowMajor2D> Fb(F + 2 * D * b);
-        n.U.template block<D, D>(D * cb, D * ca).noalias() += Fb.transpose().lazyProduct(Fa);
+        AddProductTransposed2<D>(F + 2 * D * b, F + 2 * D * a,
+                                 n.U.data() + D * cb + D * ca * n.U.outerStride(),
+                                 n.U.outerStride());
       }
     }
   };
@@ -431,7 +454,6 @@ void Minimizer<D>::FormNormalEquations() {
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     Eigen::Matrix3d V = Eigen::Matrix3d::Zero();
     Eigen::Vector3d g = Eigen::Vector3d::Zero();
-    for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) n.WT[p].setZero();
     for (int k = residual_begin_[i]; k < residual_begin_[i + 1]; ++k) {
       const Residual& residual = residuals_[k];
       const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
@@ -441,8 +463,12 @@ void Minimizer<D>::FormNormalEquations() {
       g.noalias() += E.transpose() * r;
       for (int c = 0; c < residual.num_cameras; ++c) {
         const Eigen::Map<const RowMajor2D> F(block + 6 + 2 * D * c);
-        n.WT[camera_slot_pair_[residual.first_camera + c]].noalias() +=
-            F.transpose().lazyProduct(E);
+        const int slot = residual.first_camera + c;
+        if (camera_slot_first_[slot]) {  // Assigned, not zeroed then added to: half the stores.
+          n.WT[camera_slot_pair_[slot]].noalias() = F.transpose().lazyProduct(E);
+        } else {
+          n.WT[camera_slot_pair_[slot]].noalias() += F.transpose().lazyProduct(E);
+        }
       }
       add_cameras(residual, block + 6, &r_[2 * k]);
     }
