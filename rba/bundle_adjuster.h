@@ -32,8 +32,9 @@ namespace rba {
 enum class LossType { kNone, kHuber, kCauchy };
 enum class JacobianType { kAnalytic, kAutomatic };
 // Who runs Levenberg-Marquardt on the problem Adjust builds: ceres::Solve, or rba's minimiser
-// on the reduced camera system (rba/schur_minimizer.h) where the linear solver is DENSE_SCHUR
-// (chosen or given) and the problem fits it, ceres::Solve elsewhere.
+// on the reduced camera system (rba/schur_minimizer.h, the default) where the linear solver is
+// DENSE_SCHUR (chosen or given) and the problem fits it, ceres::Solve elsewhere. The same
+// iterations to within rounding, about twice as fast (BENCHMARKS.md, "The Schur minimiser").
 enum class MinimizerType { kCeres, kSchur };
 
 bool ParseLossType(const std::string& name, LossType* out);
@@ -55,7 +56,7 @@ struct BundleAdjusterOptions {
   LossType loss = LossType::kHuber;
   double loss_scale = 1.0;  // In units of sigma (the residual is already divided by it).
   JacobianType jacobian = JacobianType::kAnalytic;
-  MinimizerType minimizer = MinimizerType::kCeres;
+  MinimizerType minimizer = MinimizerType::kSchur;
   bool optimize_intrinsics = false;
   // The gauge: what the measurements cannot determine. The root keyframe is always the world.
   // Monocular input has a free scale too: with fix_scale the scale anchor keeps its distance

@@ -16,10 +16,10 @@ DEFINE_int32(max_iterations, 50, "Maximum Levenberg-Marquardt iterations.");
 DEFINE_string(loss, "huber", "Robust loss: none, huber or cauchy.");
 DEFINE_double(loss_scale, 1.0, "Scale of the robust loss, in units of the measurement sigma.");
 DEFINE_string(jacobian, "analytic", "analytic (hand-derived) or automatic differentiation.");
-DEFINE_string(minimizer, "ceres",
-              "ceres (ceres::Solve) or schur (rba's Levenberg-Marquardt on the reduced camera "
-              "system, rba/schur_minimizer.h, where the linear solver is dense_schur; Ceres "
-              "elsewhere).");
+DEFINE_string(minimizer, "schur",
+              "schur (rba's Levenberg-Marquardt on the reduced camera system, "
+              "rba/schur_minimizer.h, where the linear solver is dense_schur; Ceres elsewhere) "
+              "or ceres (ceres::Solve always).");
 DEFINE_double(function_tolerance, 1e-6, "Ceres function_tolerance.");
 DEFINE_double(gradient_tolerance, 1e-10, "Ceres gradient_tolerance.");
 DEFINE_double(parameter_tolerance, 1e-8, "Ceres parameter_tolerance.");

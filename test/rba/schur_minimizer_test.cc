@@ -284,6 +284,7 @@ TEST_P(SchurAdjustTest, MatchesCeresAndReturnsToGroundTruth) {
       options.outlier_sigma = noise > 0.0 ? 3.0 : 0.0;
       Map by_ceres = start, by_schur = start;
       AdjustmentSummary a, b;
+      options.minimizer = MinimizerType::kCeres;
       ASSERT_TRUE(Adjust(options, ProblemSelection(), &by_ceres, &a, &error)) << error;
       options.minimizer = MinimizerType::kSchur;
       ASSERT_TRUE(Adjust(options, ProblemSelection(), &by_schur, &b, &error)) << error;
@@ -334,6 +335,7 @@ TEST(SchurAdjustTest, LadybugSubsetMatchesCeres) {
     options.solver.gradient_tolerance = 1e-16;
     Map by_ceres = start, by_schur = start;
     AdjustmentSummary a, b;
+    options.minimizer = MinimizerType::kCeres;
     ASSERT_TRUE(Adjust(options, ProblemSelection(), &by_ceres, &a, &error)) << error;
     options.minimizer = MinimizerType::kSchur;
     ASSERT_TRUE(Adjust(options, ProblemSelection(), &by_schur, &b, &error)) << error;
