@@ -162,17 +162,11 @@ class Minimizer {
 template <int D>
 bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& landmark_blocks,
                          const SchurMinimizerLimits& limits, std::string* why_not) {
-  std::unordered_map<const double*, int> landmark_of, camera_of;
-  landmark_of.reserve(landmark_blocks.size());
-  for (double* block : landmark_blocks) {
-    if (problem->IsParameterBlockConstant(block)) continue;
-    if (problem->ParameterBlockSize(block) != 3 || problem->GetManifold(block) != nullptr) {
-      *why_not = "a landmark block is not a plain 3-vector";
-      return false;
-    }
-    landmark_of.emplace(block, static_cast<int>(landmarks_.size()));
-    landmarks_.push_back(block);
-  }
+  // What each parameter block is, found once per block: a landmark (its index, >= 0), held
+  // constant (kConstant) or a camera (kFirstCamera - its index).
+  constexpr int kConstant = -1, kFirstCamera = -2;
+  std::unordered_map<const double*, int> kind_of;
+  kind_of.reserve(2 * landmark_blocks.size());
   auto has_bounds = [problem](double* block, int size) {
     for (int i = 0; i < size; ++i) {
       if (problem->GetParameterLowerBound(block, i) > -std::numeric_limits<double>::max() ||
@@ -183,10 +177,20 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     return false;
   };
   for (double* block : landmark_blocks) {
-    if (landmark_of.count(block) && has_bounds(block, 3)) {
+    if (problem->IsParameterBlockConstant(block)) {
+      kind_of.emplace(block, kConstant);
+      continue;
+    }
+    if (problem->ParameterBlockSize(block) != 3 || problem->GetManifold(block) != nullptr) {
+      *why_not = "a landmark block is not a plain 3-vector";
+      return false;
+    }
+    if (has_bounds(block, 3)) {
       *why_not = "a landmark block has bounds";
       return false;
     }
+    kind_of.emplace(block, static_cast<int>(landmarks_.size()));
+    landmarks_.push_back(block);
   }
 
   std::vector<ceres::ResidualBlockId> ids;
@@ -209,33 +213,36 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     for (size_t s = 0; s < blocks.size(); ++s) {
       double* block = blocks[s];
       slot_block_.push_back(block);
-      if (problem->IsParameterBlockConstant(block)) continue;
-      const auto landmark = landmark_of.find(block);
-      if (landmark != landmark_of.end()) {
+      auto kind = kind_of.find(block);
+      if (kind == kind_of.end()) {  // A block not seen before, not a landmark.
+        int code = kConstant;
+        if (!problem->IsParameterBlockConstant(block)) {
+          if (problem->ParameterBlockSize(block) != D ||
+              problem->ParameterBlockTangentSize(block) != D) {
+            *why_not = "camera blocks of different sizes";
+            return false;
+          }
+          if (has_bounds(block, D)) {
+            *why_not = "a camera block has bounds";
+            return false;
+          }
+          code = kFirstCamera - static_cast<int>(cameras_.size());
+          cameras_.push_back(block);
+          camera_manifold_.push_back(problem->GetManifold(block));
+        }
+        kind = kind_of.emplace(block, code).first;
+      }
+      if (kind->second == kConstant) continue;
+      if (kind->second >= 0) {
         if (residual.landmark >= 0) {
           *why_not = "a residual block has two landmark blocks";
           return false;
         }
-        residual.landmark = landmark->second;
+        residual.landmark = kind->second;
         continue;
       }
-      auto camera = camera_of.find(block);
-      if (camera == camera_of.end()) {
-        if (problem->ParameterBlockSize(block) != D ||
-            problem->ParameterBlockTangentSize(block) != D) {
-          *why_not = "camera blocks of different sizes";
-          return false;
-        }
-        if (has_bounds(block, D)) {
-          *why_not = "a camera block has bounds";
-          return false;
-        }
-        camera = camera_of.emplace(block, static_cast<int>(cameras_.size())).first;
-        cameras_.push_back(block);
-        camera_manifold_.push_back(problem->GetManifold(block));
-      }
       camera_slot_index_.push_back(static_cast<int>(s));
-      camera_slot_camera_.push_back(camera->second);
+      camera_slot_camera_.push_back(kFirstCamera - kind->second);
     }
     residual.num_cameras = static_cast<int>(camera_slot_index_.size()) - residual.first_camera;
   }
@@ -322,6 +329,10 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     most_pairs = std::max(most_pairs, pair_begin_[i + 1] - pair_begin_[i]);
   }
   YT_.resize(most_pairs);
+  VLOG(1) << "schur minimiser: " << residuals_.size() << " residuals, "
+          << camera_slot_camera_.size() << " camera Jacobian blocks, " << landmarks_.size()
+          << " landmarks, " << pair_camera_.size() << " landmark-camera pairs, " << cameras_.size()
+          << " cameras of " << D << ", S of " << dimension;
   return true;
 }
 
