@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <type_traits>
 #include <unordered_map>
 
 #include "rba/huge_page_allocator.h"
@@ -35,27 +36,69 @@ std::string Format(const char* format, double a, double b) {
 
 // S -= A B^T for D x 3 column-major A and B into the D x D block at S (column stride
 // `stride`): the inner loop runs down A's contiguous columns and S's, which the compiler
-// vectorises; Eigen's lazy product of the same is about a third slower here.
-template <int D>
+// vectorises; Eigen's lazy product of the same is about a third slower here. kLower: only the
+// lower triangle, for a diagonal block of S (the factorisation reads no more).
+template <int D, bool kLower>
 inline void SubtractProductTransposed(const double* A, const double* B, double* S,
                                       Eigen::Index stride) {
   for (int j = 0; j < D; ++j) {
     const double b0 = B[j], b1 = B[D + j], b2 = B[2 * D + j];
     double* column = S + j * stride;
-    for (int i = 0; i < D; ++i) column[i] -= A[i] * b0 + A[D + i] * b1 + A[2 * D + i] * b2;
+    for (int i = kLower ? j : 0; i < D; ++i) {
+      column[i] -= A[i] * b0 + A[D + i] * b1 + A[2 * D + i] * b2;
+    }
   }
 }
 
 // U += Fb^T Fa for 2 x D row-major Fb and Fa into the D x D block at U (column stride
-// `stride`), in the same column-wise way.
-template <int D>
+// `stride`), in the same column-wise way, over the columns that can be nonzero: Fa's
+// [kLoA, kLoA + kNA) and Fb's [kLoB, kLoB + kNB). kLower (with Fb = Fa): the lower triangle.
+template <int D, int kLoB, int kNB, int kLoA, int kNA, bool kLower>
 inline void AddProductTransposed2(const double* Fb, const double* Fa, double* U,
                                   Eigen::Index stride) {
-  for (int j = 0; j < D; ++j) {
+  static_assert(!kLower || (kLoA == kLoB && kNA == kNB), "a diagonal block is square");
+  for (int j = kLoA; j < kLoA + kNA; ++j) {
     const double a0 = Fa[j], a1 = Fa[D + j];
     double* column = U + j * stride;
-    for (int i = 0; i < D; ++i) column[i] += Fb[i] * a0 + Fb[D + i] * a1;
+    for (int i = kLower ? j : kLoB; i < kLoB + kNB; ++i) {
+      column[i] += Fb[i] * a0 + Fb[D + i] * a1;
+    }
   }
+}
+
+// Which columns of a 2 x D camera Jacobian block can be nonzero, found at each evaluation. A
+// 9-value camera block is a pose (6) and intrinsics (3): in rba's relative frame a chain link
+// that is not the observer has zero intrinsics columns, and an observer that is the local root
+// zero pose columns, so that most of the relative frame's extra camera blocks are narrow.
+enum ColumnClass : unsigned char { kAllColumns, kPoseColumns, kIntrinsicsColumns };
+constexpr int kPoseSize = 6;
+
+template <int D>
+ColumnClass ClassifyColumns(const double* F) {
+  if constexpr (D > kPoseSize) {
+    // Sums of magnitudes, without branches (a value that is not finite counts as nonzero).
+    double pose = 0.0, intrinsics = 0.0;
+    for (int j = 0; j < kPoseSize; ++j) pose += std::abs(F[j]) + std::abs(F[D + j]);
+    for (int j = kPoseSize; j < D; ++j) intrinsics += std::abs(F[j]) + std::abs(F[D + j]);
+    if (!(intrinsics != 0.0)) return kPoseColumns;
+    if (!(pose != 0.0)) return kIntrinsicsColumns;
+  }
+  return kAllColumns;
+}
+
+// Calls f(lo, n) with the column range [lo, lo + n) of `columns` as compile-time constants.
+template <int D, typename F>
+inline void WithColumns(ColumnClass columns, F&& f) {
+  if constexpr (D > kPoseSize) {
+    if (columns == kPoseColumns) {
+      return f(std::integral_constant<int, 0>(), std::integral_constant<int, kPoseSize>());
+    }
+    if (columns == kIntrinsicsColumns) {
+      return f(std::integral_constant<int, kPoseSize>(),
+               std::integral_constant<int, D - kPoseSize>());
+    }
+  }
+  f(std::integral_constant<int, 0>(), std::integral_constant<int, D>());
 }
 
 // One residual block: its cost and loss, and its parameter blocks in the cost's order, each a
@@ -80,7 +123,8 @@ struct Normal {
   std::vector<Eigen::Matrix3d> V;                         // Per landmark: sum of E^T E.
   std::vector<Eigen::Vector3d> g_point;                   // Per landmark: sum of E^T r.
   std::vector<MatrixD3, HugePageAllocator<MatrixD3>> WT;  // Per (landmark, camera) pair: F^T E.
-  // Camera-camera J^T J (lower block triangle), dimension x dimension, column-major.
+  // Camera-camera J^T J, its lower triangle only (the upper is zero), dimension x dimension,
+  // column-major.
   HugeVector u_storage;
   Eigen::Map<Eigen::MatrixXd> U{nullptr, 0, 0};
   Eigen::VectorXd g_camera;            // Sum of F^T r.
@@ -129,6 +173,8 @@ class Minimizer {
   std::vector<int> camera_slot_camera_;  // Per residual camera: the camera.
   std::vector<int> camera_slot_pair_;    // Per residual camera: its (landmark, camera) pair.
   std::vector<char> camera_slot_first_;  // Per residual camera: the first to add to its pair.
+  // Per residual camera: the columns of its Jacobian block that can be nonzero (Evaluate).
+  std::vector<ColumnClass> camera_slot_columns_;
   // Per landmark: its pairs [pair_begin_[i], pair_begin_[i + 1]), cameras ascending.
   std::vector<int> pair_begin_, pair_camera_;
   // Per landmark: its residuals [residual_begin_[i], residual_begin_[i + 1]) (residuals_ is
@@ -306,6 +352,7 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
         camera_slot_first_[c] = pair_seen[camera_slot_pair_[c]] = 1;
     }
   }
+  camera_slot_columns_.assign(camera_slot_camera_.size(), kAllColumns);
   jacobian_.resize(jacobian_size);
   r_.resize(num_residual_rows_);
   candidate_r_.resize(num_residual_rows_);
@@ -423,6 +470,9 @@ bool Minimizer<D>::Evaluate(bool jacobians, double* cost) {
         std::copy_n(F.data(), 2 * D, ambient);
         F = Eigen::Map<const RowMajor2D>(ambient) * plus_jacobian;
       }
+      for (int c = 0; c < residual.num_cameras; ++c) {
+        camera_slot_columns_[residual.first_camera + c] = ClassifyColumns<D>(block + 2 * D * c);
+      }
     }
   }
   const double seconds = SecondsSince(start);
@@ -442,20 +492,30 @@ void Minimizer<D>::FormNormalEquations() {
   Normal<D>& n = normal_;
   n.U.setZero();
   n.g_camera.setZero();
-  // The camera-camera part of residual k.
+  // The camera-camera part of residual k, over the columns of its blocks that can be nonzero.
   auto add_cameras = [&](const Residual& residual, const double* F, const double* r_data) {
     const Eigen::Map<const Eigen::Vector2d> r(r_data);
     for (int a = 0; a < residual.num_cameras; ++a) {
       const int ca = camera_slot_camera_[residual.first_camera + a];
-      const Eigen::Map<const RowMajor2D> Fa(F + 2 * D * a);
-      n.g_camera.template segment<D>(D * ca).noalias() += Fa.transpose() * r;
-      for (int b = 0; b < residual.num_cameras; ++b) {
-        const int cb = camera_slot_camera_[residual.first_camera + b];
-        if (cb < ca) continue;  // The lower block triangle (and whole diagonal blocks).
-        AddProductTransposed2<D>(F + 2 * D * b, F + 2 * D * a,
-                                 n.U.data() + D * cb + D * ca * n.U.outerStride(),
-                                 n.U.outerStride());
-      }
+      const double* Fa = F + 2 * D * a;
+      WithColumns<D>(camera_slot_columns_[residual.first_camera + a], [&](auto lo_a, auto n_a) {
+        constexpr int kLoA = decltype(lo_a)::value, kNA = decltype(n_a)::value;
+        n.g_camera.template segment<kNA>(D * ca + kLoA).noalias() +=
+            Eigen::Map<const RowMajor2D>(Fa).template middleCols<kNA>(kLoA).transpose() * r;
+        const Eigen::Index stride = n.U.outerStride();
+        // The lower triangle of U: of its own diagonal block, and the blocks below.
+        AddProductTransposed2<D, kLoA, kNA, kLoA, kNA, true>(
+            Fa, Fa, n.U.data() + D * ca * (1 + stride), stride);
+        for (int b = 0; b < residual.num_cameras; ++b) {
+          const int cb = camera_slot_camera_[residual.first_camera + b];
+          if (cb < ca || b == a) continue;
+          double* U = n.U.data() + D * cb + D * ca * stride;
+          WithColumns<D>(camera_slot_columns_[residual.first_camera + b], [&](auto lo_b, auto n_b) {
+            constexpr int kLoB = decltype(lo_b)::value, kNB = decltype(n_b)::value;
+            AddProductTransposed2<D, kLoB, kNB, kLoA, kNA, false>(F + 2 * D * b, Fa, U, stride);
+          });
+        }
+      });
     }
   };
   for (int k = 0; k < residual_begin_[0]; ++k) {
@@ -475,11 +535,17 @@ void Minimizer<D>::FormNormalEquations() {
       for (int c = 0; c < residual.num_cameras; ++c) {
         const Eigen::Map<const RowMajor2D> F(block + 6 + 2 * D * c);
         const int slot = residual.first_camera + c;
-        if (camera_slot_first_[slot]) {  // Assigned, not zeroed then added to: half the stores.
-          n.WT[camera_slot_pair_[slot]].noalias() = F.transpose().lazyProduct(E);
-        } else {
-          n.WT[camera_slot_pair_[slot]].noalias() += F.transpose().lazyProduct(E);
-        }
+        MatrixD3& WT = n.WT[camera_slot_pair_[slot]];
+        WithColumns<D>(camera_slot_columns_[slot], [&](auto lo, auto size) {
+          constexpr int kLo = decltype(lo)::value, kN = decltype(size)::value;
+          const auto product = F.template middleCols<kN>(kLo).transpose().lazyProduct(E);
+          if (camera_slot_first_[slot]) {  // Assigned, not zeroed then added to: fewer stores.
+            if (kN < D) WT.setZero();
+            WT.template middleRows<kN>(kLo).noalias() = product;
+          } else {
+            WT.template middleRows<kN>(kLo).noalias() += product;
+          }
+        });
       }
       add_cameras(residual, block + 6, &r_[2 * k]);
     }
@@ -532,11 +598,14 @@ bool Minimizer<D>::SolveStep(double radius) {
     }
     for (int q = begin; q < end; ++q) {
       const int cb = pair_camera_[q];
-      for (int p = begin; p <= q; ++p) {
-        SubtractProductTransposed<D>(n.WT[q].data(), YT_[p - begin].data(),
-                                     S_.data() + D * cb + D * pair_camera_[p] * S_.outerStride(),
-                                     S_.outerStride());
+      for (int p = begin; p < q; ++p) {
+        SubtractProductTransposed<D, false>(
+            n.WT[q].data(), YT_[p - begin].data(),
+            S_.data() + D * cb + D * pair_camera_[p] * S_.outerStride(), S_.outerStride());
       }
+      SubtractProductTransposed<D, true>(n.WT[q].data(), YT_[q - begin].data(),
+                                         S_.data() + D * cb * (1 + S_.outerStride()),
+                                         S_.outerStride());
     }
   }
   // In place: a copy of S each step would be fresh pages for every factorisation.

@@ -26,12 +26,24 @@ struct Reprojection {
     T p[3];
     ceres::AngleAxisRotatePoint(camera, point, p);
     for (int i = 0; i < 3; ++i) p[i] += camera[3 + i];
-    const T f = kCameraSize == 9 ? camera[6] : T(500.0);
+    const T f = kCameraSize == 9 && use_focal ? camera[6] : T(500.0);
     residual[0] = f * p[0] / p[2] - T(u);
     residual[1] = f * p[1] / p[2] - T(v);
     return true;
   }
   double u, v;
+  bool use_focal = true;
+};
+
+// A prior on a 9-value camera's f and the first unused value, without a point: its Jacobian's
+// pose columns are zero.
+struct IntrinsicsPrior {
+  template <typename T>
+  bool operator()(const T* camera, T* residual) const {
+    residual[0] = T(0.01) * (camera[6] - T(500.0));
+    residual[1] = T(0.01) * camera[7];
+    return true;
+  }
 };
 
 // A small bundle adjustment problem, built twice from the same numbers: cameras along a line
@@ -43,7 +55,11 @@ struct SmallProblem {
   std::vector<std::unique_ptr<ceres::LossFunction>> losses;
   ceres::Problem problem;
 
-  explicit SmallProblem(ceres::LossFunction* (*make_loss)(), unsigned seed = 3)
+  // narrow_blocks (9-value cameras): the odd cameras' projections ignore f, and every camera has
+  // an IntrinsicsPrior, so that camera Jacobian blocks come with zero intrinsics columns, zero
+  // pose columns, or neither.
+  explicit SmallProblem(ceres::LossFunction* (*make_loss)(), unsigned seed = 3,
+                        bool narrow_blocks = false)
       : problem(MakeOptions()) {
     std::mt19937 rng(seed);
     std::normal_distribution<double> noise(0.0, 0.5);
@@ -72,10 +88,17 @@ struct SmallProblem {
         const double du = outlier ? 40.0 * u(rng) : noise(rng);
         const double dv = outlier ? 40.0 * u(rng) : noise(rng);
         auto* cost = new ceres::AutoDiffCostFunction<Reprojection<kCameraSize>, 2, 3, kCameraSize>(
-            new Reprojection<kCameraSize>{r[0] + du, r[1] + dv});
+            new Reprojection<kCameraSize>{r[0] + du, r[1] + dv, !narrow_blocks || c % 2 == 0});
         ceres::LossFunction* loss = make_loss != nullptr ? make_loss() : nullptr;
         if (loss != nullptr) losses.emplace_back(loss);
         problem.AddResidualBlock(cost, loss, &points[3 * i], &cameras[c * kCameraSize]);
+      }
+    }
+    if (narrow_blocks && kCameraSize == 9) {
+      for (int c = 0; c < num_cameras; ++c) {
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<IntrinsicsPrior, 2, kCameraSize>(new IntrinsicsPrior),
+            nullptr, &cameras[c * kCameraSize]);
       }
     }
     for (int i = 0; i < num_points; ++i) {
@@ -126,8 +149,10 @@ ceres::LossFunction* Cauchy() { return new ceres::CauchyLoss(1.0); }
 ceres::LossFunction* Tolerant() { return new ceres::TolerantLoss(2.0, 1.0); }
 
 template <int kCameraSize>
-void ExpectSameSolutionAsCeres(ceres::LossFunction* (*make_loss)(), const char* name) {
-  SmallProblem<kCameraSize> ceres_side(make_loss), ours(make_loss);
+void ExpectSameSolutionAsCeres(ceres::LossFunction* (*make_loss)(), const char* name,
+                               bool narrow_blocks = false) {
+  SmallProblem<kCameraSize> ceres_side(make_loss, 3, narrow_blocks),
+      ours(make_loss, 3, narrow_blocks);
   ceres::Solver::Summary reference, summary;
   ceres::Solve(ceres_side.DenseSchur(), &ceres_side.problem, &reference);
   std::string why_not;
@@ -161,6 +186,13 @@ TEST(SchurMinimizerTest, ReachesCeresSolutionWithEveryLoss) {
 TEST(SchurMinimizerTest, ReachesCeresSolutionWithNineParameterCameras) {
   ExpectSameSolutionAsCeres<9>(NoLoss, "no loss");
   ExpectSameSolutionAsCeres<9>(Huber, "huber");
+}
+
+// Camera blocks whose Jacobians have zero intrinsics or zero pose columns (as rba's
+// relative-frame chain links and local roots do) take the minimiser's narrow products.
+TEST(SchurMinimizerTest, ReachesCeresSolutionWithNarrowCameraBlocks) {
+  ExpectSameSolutionAsCeres<9>(NoLoss, "no loss, narrow blocks", true);
+  ExpectSameSolutionAsCeres<9>(Cauchy, "cauchy, narrow blocks", true);
 }
 
 class StopAt : public ceres::IterationCallback {
