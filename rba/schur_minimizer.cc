@@ -10,9 +10,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <memory>
+#include <mutex>
+#include <thread>
 #include <type_traits>
 #include <unordered_map>
 
@@ -32,6 +36,97 @@ std::string Format(const char* format, double a, double b) {
   char text[256];
   std::snprintf(text, sizeof(text), format, a, b);
   return text;
+}
+
+// A fixed set of threads for the minimiser's loops, kept for one Minimize: ForEachPart(fn) runs
+// fn(part) for every part in [0, size()), part 0 on the calling thread, and returns when all
+// have finished.
+class Workers {
+ public:
+  explicit Workers(int num_threads) {
+    for (int part = 1; part < num_threads; ++part)
+      threads_.emplace_back([this, part] { Run(part); });
+  }
+  ~Workers() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    start_.notify_all();
+    for (std::thread& thread : threads_) thread.join();
+  }
+  Workers(const Workers&) = delete;
+  Workers& operator=(const Workers&) = delete;
+
+  int size() const { return static_cast<int>(threads_.size()) + 1; }
+
+  void ForEachPart(const std::function<void(int)>& fn) {
+    if (threads_.empty()) {
+      fn(0);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      task_ = &fn;
+      pending_ = threads_.size();
+      ++generation_;
+    }
+    start_.notify_all();
+    fn(0);
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [this] { return pending_ == 0; });
+    task_ = nullptr;
+  }
+
+ private:
+  void Run(int part) {
+    uint64_t seen = 0;
+    for (;;) {
+      const std::function<void(int)>* task = nullptr;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        start_.wait(lock, [&] { return stop_ || generation_ != seen; });
+        if (stop_) return;
+        seen = generation_;
+        task = task_;
+      }
+      (*task)(part);
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (--pending_ == 0) done_.notify_one();
+    }
+  }
+
+  std::vector<std::thread> threads_;
+  std::mutex mutex_;
+  std::condition_variable start_, done_;
+  const std::function<void(int)>* task_ = nullptr;
+  size_t pending_ = 0;
+  uint64_t generation_ = 0;
+  bool stop_ = false;
+};
+
+// [0, n) in `parts` contiguous ranges of about equal weight (weight(i) >= 0): bounds[p] to
+// bounds[p + 1] is part p's.
+template <typename Weight>
+std::vector<int> SplitByWeight(int n, int parts, Weight weight) {
+  double total = 0.0;
+  for (int i = 0; i < n; ++i) total += weight(i);
+  std::vector<int> bounds(1, 0);
+  double sum = 0.0;
+  for (int i = 0; i < n && static_cast<int>(bounds.size()) < parts; ++i) {
+    sum += weight(i);
+    if (sum >= total * bounds.size() / parts) bounds.push_back(i + 1);
+  }
+  while (static_cast<int>(bounds.size()) <= parts) bounds.push_back(n);
+  bounds.back() = n;
+  return bounds;
+}
+
+// to += from over the lower triangle (row >= column) of two n x n column-major matrices.
+void AddLowerTriangle(const double* from, Eigen::Index n, double* to) {
+  for (Eigen::Index j = 0; j < n; ++j) {
+    for (Eigen::Index i = j; i < n; ++i) to[i + j * n] += from[i + j * n];
+  }
 }
 
 // S -= A B^T for D x 3 column-major A and B into the D x D block at S (column stride
@@ -154,16 +249,32 @@ class Minimizer {
   // is not finite.
   // With jacobians, into r_ and jacobian_; without, the residuals into candidate_r_.
   bool Evaluate(bool jacobians, double* cost);
+  // Residuals [begin, end) of Evaluate; their cost added to *cost.
+  bool EvaluateRange(bool jacobians, int begin, int end, double* cost);
   void FormNormalEquations();
+  // fn(part, begin, end) for each part's range of `bounds`, the parts in parallel.
+  template <typename F>
+  void ForParts(const std::vector<int>& bounds, F&& fn);
   // The damped step at the current point for `radius`; false if the reduced system is not
   // positive definite.
   bool SolveStep(double radius);
   // -(r . J delta + |J delta|^2 / 2): the decrease of the linear model's cost.
-  double ModelCostChange() const;
+  double ModelCostChange();
   double GradientMaxNorm() const;
 
   ceres::Solver::Options options_;
   ceres::EvaluationCallback* callback_;
+  // The loops over residuals and landmarks run in parts, one per thread; parts other than the
+  // first accumulate their sums of U, S and the gradients in buffers of their own, added in
+  // part order (so that a thread count gives the same result every run).
+  std::unique_ptr<Workers> workers_;
+  std::vector<int> residual_bounds_;  // Parts of residuals_ (Evaluate, ModelCostChange).
+  std::vector<int> landmark_bounds_;  // Parts of the landmarks (the normal equations, the step).
+  std::vector<HugeVector> part_u_, part_s_;         // Per part > 0: its U and S terms.
+  std::vector<Eigen::VectorXd> part_g_, part_rhs_;  // Per part > 0: its g_camera and rhs terms.
+  std::vector<std::vector<Eigen::Matrix<double, D, 3>>> part_yt_;  // Per part: YT scratch.
+  std::vector<double> part_sum_;
+  std::vector<char> part_ok_;
 
   std::vector<double*> landmarks_, cameras_;
   std::vector<const ceres::Manifold*> camera_manifold_;  // Null: Euclidean.
@@ -196,7 +307,6 @@ class Minimizer {
   Eigen::Map<Eigen::MatrixXd> S_{nullptr, 0, 0};
   Eigen::VectorXd rhs_;
   std::vector<Eigen::Matrix3d> V_inverse_;
-  std::vector<MatrixD3> YT_;  // (V^-1 W)^T of one landmark's pairs.
   std::vector<Eigen::Vector3d> V_inverse_g_;
   Eigen::VectorXd camera_damping_;
   std::vector<double> saved_;  // The values of the current point while a candidate is tried.
@@ -375,24 +485,79 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     most_pairs = std::max(most_pairs, pair_begin_[i + 1] - pair_begin_[i]);
   }
-  YT_.resize(most_pairs);
+  // Threads: one per limits.min_residuals_per_thread residuals, at most options.num_threads, so
+  // that a part's work outweighs waking a thread.
+  const int parts =
+      std::clamp(static_cast<int>(residuals_.size()) / std::max(1, limits.min_residuals_per_thread),
+                 1, std::max(1, options_.num_threads));
+  workers_ = std::make_unique<Workers>(parts);
+  residual_bounds_ =
+      SplitByWeight(static_cast<int>(residuals_.size()), parts, [](int) { return 1.0; });
+  landmark_bounds_ = SplitByWeight(static_cast<int>(landmarks_.size()), parts, [&](int i) {
+    const double pairs = pair_begin_[i + 1] - pair_begin_[i];
+    return (residual_begin_[i + 1] - residual_begin_[i]) + pairs * pairs;
+  });
+  part_u_.resize(parts);
+  part_s_.resize(parts);
+  part_g_.resize(parts);
+  part_rhs_.resize(parts);
+  for (int p = 1; p < parts; ++p) {
+    part_u_[p].resize(size_t(dimension) * dimension);
+    part_s_[p].resize(size_t(dimension) * dimension);
+    part_g_[p].resize(dimension);
+    part_rhs_[p].resize(dimension);
+  }
+  part_yt_.assign(parts, std::vector<MatrixD3>(most_pairs));
+  part_sum_.resize(parts);
+  part_ok_.resize(parts);
   VLOG(1) << "schur minimiser: " << residuals_.size() << " residuals, "
           << camera_slot_camera_.size() << " camera Jacobian blocks, " << landmarks_.size()
           << " landmarks, " << pair_camera_.size() << " landmark-camera pairs, " << cameras_.size()
-          << " cameras of " << D << ", S of " << dimension;
+          << " cameras of " << D << ", S of " << dimension << ", " << parts << " thread(s)";
   return true;
+}
+
+template <int D>
+template <typename F>
+void Minimizer<D>::ForParts(const std::vector<int>& bounds, F&& fn) {
+  const std::function<void(int)> task = [&](int part) { fn(part, bounds[part], bounds[part + 1]); };
+  workers_->ForEachPart(task);
 }
 
 template <int D>
 bool Minimizer<D>::Evaluate(bool jacobians, double* cost) {
   const auto start = Clock::now();
+  ForParts(residual_bounds_, [&](int part, int begin, int end) {
+    part_sum_[part] = 0.0;
+    part_ok_[part] = EvaluateRange(jacobians, begin, end, &part_sum_[part]);
+  });
+  double total = 0.0;
+  bool ok = true;
+  for (size_t part = 0; part < part_sum_.size(); ++part) {
+    total += part_sum_[part];
+    ok = ok && part_ok_[part];
+  }
+  const double seconds = SecondsSince(start);
+  if (jacobians) {
+    jacobian_seconds_ += seconds;
+    ++jacobian_evaluations_;
+  } else {
+    residual_seconds_ += seconds;
+    ++residual_evaluations_;
+  }
+  *cost = total;
+  return ok && std::isfinite(total);
+}
+
+template <int D>
+bool Minimizer<D>::EvaluateRange(bool jacobians, int begin, int end, double* cost) {
   double total = 0.0;
   double* pointers[64];
   double ambient[2 * D];
   std::vector<double*> heap_pointers;
   double* residuals = jacobians ? r_.data() : candidate_r_.data();
   bool ok = true;
-  for (size_t k = 0; k < residuals_.size() && ok; ++k) {
+  for (int k = begin; k < end && ok; ++k) {
     const Residual& residual = residuals_[k];
     double* r = residuals + 2 * k;
     const double* const* values = slot_block_.data() + residual.first_slot;
@@ -475,83 +640,89 @@ bool Minimizer<D>::Evaluate(bool jacobians, double* cost) {
       }
     }
   }
-  const double seconds = SecondsSince(start);
-  if (jacobians) {
-    jacobian_seconds_ += seconds;
-    ++jacobian_evaluations_;
-  } else {
-    residual_seconds_ += seconds;
-    ++residual_evaluations_;
-  }
-  *cost = total;
-  return ok && std::isfinite(total);
+  *cost += total;
+  return ok;
 }
 
 template <int D>
 void Minimizer<D>::FormNormalEquations() {
   Normal<D>& n = normal_;
-  n.U.setZero();
-  n.g_camera.setZero();
-  // The camera-camera part of residual k, over the columns of its blocks that can be nonzero.
-  auto add_cameras = [&](const Residual& residual, const double* F, const double* r_data) {
-    const Eigen::Map<const Eigen::Vector2d> r(r_data);
-    for (int a = 0; a < residual.num_cameras; ++a) {
-      const int ca = camera_slot_camera_[residual.first_camera + a];
-      const double* Fa = F + 2 * D * a;
-      WithColumns<D>(camera_slot_columns_[residual.first_camera + a], [&](auto lo_a, auto n_a) {
-        constexpr int kLoA = decltype(lo_a)::value, kNA = decltype(n_a)::value;
-        n.g_camera.template segment<kNA>(D * ca + kLoA).noalias() +=
-            Eigen::Map<const RowMajor2D>(Fa).template middleCols<kNA>(kLoA).transpose() * r;
-        const Eigen::Index stride = n.U.outerStride();
-        // The lower triangle of U: of its own diagonal block, and the blocks below.
-        AddProductTransposed2<D, kLoA, kNA, kLoA, kNA, true>(
-            Fa, Fa, n.U.data() + D * ca * (1 + stride), stride);
-        for (int b = 0; b < residual.num_cameras; ++b) {
-          const int cb = camera_slot_camera_[residual.first_camera + b];
-          if (cb < ca || b == a) continue;
-          double* U = n.U.data() + D * cb + D * ca * stride;
-          WithColumns<D>(camera_slot_columns_[residual.first_camera + b], [&](auto lo_b, auto n_b) {
-            constexpr int kLoB = decltype(lo_b)::value, kNB = decltype(n_b)::value;
-            AddProductTransposed2<D, kLoB, kNB, kLoA, kNA, false>(F + 2 * D * b, Fa, U, stride);
-          });
-        }
-      });
-    }
-  };
-  for (int k = 0; k < residual_begin_[0]; ++k) {
-    const Residual& residual = residuals_[k];
-    add_cameras(residual, jacobian_.data() + residual.jacobian, &r_[2 * k]);
-  }
-  for (size_t i = 0; i < landmarks_.size(); ++i) {
-    Eigen::Matrix3d V = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
-    for (int k = residual_begin_[i]; k < residual_begin_[i + 1]; ++k) {
-      const Residual& residual = residuals_[k];
-      const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
-      const double* block = jacobian_.data() + residual.jacobian;
-      const Eigen::Map<const RowMajor23> E(block);
-      V.noalias() += E.transpose() * E;
-      g.noalias() += E.transpose() * r;
-      for (int c = 0; c < residual.num_cameras; ++c) {
-        const Eigen::Map<const RowMajor2D> F(block + 6 + 2 * D * c);
-        const int slot = residual.first_camera + c;
-        MatrixD3& WT = n.WT[camera_slot_pair_[slot]];
-        WithColumns<D>(camera_slot_columns_[slot], [&](auto lo, auto size) {
-          constexpr int kLo = decltype(lo)::value, kN = decltype(size)::value;
-          const auto product = F.template middleCols<kN>(kLo).transpose().lazyProduct(E);
-          if (camera_slot_first_[slot]) {  // Assigned, not zeroed then added to: fewer stores.
-            if (kN < D) WT.setZero();
-            WT.template middleRows<kN>(kLo).noalias() = product;
-          } else {
-            WT.template middleRows<kN>(kLo).noalias() += product;
+  const Eigen::Index dimension = n.U.rows();
+  ForParts(landmark_bounds_, [&](int part, int begin, int end) {
+    // Part 0 adds into U and g_camera, the others into their own buffers.
+    double* U_data = part == 0 ? n.U.data() : part_u_[part].data();
+    Eigen::VectorXd& g_camera = part == 0 ? n.g_camera : part_g_[part];
+    std::fill_n(U_data, dimension * dimension, 0.0);
+    g_camera.setZero();
+    const Eigen::Index stride = dimension;
+    // The camera-camera part of residual k, over the columns of its blocks that can be nonzero.
+    auto add_cameras = [&](const Residual& residual, const double* F, const double* r_data) {
+      const Eigen::Map<const Eigen::Vector2d> r(r_data);
+      for (int a = 0; a < residual.num_cameras; ++a) {
+        const int ca = camera_slot_camera_[residual.first_camera + a];
+        const double* Fa = F + 2 * D * a;
+        WithColumns<D>(camera_slot_columns_[residual.first_camera + a], [&](auto lo_a, auto n_a) {
+          constexpr int kLoA = decltype(lo_a)::value, kNA = decltype(n_a)::value;
+          g_camera.template segment<kNA>(D * ca + kLoA).noalias() +=
+              Eigen::Map<const RowMajor2D>(Fa).template middleCols<kNA>(kLoA).transpose() * r;
+          // The lower triangle of U: of its own diagonal block, and the blocks below.
+          AddProductTransposed2<D, kLoA, kNA, kLoA, kNA, true>(
+              Fa, Fa, U_data + D * ca * (1 + stride), stride);
+          for (int b = 0; b < residual.num_cameras; ++b) {
+            const int cb = camera_slot_camera_[residual.first_camera + b];
+            if (cb < ca || b == a) continue;
+            double* U = U_data + D * cb + D * ca * stride;
+            WithColumns<D>(camera_slot_columns_[residual.first_camera + b], [&](auto lo_b,
+                                                                                auto n_b) {
+              constexpr int kLoB = decltype(lo_b)::value;
+              constexpr int kNB = decltype(n_b)::value;
+              AddProductTransposed2<D, kLoB, kNB, kLoA, kNA, false>(F + 2 * D * b, Fa, U, stride);
+            });
           }
         });
       }
-      add_cameras(residual, block + 6, &r_[2 * k]);
+    };
+    if (part == 0) {  // The residuals without a landmark.
+      for (int k = 0; k < residual_begin_[0]; ++k) {
+        const Residual& residual = residuals_[k];
+        add_cameras(residual, jacobian_.data() + residual.jacobian, &r_[2 * k]);
+      }
     }
-    n.V[i] = V;
-    n.g_point[i] = g;
-    for (int j = 0; j < 3; ++j) n.point_diagonal[3 * i + j] = V(j, j);
+    for (int i = begin; i < end; ++i) {
+      Eigen::Matrix3d V = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d g = Eigen::Vector3d::Zero();
+      for (int k = residual_begin_[i]; k < residual_begin_[i + 1]; ++k) {
+        const Residual& residual = residuals_[k];
+        const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
+        const double* block = jacobian_.data() + residual.jacobian;
+        const Eigen::Map<const RowMajor23> E(block);
+        V.noalias() += E.transpose() * E;
+        g.noalias() += E.transpose() * r;
+        for (int c = 0; c < residual.num_cameras; ++c) {
+          const Eigen::Map<const RowMajor2D> F(block + 6 + 2 * D * c);
+          const int slot = residual.first_camera + c;
+          MatrixD3& WT = n.WT[camera_slot_pair_[slot]];
+          WithColumns<D>(camera_slot_columns_[slot], [&](auto lo, auto size) {
+            constexpr int kLo = decltype(lo)::value, kN = decltype(size)::value;
+            const auto product = F.template middleCols<kN>(kLo).transpose().lazyProduct(E);
+            if (camera_slot_first_[slot]) {  // Assigned, not zeroed then added to: fewer stores.
+              if (kN < D) WT.setZero();
+              WT.template middleRows<kN>(kLo).noalias() = product;
+            } else {
+              WT.template middleRows<kN>(kLo).noalias() += product;
+            }
+          });
+        }
+        add_cameras(residual, block + 6, &r_[2 * k]);
+      }
+      n.V[i] = V;
+      n.g_point[i] = g;
+      for (int j = 0; j < 3; ++j) n.point_diagonal[3 * i + j] = V(j, j);
+    }
+  });
+  for (size_t part = 1; part < part_u_.size(); ++part) {
+    AddLowerTriangle(part_u_[part].data(), dimension, n.U.data());
+    n.g_camera += part_g_[part];
   }
   n.camera_diagonal = n.U.diagonal();
 }
@@ -580,33 +751,53 @@ bool Minimizer<D>::SolveStep(double radius) {
     camera_damping_[j] = damping(n.camera_diagonal[j]);
     S_(j, j) += camera_damping_[j];
   }
-  for (size_t i = 0; i < landmarks_.size(); ++i) {
-    Eigen::Matrix3d V = n.V[i];
-    for (int j = 0; j < 3; ++j) V(j, j) += damping(n.point_diagonal[3 * i + j]);
-    const Eigen::LLT<Eigen::Matrix3d> llt(V);
-    if (llt.info() != Eigen::Success) {
+  ForParts(landmark_bounds_, [&](int part, int begin, int end) {
+    // Part 0 subtracts from S_ and rhs_, the others into their own buffers.
+    double* S = part == 0 ? S_.data() : part_s_[part].data();
+    Eigen::VectorXd& rhs = part == 0 ? rhs_ : part_rhs_[part];
+    if (part > 0) {
+      std::fill_n(S, Eigen::Index(dimension) * dimension, 0.0);
+      rhs.setZero();
+    }
+    std::vector<MatrixD3>& YT = part_yt_[part];  // (V^-1 W)^T of one landmark's pairs.
+    part_ok_[part] = true;
+    for (int i = begin; i < end; ++i) {
+      Eigen::Matrix3d V = n.V[i];
+      for (int j = 0; j < 3; ++j) V(j, j) += damping(n.point_diagonal[3 * i + j]);
+      const Eigen::LLT<Eigen::Matrix3d> llt(V);
+      if (llt.info() != Eigen::Success) {
+        part_ok_[part] = false;
+        return;
+      }
+      V_inverse_[i] = llt.solve(Eigen::Matrix3d::Identity());
+      V_inverse_g_[i] = V_inverse_[i] * n.g_point[i];
+      const int first = pair_begin_[i], last = pair_begin_[i + 1];
+      for (int p = first; p < last; ++p) {
+        // (V^-1 W)^T: V is symmetric.
+        YT[p - first].noalias() = n.WT[p].lazyProduct(V_inverse_[i]);
+        rhs.template segment<D>(D * pair_camera_[p]).noalias() -= n.WT[p] * V_inverse_g_[i];
+      }
+      for (int q = first; q < last; ++q) {
+        const int cb = pair_camera_[q];
+        for (int p = first; p < q; ++p) {
+          SubtractProductTransposed<D, false>(n.WT[q].data(), YT[p - first].data(),
+                                              S + D * cb + D * pair_camera_[p] * dimension,
+                                              dimension);
+        }
+        SubtractProductTransposed<D, true>(n.WT[q].data(), YT[q - first].data(),
+                                           S + D * cb * (1 + dimension), dimension);
+      }
+    }
+  });
+  for (size_t part = 0; part < part_ok_.size(); ++part) {
+    if (!part_ok_[part]) {
       linear_seconds_ += SecondsSince(start);
       return false;
     }
-    V_inverse_[i] = llt.solve(Eigen::Matrix3d::Identity());
-    V_inverse_g_[i] = V_inverse_[i] * n.g_point[i];
-    const int begin = pair_begin_[i], end = pair_begin_[i + 1];
-    for (int p = begin; p < end; ++p) {
-      // (V^-1 W)^T: V is symmetric.
-      YT_[p - begin].noalias() = n.WT[p].lazyProduct(V_inverse_[i]);
-      rhs_.template segment<D>(D * pair_camera_[p]).noalias() -= n.WT[p] * V_inverse_g_[i];
-    }
-    for (int q = begin; q < end; ++q) {
-      const int cb = pair_camera_[q];
-      for (int p = begin; p < q; ++p) {
-        SubtractProductTransposed<D, false>(
-            n.WT[q].data(), YT_[p - begin].data(),
-            S_.data() + D * cb + D * pair_camera_[p] * S_.outerStride(), S_.outerStride());
-      }
-      SubtractProductTransposed<D, true>(n.WT[q].data(), YT_[q - begin].data(),
-                                         S_.data() + D * cb * (1 + S_.outerStride()),
-                                         S_.outerStride());
-    }
+  }
+  for (size_t part = 1; part < part_s_.size(); ++part) {
+    AddLowerTriangle(part_s_[part].data(), dimension, S_.data());
+    rhs_ += part_rhs_[part];
   }
   // In place: a copy of S each step would be fresh pages for every factorisation.
   const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(S_);
@@ -616,39 +807,46 @@ bool Minimizer<D>::SolveStep(double radius) {
     ok = step_camera_.allFinite();
   }
   if (ok) {
-    for (size_t i = 0; i < landmarks_.size(); ++i) {
-      Eigen::Vector3d w_delta = Eigen::Vector3d::Zero();
-      for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) {
-        w_delta.noalias() +=
-            n.WT[p].transpose() * step_camera_.template segment<D>(D * pair_camera_[p]);
+    ForParts(landmark_bounds_, [&](int, int begin, int end) {
+      for (int i = begin; i < end; ++i) {
+        Eigen::Vector3d w_delta = Eigen::Vector3d::Zero();
+        for (int p = pair_begin_[i]; p < pair_begin_[i + 1]; ++p) {
+          w_delta.noalias() +=
+              n.WT[p].transpose() * step_camera_.template segment<D>(D * pair_camera_[p]);
+        }
+        // delta_i = -V^-1 (g_i + W delta_c).
+        step_point_[i] = -V_inverse_g_[i] - V_inverse_[i] * w_delta;
       }
-      // delta_i = -V^-1 (g_i + W delta_c).
-      step_point_[i] = -V_inverse_g_[i] - V_inverse_[i] * w_delta;
-    }
+    });
   }
   linear_seconds_ += SecondsSince(start);
   return ok;
 }
 
 template <int D>
-double Minimizer<D>::ModelCostChange() const {
+double Minimizer<D>::ModelCostChange() {
+  ForParts(residual_bounds_, [&](int part, int begin, int end) {
+    double change = 0.0;
+    for (int k = begin; k < end; ++k) {
+      const Residual& residual = residuals_[k];
+      const double* block = jacobian_.data() + residual.jacobian;
+      Eigen::Vector2d J_delta = Eigen::Vector2d::Zero();
+      if (residual.landmark >= 0) {
+        J_delta.noalias() += Eigen::Map<const RowMajor23>(block) * step_point_[residual.landmark];
+        block += 6;
+      }
+      for (int c = 0; c < residual.num_cameras; ++c) {
+        const int camera = camera_slot_camera_[residual.first_camera + c];
+        J_delta.noalias() += Eigen::Map<const RowMajor2D>(block + 2 * D * c) *
+                             step_camera_.template segment<D>(D * camera);
+      }
+      const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
+      change -= r.dot(J_delta) + 0.5 * J_delta.squaredNorm();
+    }
+    part_sum_[part] = change;
+  });
   double change = 0.0;
-  for (size_t k = 0; k < residuals_.size(); ++k) {
-    const Residual& residual = residuals_[k];
-    const double* block = jacobian_.data() + residual.jacobian;
-    Eigen::Vector2d J_delta = Eigen::Vector2d::Zero();
-    if (residual.landmark >= 0) {
-      J_delta.noalias() += Eigen::Map<const RowMajor23>(block) * step_point_[residual.landmark];
-      block += 6;
-    }
-    for (int c = 0; c < residual.num_cameras; ++c) {
-      const int camera = camera_slot_camera_[residual.first_camera + c];
-      J_delta.noalias() += Eigen::Map<const RowMajor2D>(block + 2 * D * c) *
-                           step_camera_.template segment<D>(D * camera);
-    }
-    const Eigen::Map<const Eigen::Vector2d> r(&r_[2 * k]);
-    change -= r.dot(J_delta) + 0.5 * J_delta.squaredNorm();
-  }
+  for (double part : part_sum_) change += part;
   return change;
 }
 
@@ -668,7 +866,7 @@ void Minimizer<D>::Minimize(ceres::Solver::Summary* summary) {
   s.linear_solver_type_given = options_.linear_solver_type;
   s.linear_solver_type_used = ceres::DENSE_SCHUR;
   s.num_threads_given = options_.num_threads;
-  s.num_threads_used = 1;
+  s.num_threads_used = workers_->size();
   s.num_parameter_blocks = static_cast<int>(landmarks_.size() + cameras_.size());
   s.num_parameters = num_parameters_;
   s.num_effective_parameters = num_parameters_;

@@ -9,7 +9,10 @@
 // Jacobian it forms J^T J's landmark blocks, landmark-camera blocks and the camera-camera part
 // of S once; a rejected step only redoes the elimination with its new damping. The reduced
 // system is dense (Eigen's Cholesky), so it serves up to a few thousand camera parameters, the
-// sizes for which Ceres' own choice would be DENSE_SCHUR. One thread.
+// sizes for which Ceres' own choice would be DENSE_SCHUR. With options.num_threads > 1 the
+// loops over residuals and landmarks run in parts on that many threads (the factorisation of
+// the reduced system stays on one); a thread count gives the same result every run, and
+// another thread count the same to within rounding.
 //
 // Why: on these problems Ceres spends more time in its generic machinery (per residual block
 // bookkeeping, per cell mutexes, block-sparse scaling) than in the arithmetic
@@ -28,6 +31,9 @@ namespace rba {
 
 struct SchurMinimizerLimits {
   int max_dimension = 2000;  // Rows of the reduced camera system (camera blocks x their size).
+  // Threads: one per this many residual blocks, at most options.num_threads (on smaller
+  // problems waking a thread costs more than the part it would take).
+  int min_residuals_per_thread = 4000;
 };
 
 // Minimises `problem` with the options that apply to Levenberg-Marquardt (max_num_iterations,

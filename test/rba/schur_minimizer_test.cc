@@ -148,17 +148,23 @@ ceres::LossFunction* Cauchy() { return new ceres::CauchyLoss(1.0); }
 // rho'' > 0: the corrected Jacobian's second-order term (Triggs et al.) is exercised.
 ceres::LossFunction* Tolerant() { return new ceres::TolerantLoss(2.0, 1.0); }
 
+// threads > 1: ours in that many parts (a thread per residual: the problem is small).
 template <int kCameraSize>
 void ExpectSameSolutionAsCeres(ceres::LossFunction* (*make_loss)(), const char* name,
-                               bool narrow_blocks = false) {
+                               bool narrow_blocks = false, int threads = 1) {
   SmallProblem<kCameraSize> ceres_side(make_loss, 3, narrow_blocks),
       ours(make_loss, 3, narrow_blocks);
   ceres::Solver::Summary reference, summary;
   ceres::Solve(ceres_side.DenseSchur(), &ceres_side.problem, &reference);
   std::string why_not;
-  ASSERT_TRUE(SchurMinimize(ours.DenseSchur(), ours.PointBlocks(), nullptr, SchurMinimizerLimits(),
-                            &ours.problem, &summary, &why_not))
+  ceres::Solver::Options options = ours.DenseSchur();
+  options.num_threads = threads;
+  SchurMinimizerLimits limits;
+  limits.min_residuals_per_thread = 1;
+  ASSERT_TRUE(SchurMinimize(options, ours.PointBlocks(), nullptr, limits, &ours.problem, &summary,
+                            &why_not))
       << why_not;
+  EXPECT_EQ(summary.num_threads_used, threads) << name;
   EXPECT_EQ(reference.termination_type, ceres::CONVERGENCE) << name;
   EXPECT_EQ(summary.termination_type, ceres::CONVERGENCE) << name << ": " << summary.message;
   EXPECT_NEAR(summary.initial_cost, reference.initial_cost, 1e-12 * reference.initial_cost);
@@ -193,6 +199,25 @@ TEST(SchurMinimizerTest, ReachesCeresSolutionWithNineParameterCameras) {
 TEST(SchurMinimizerTest, ReachesCeresSolutionWithNarrowCameraBlocks) {
   ExpectSameSolutionAsCeres<9>(NoLoss, "no loss, narrow blocks", true);
   ExpectSameSolutionAsCeres<9>(Cauchy, "cauchy, narrow blocks", true);
+}
+
+// In parts on several threads: the same solution, and the same to the bit every run.
+TEST(SchurMinimizerTest, ThreadsReachTheSameSolution) {
+  ExpectSameSolutionAsCeres<6>(Huber, "huber, 2 threads", false, 2);
+  ExpectSameSolutionAsCeres<9>(Tolerant, "tolerant, 3 threads, narrow blocks", true, 3);
+  SmallProblem<9> first(Cauchy, 3, true), second(Cauchy, 3, true);
+  for (SmallProblem<9>* problem : {&first, &second}) {
+    ceres::Solver::Options options = problem->DenseSchur();
+    options.num_threads = 3;
+    SchurMinimizerLimits limits;
+    limits.min_residuals_per_thread = 1;
+    ceres::Solver::Summary summary;
+    std::string why_not;
+    ASSERT_TRUE(SchurMinimize(options, problem->PointBlocks(), nullptr, limits, &problem->problem,
+                              &summary, &why_not));
+  }
+  EXPECT_EQ(first.cameras, second.cameras);
+  EXPECT_EQ(first.points, second.points);
 }
 
 class StopAt : public ceres::IterationCallback {
@@ -376,6 +401,14 @@ TEST(SchurAdjustTest, LadybugSubsetMatchesCeres) {
     EXPECT_NEAR(a.final_cost, b.final_cost, 1e-6 * a.final_cost)
         << (relative ? "relative" : "global");
     EXPECT_NEAR(b.final_cost, 3001.359, 0.01);
+    // On two threads (10,863 residuals: two parts), the same minimum.
+    Map by_two = start;
+    AdjustmentSummary c;
+    options.solver.num_threads = 2;
+    ASSERT_TRUE(Adjust(options, ProblemSelection(), &by_two, &c, &error)) << error;
+    options.solver.num_threads = 1;
+    EXPECT_EQ(c.ceres.num_threads_used, 2);
+    EXPECT_NEAR(c.final_cost, b.final_cost, 1e-6 * b.final_cost);
   }
 }
 
