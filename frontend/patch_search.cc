@@ -291,16 +291,29 @@ PatchMatch WarpedPatch::RefineCorner(const cv::Mat& image, int corner_index, int
   return match;
 }
 
-PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
-                       const std::vector<Corner>& corners, const CornerGrid& grid,
-                       const Eigen::Vector2d& predicted_level0, double radius_level0,
-                       const PatchSearchOptions& options) {
-  CHECK_GT(patch.size_, 0) << "SearchPatch with a WarpedPatch that was not built";
-  const int level = patch.search_level_;
+namespace {
+
+// The image a search of `patch` looks in (the current pyramid's level at the patch's search
+// level), after the checks every search makes of its arguments.
+const cv::Mat& SearchImage(const WarpedPatch& patch, const ImagePyramid& current,
+                           const CornerGrid& grid, const char* caller) {
+  CHECK_GT(patch.patch_size(), 0) << caller << " with a WarpedPatch that was not built";
+  const int level = patch.search_level();
   CHECK_LT(level, static_cast<int>(current.levels.size()));
   CHECK_EQ(grid.level(), level) << "the CornerGrid is of another level";
   const cv::Mat& image = current.levels[level];
   CHECK_EQ(image.type(), CV_8UC1);
+  return image;
+}
+
+}  // namespace
+
+PatchMatch SearchPatch(const WarpedPatch& patch, const ImagePyramid& current,
+                       const std::vector<Corner>& corners, const CornerGrid& grid,
+                       const Eigen::Vector2d& predicted_level0, double radius_level0,
+                       const PatchSearchOptions& options) {
+  const cv::Mat& image = SearchImage(patch, current, grid, "SearchPatch");
+  const int level = patch.search_level_;
   const int h = patch.size_ / 2;
 
   const Eigen::Vector2f center = LevelFromLevel0(predicted_level0, level).cast<float>();
@@ -349,12 +362,8 @@ PatchMatch SearchPatchOverCircles(const WarpedPatch& patch, const ImagePyramid& 
                                   const std::vector<Eigen::Vector2d>& centers_level0,
                                   double radius_level0, const PatchSearchOptions& options,
                                   PatchSearchScratch* scratch) {
-  CHECK_GT(patch.size_, 0) << "SearchPatchOverCircles with a WarpedPatch that was not built";
+  const cv::Mat& image = SearchImage(patch, current, grid, "SearchPatchOverCircles");
   const int level = patch.search_level_;
-  CHECK_LT(level, static_cast<int>(current.levels.size()));
-  CHECK_EQ(grid.level(), level) << "the CornerGrid is of another level";
-  const cv::Mat& image = current.levels[level];
-  CHECK_EQ(image.type(), CV_8UC1);
   const int h = patch.size_ / 2;
   scratch->Begin(corners.size());
   const unsigned generation = scratch->generation_;
