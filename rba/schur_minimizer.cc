@@ -206,7 +206,8 @@ struct Residual {
   int num_slots = 0;     // Its parameter blocks.
   int first_camera = 0;  // Into camera_slot_*: its non-constant camera blocks.
   int num_cameras = 0;
-  size_t jacobian = 0;  // Offset of its Jacobian: E (2x3, if a landmark), then 2xD per camera.
+  size_t jacobian = 0;       // Offset of its Jacobian: E (2x3, if a landmark), then 2xD per camera.
+  int index_in_problem = 0;  // Its place in the problem's GetResidualBlocks.
 };
 
 // The part of the Jacobian's normal equations that does not depend on the damping, and the
@@ -291,6 +292,10 @@ class Minimizer {
   // Per landmark: its residuals [residual_begin_[i], residual_begin_[i + 1]) (residuals_ is
   // sorted by landmark; those without one come before residual_begin_[0]).
   std::vector<int> residual_begin_;
+  // The order Evaluate visits residuals_ in: the problem's own (the order the residual blocks
+  // were added, usually that of their cost objects in memory), not the landmarks' order, in
+  // which each cost object would be a cache miss.
+  std::vector<int> evaluation_order_;
   int num_residual_rows_ = 0;
   int num_parameters_ = 0;  // Non-constant, the landmarks' and the cameras'.
 
@@ -356,6 +361,7 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   size_t jacobian_size = 0;
   for (size_t k = 0; k < ids.size(); ++k) {
     Residual& residual = residuals_[k];
+    residual.index_in_problem = static_cast<int>(k);
     residual.cost = problem->GetCostFunctionForResidualBlock(ids[k]);
     residual.loss = problem->GetLossFunctionForResidualBlock(ids[k]);
     if (residual.cost->num_residuals() != 2) {
@@ -463,6 +469,10 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     }
   }
   camera_slot_columns_.assign(camera_slot_camera_.size(), kAllColumns);
+  evaluation_order_.resize(residuals_.size());
+  for (size_t k = 0; k < residuals_.size(); ++k) {
+    evaluation_order_[residuals_[k].index_in_problem] = static_cast<int>(k);
+  }
   jacobian_.resize(jacobian_size);
   r_.resize(num_residual_rows_);
   candidate_r_.resize(num_residual_rows_);
@@ -557,7 +567,8 @@ bool Minimizer<D>::EvaluateRange(bool jacobians, int begin, int end, double* cos
   std::vector<double*> heap_pointers;
   double* residuals = jacobians ? r_.data() : candidate_r_.data();
   bool ok = true;
-  for (int k = begin; k < end && ok; ++k) {
+  for (int position = begin; position < end && ok; ++position) {
+    const int k = evaluation_order_[position];
     const Residual& residual = residuals_[k];
     double* r = residuals + 2 * k;
     const double* const* values = slot_block_.data() + residual.first_slot;
