@@ -99,6 +99,7 @@ void PtamMapAdjuster::RecordAdjustment(double ms, int map_keyframes,
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_problem_residuals.push_back(summary.num_residuals);
   stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+  stats_.local_iterations.push_back(summary.iterations);
   stats_.stopped += summary.stopped;
   VLOG(1) << "adjustment: " << ms << " ms, set-up " << 1e3 * summary.setup_seconds << " ms, solve "
           << 1e3 * summary.solve_seconds << " ms, " << summary.iterations << " iterations, "

@@ -44,6 +44,7 @@ void FullMapAdjuster::OnKeyframeAdded(KeyframeId /*keyframe*/) {
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_problem_residuals.push_back(summary.num_residuals);
   stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+  stats_.local_iterations.push_back(summary.iterations);
   stats_.local_ms.push_back(
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
 }

@@ -42,6 +42,8 @@ struct MapAdjusterStats {
   // solve_cpu_seconds, ms): the work, apart from waiting for a core. Either may be empty.
   std::vector<int> local_problem_residuals;
   std::vector<double> local_cpu_ms;
+  // Levenberg-Marquardt iterations of each of them (AdjustmentSummary::iterations); may be empty.
+  std::vector<int> local_iterations;
   // Wall time of each background adjustment (SCISM's bulk map; submap joins), milliseconds.
   std::vector<double> bulk_ms;
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.

@@ -23,6 +23,7 @@ MapAdjusterStats ScismMapAdjuster::stats() const {
   stats.local_problem_keyframes = scism.local_problem_keyframes;
   stats.local_problem_residuals = scism.local_problem_residuals;
   stats.local_cpu_ms = scism.local_cpu_ms;
+  stats.local_iterations = scism.local_iterations;
   stats.bulk_ms = scism.bulk_ms;
   stats.limbo_count = scism.limbo_count;
   stats.excluded_measurements = scism.excluded_measurements;

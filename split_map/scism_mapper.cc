@@ -88,6 +88,7 @@ void ScismMapper::RecordLocalProblem(const AdjustmentSummary& summary) {
   stats_.local_problem_keyframes.push_back(summary.num_keyframes);
   stats_.local_problem_residuals.push_back(summary.num_residuals);
   stats_.local_cpu_ms.push_back(1e3 * summary.solve_cpu_seconds);
+  stats_.local_iterations.push_back(summary.iterations);
 }
 
 std::vector<AdjustmentRequest> ScismMapper::LocalFinished() {

@@ -68,6 +68,7 @@ struct ScismStats {
   std::vector<int> local_problem_keyframes;  // Keyframes each local one optimised.
   std::vector<int> local_problem_residuals;  // Its residuals.
   std::vector<double> local_cpu_ms;          // Its solving thread's CPU time.
+  std::vector<int> local_iterations;         // Its Levenberg-Marquardt iterations.
   std::vector<double> bulk_ms;
   size_t excluded_measurements = 0;  // The schedule's excluded count (see stats()).
 };

@@ -725,16 +725,17 @@ int Run() {
   // Every foreground adjustment of the mapping, with the map's size when it ran (Fig. 12a).
   // (-1 where the strategy does not say.)
   std::string adjustments =
-      "index,map_keyframes,local_ms,problem_keyframes,problem_residuals,local_cpu_ms\n";
+      "index,map_keyframes,local_ms,problem_keyframes,problem_residuals,local_cpu_ms,"
+      "iterations\n";
   auto at = [](const auto& values, size_t a) -> double {
     return a < values.size() ? static_cast<double>(values[a]) : -1.0;
   };
   for (size_t a = 0; a < mapping.local_ms.size(); ++a) {
     char row[160];
-    std::snprintf(row, sizeof(row), "%zu,%.0f,%.3f,%.0f,%.0f,%.3f\n", a,
+    std::snprintf(row, sizeof(row), "%zu,%.0f,%.3f,%.0f,%.0f,%.3f,%.0f\n", a,
                   at(mapping.local_map_keyframes, a), mapping.local_ms[a],
                   at(mapping.local_problem_keyframes, a), at(mapping.local_problem_residuals, a),
-                  at(mapping.local_cpu_ms, a));
+                  at(mapping.local_cpu_ms, a), at(mapping.local_iterations, a));
     adjustments += row;
   }
   if (!output_set.Add("adjustments.csv", adjustments, &error)) return Fail(error);

@@ -177,6 +177,13 @@ TEST(ScismMapperTest, SequentialReachesTheCompleteAdjustment) {
   EXPECT_GT(stats.bulk_adjustments, 1);
   EXPECT_EQ(stats.local_ms.size(), static_cast<size_t>(stats.local_adjustments));
   EXPECT_EQ(stats.bulk_ms.size(), static_cast<size_t>(stats.bulk_adjustments));
+  ASSERT_EQ(stats.local_iterations.size(), static_cast<size_t>(stats.local_adjustments));
+  int iterations = 0;
+  for (int n : stats.local_iterations) {
+    EXPECT_GE(n, 0);
+    iterations += n;
+  }
+  EXPECT_GT(iterations, stats.local_adjustments);  // Most take more than one.
 }
 
 // Exploration (a street, new structure at every keyframe) is SCISM's hard case: most
