@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the tests of the threaded modules (the split mappers, the MapAdjuster seam, SlamSystem's
-# mapping thread and the Schur minimiser's parts) with ThreadSanitizer in build-tsan/ and runs them; fails on any
-# report that test/tsan.supp does not suppress. Run by .ci/run after the tests; assumes scripts/setup_debian.sh has run.
+# mapping thread and the Schur minimiser's parts) with ThreadSanitizer in build-tsan/ and runs
+# them; fails on any report that test/tsan.supp does not suppress. Run by .ci/run after the
+# tests; assumes scripts/setup_debian.sh has run.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build-tsan"
