@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 
@@ -19,8 +20,17 @@ std::atomic<int> phase{kWorking};
 std::atomic<int> deferred_signal{0};
 const char* program_name = "";
 
-void WriteStderr(const char* text) {
-  ssize_t ignored = ::write(STDERR_FILENO, text, std::strlen(text));
+// "<program>: <message>" in one write(), so that it cannot interleave with another thread's
+// output (a write of under PIPE_BUF bytes to a pipe is atomic); async-signal-safe.
+void WriteStderr(const char* message) {
+  char line[512];
+  const size_t program = std::min(std::strlen(program_name), size_t{128});
+  const size_t text = std::min(std::strlen(message), sizeof(line) - program - 2);
+  std::memcpy(line, program_name, program);
+  line[program] = ':';
+  line[program + 1] = ' ';
+  std::memcpy(line + program + 2, message, text);
+  ssize_t ignored = ::write(STDERR_FILENO, line, program + 2 + text);
   (void)ignored;
 }
 
@@ -29,8 +39,7 @@ extern "C" void OnInterrupt(int signal) {
   if (first_signal.compare_exchange_strong(none, signal)) return;  // The tool takes it from here.
   int working = kWorking;
   if (phase.compare_exchange_strong(working, kExiting)) {
-    WriteStderr(program_name);
-    WriteStderr(": second signal, exiting at once (the earlier outputs are left as they were)\n");
+    WriteStderr("second signal, exiting at once (the earlier outputs are left as they were)\n");
     ::_exit(128 + signal);
   }
   deferred_signal.store(signal);  // A commit is running: its guard exits when it is done.
@@ -62,8 +71,7 @@ InterruptCommitGuard::~InterruptCommitGuard() {
   phase.store(kWorking);
   const int signal = deferred_signal.load();
   if (signal != 0) {
-    WriteStderr(program_name);
-    WriteStderr(": second signal, exiting after writing the outputs\n");
+    WriteStderr("second signal, exiting after writing the outputs\n");
     ::_exit(128 + signal);
   }
 }
