@@ -197,61 +197,89 @@ void KeyframeInserter::FlagOutliersAndCullNear(const Camera& camera, FrontendMap
 
 int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_keyframe,
                                               double median_depth) {
-  const KeyframeId other = NearestViewingKeyframe(*map, new_keyframe);
-  if (other == kInvalidKeyframe || !(median_depth > 0.0)) return 0;
-  const KeyframeImage& data = map->image(new_keyframe);
-  const KeyframeImage& other_data = map->image(other);
-  const Rigid3d T_other_new = map->map().T_a_b(other, new_keyframe);
+  const TriangulationPlan plan = PrepareTriangulation(*map, new_keyframe, median_depth);
+  return AddNewLandmarks(plan, MatchNewLandmarks(plan), map);
+}
+
+namespace {
+constexpr int kTriangulationCell = 16;  // Level-0 pixels.
+
+int CellOf(const TriangulationPlan& plan, const Eigen::Vector2d& p) {
+  const int cells_y = static_cast<int>(plan.occupied.size()) / plan.cells_x;
+  const int x = std::clamp(static_cast<int>(p.x()) / kTriangulationCell, 0, plan.cells_x - 1);
+  const int y = std::clamp(static_cast<int>(p.y()) / kTriangulationCell, 0, cells_y - 1);
+  return x + plan.cells_x * y;
+}
+}  // namespace
+
+TriangulationPlan KeyframeInserter::PrepareTriangulation(const FrontendMap& map,
+                                                         KeyframeId new_keyframe,
+                                                         double median_depth) const {
+  TriangulationPlan plan;
+  plan.keyframe = new_keyframe;
+  plan.median_depth = median_depth;
+  const KeyframeId other = NearestViewingKeyframe(map, new_keyframe);
+  if (other == kInvalidKeyframe || !(median_depth > 0.0)) return plan;
+  plan.other = other;
+  plan.camera = map.camera();
+  plan.T_other_new = map.map().T_a_b(other, new_keyframe);
+  plan.data = map.image(new_keyframe);
+  plan.other_data = map.image(other);
+  // Cells already holding a measurement of this keyframe are skipped.
+  const int width = plan.data.pyramid.levels[0].cols;
+  const int height = plan.data.pyramid.levels[0].rows;
+  plan.cells_x = (width + kTriangulationCell - 1) / kTriangulationCell;
+  const int cells_y = (height + kTriangulationCell - 1) / kTriangulationCell;
+  plan.occupied.assign(plan.cells_x * cells_y, 0);
+  for (size_t i : map.map().keyframe_measurements(new_keyframe)) {
+    plan.occupied[CellOf(plan, map.map().measurements()[i].pixel)] = 1;
+  }
+  return plan;
+}
+
+std::vector<NewLandmark> KeyframeInserter::MatchNewLandmarks(const TriangulationPlan& plan) const {
+  std::vector<NewLandmark> found;
+  if (plan.other == kInvalidKeyframe) return found;
+  const KeyframeImage& data = plan.data;
+  const Camera& camera = plan.camera;
+  const Rigid3d& T_other_new = plan.T_other_new;
   const int width = data.pyramid.levels[0].cols;
   const int height = data.pyramid.levels[0].rows;
-
-  // Cells already holding a measurement of this keyframe are skipped.
-  const int cell = 16;
-  const int cells_x = (width + cell - 1) / cell;
-  const int cells_y = (height + cell - 1) / cell;
-  std::vector<char> occupied(cells_x * cells_y, 0);
-  auto cell_of = [&](const Eigen::Vector2d& p) {
-    const int x = std::clamp(static_cast<int>(p.x()) / cell, 0, cells_x - 1);
-    const int y = std::clamp(static_cast<int>(p.y()) / cell, 0, cells_y - 1);
-    return x + cells_x * y;
-  };
-  for (size_t i : map->map().keyframe_measurements(new_keyframe)) {
-    occupied[cell_of(map->map().measurements()[i].pixel)] = 1;
-  }
+  std::vector<char> occupied = plan.occupied;
   std::vector<const Corner*> candidates;
   for (const Corner& c : data.corners) candidates.push_back(&c);
   std::sort(candidates.begin(), candidates.end(),
             [](const Corner* a, const Corner* b) { return a->score > b->score; });
 
+  const double median_depth = plan.median_depth;
   const double min_depth = 0.25 * median_depth;
   const double max_depth = 4.0 * median_depth;
-  int added = 0;
   WarpedPatch patch;
   EpipolarScanScratch scratch;
   for (const Corner* corner : candidates) {
-    if (added >= options_.new_landmarks_per_keyframe) break;
+    if (static_cast<int>(found.size()) >= options_.new_landmarks_per_keyframe) break;
     const Eigen::Vector2d pixel = corner->Level0();
-    const int c = cell_of(pixel);
+    const int c = CellOf(plan, pixel);
     if (occupied[c]) continue;
     Eigen::Vector2d normalized;
-    if (!map->camera().Unproject(pixel, &normalized)) continue;
+    if (!camera.Unproject(pixel, &normalized)) continue;
     const Eigen::Vector3d ray(normalized.x(), normalized.y(), 1.0);
     // The epipolar segment in the other keyframe, sampled at steps of the search radius.
     const double radius = 3.0 * ImagePyramid::Scale(corner->level);
     Eigen::Vector2d near_px, far_px;
-    if (!map->camera().Project(T_other_new * (min_depth * ray), &near_px) ||
-        !map->camera().Project(T_other_new * (max_depth * ray), &far_px)) {
+    if (!camera.Project(T_other_new * (min_depth * ray), &near_px) ||
+        !camera.Project(T_other_new * (max_depth * ray), &far_px)) {
       continue;
     }
-    const Eigen::Matrix2d warp = PatchWarp(map->camera(), median_depth * ray, T_other_new);
+    const Eigen::Matrix2d warp = PatchWarp(camera, median_depth * ray, T_other_new);
     if (!(warp.determinant() > 0.1)) continue;
     if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
-    const PatchMatch best = ScanEpipolarSegment(patch, other_data, near_px, far_px, radius, width,
-                                                height, options_.patch, &scratch);
+    const PatchMatch best = ScanEpipolarSegment(patch, plan.other_data, near_px, far_px, radius,
+                                                width, height, options_.patch, &scratch);
     if (!best.found) continue;
     // Midpoint triangulation in the new keyframe's frame.
     Eigen::Vector2d other_normalized;
-    if (!map->camera().Unproject(best.pixel_level0, &other_normalized)) continue;
+    if (!camera.Unproject(best.pixel_level0, &other_normalized)) continue;
     const MidpointTriangulation triangulated = TriangulateMidpoint(
         ray, Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0), T_other_new);
     if (!triangulated.success) continue;
@@ -260,20 +288,26 @@ int KeyframeInserter::TriangulateNewLandmarks(FrontendMap* map, KeyframeId new_k
     if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
     const Eigen::Vector3d X_other = T_other_new * X;
     Eigen::Vector2d uv1, uv2;
-    if (X_other.z() <= 0 || !map->camera().Project(X, &uv1) ||
-        !map->camera().Project(X_other, &uv2))
-      continue;
+    if (X_other.z() <= 0 || !camera.Project(X, &uv1) || !camera.Project(X_other, &uv2)) continue;
     const double sigma = ImagePyramid::Scale(corner->level);
     if ((uv1 - pixel).norm() > 2.0 * sigma || (uv2 - best.pixel_level0).norm() > 2.0 * sigma) {
       continue;
     }
-    const LandmarkId id = map->AddLandmark(new_keyframe, X, pixel, corner->level);
-    map->AddMeasurement(id, new_keyframe, pixel, corner->level);
-    map->AddMeasurement(id, other, best.pixel_level0, best.level);
+    found.push_back({X, pixel, corner->level, best.pixel_level0, best.level});
     occupied[c] = 1;
-    ++added;
   }
-  return added;
+  return found;
+}
+
+int KeyframeInserter::AddNewLandmarks(const TriangulationPlan& plan,
+                                      const std::vector<NewLandmark>& found,
+                                      FrontendMap* map) const {
+  for (const NewLandmark& n : found) {
+    const LandmarkId id = map->AddLandmark(plan.keyframe, n.X, n.pixel, n.level);
+    map->AddMeasurement(id, plan.keyframe, n.pixel, n.level);
+    map->AddMeasurement(id, plan.other, n.other_pixel, n.other_level);
+  }
+  return static_cast<int>(found.size());
 }
 
 }  // namespace rba

@@ -5,8 +5,8 @@
 // epipolar patch search, and after an adjustment outlier measurements are flagged and their
 // landmarks culled.
 //
-// Each call changes the frontend map; the caller holds the map's lock (SlamSystem's mutex)
-// through it.
+// Each call that takes the frontend map reads or changes it; the caller holds the map's lock
+// (SlamSystem's mutex) through it. MatchNewLandmarks takes no map and needs no lock.
 #ifndef FRONTEND_KEYFRAME_INSERTER_H_
 #define FRONTEND_KEYFRAME_INSERTER_H_
 
@@ -54,6 +54,31 @@ PatchMatch ScanEpipolarSegment(const WarpedPatch& patch, const KeyframeImage& ot
                                double radius, int width, int height,
                                const PatchSearchOptions& options, EpipolarScanScratch* scratch);
 
+// TriangulateNewLandmarks in three phases, so that a mapping thread can run the epipolar
+// scans, most of a keyframe's insertion, without the map's lock (the tracker then tracks beside
+// it): PrepareTriangulation reads what the scans need from the map (under the lock), a plan
+// that holds its own copies; MatchNewLandmarks scans and triangulates from the plan alone (no
+// map, no lock); AddNewLandmarks adds the result to the map (under the lock). Run back to back
+// they are TriangulateNewLandmarks, bit for bit.
+struct TriangulationPlan {
+  KeyframeId keyframe = kInvalidKeyframe;
+  KeyframeId other = kInvalidKeyframe;  // kInvalidKeyframe: nothing to triangulate.
+  double median_depth = 0.0;
+  Camera camera;
+  Rigid3d T_other_new;
+  KeyframeImage data, other_data;  // Copies (the images' pixels are shared, never written).
+  // 16-pixel cells (level 0) of the new keyframe, 1 where it measures a landmark already.
+  int cells_x = 0;
+  std::vector<char> occupied;
+};
+struct NewLandmark {
+  Eigen::Vector3d X;  // In the new keyframe.
+  Eigen::Vector2d pixel;
+  int level = 0;
+  Eigen::Vector2d other_pixel;
+  int other_level = 0;
+};
+
 class KeyframeInserter {
  public:
   explicit KeyframeInserter(const SlamOptions& options);
@@ -74,6 +99,12 @@ class KeyframeInserter {
   // matched along their epipolar segments (depths median_depth / 4 to 4 median_depth) in the
   // nearest keyframe and triangulated; returns how many.
   int TriangulateNewLandmarks(FrontendMap* map, KeyframeId keyframe, double median_depth);
+  // Its three phases (TriangulationPlan).
+  TriangulationPlan PrepareTriangulation(const FrontendMap& map, KeyframeId keyframe,
+                                         double median_depth) const;
+  std::vector<NewLandmark> MatchNewLandmarks(const TriangulationPlan& plan) const;
+  int AddNewLandmarks(const TriangulationPlan& plan, const std::vector<NewLandmark>& found,
+                      FrontendMap* map) const;
   // FlagOutliersAndCull after an adjustment, at a cost that does not grow with the map: over
   // the landmarks of the keyframe's local map (those a local adjustment moves) and the next
   // kCullSliceLandmarks of the map in turn (those a bulk or full adjustment moved), so that

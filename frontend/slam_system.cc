@@ -84,7 +84,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   if (options_.matcher == LandmarkMatcher::kDescriptor) {
     descriptors = ComputeDescriptors(pyramid, corners, options_.orb);
   }
-  // Waiting for the lock (the mapping thread holds it while it searches and triangulates) and
+  // Waiting for the lock (the mapping thread holds it while it searches and culls) and
   // for the mapper is not tracking time.
   const auto wait_start = std::chrono::steady_clock::now();
   const double wait_cpu_start = ThreadCpuMilliseconds();
@@ -92,7 +92,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   if (options_.threaded_mapping && options_.wait_for_mapper) {
     // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
     // an adjuster's own threads (which do not signal queue_changed_: poll those).
-    while (queue_.size() >= 3 || adjuster_->KeyframesBehind() >= 2) {
+    while (queue_.size() >= 3 || adjuster_->KeyframesBehind() >= 2 || triangulating_) {
       queue_changed_.wait_for(lock, std::chrono::milliseconds(2));
     }
   }
@@ -268,7 +268,21 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
   };
   inserter_.SearchKeyframe(&frontend_map_, id);
   timing.search_ms = lap();
-  inserter_.TriangulateNewLandmarks(&frontend_map_, id, job.median_depth);
+  if (lock == nullptr) {
+    inserter_.TriangulateNewLandmarks(&frontend_map_, id, job.median_depth);
+  } else {
+    // The epipolar scans, most of the insertion, without the lock: the tracker tracks beside
+    // them (the plan holds copies of what they read).
+    const TriangulationPlan plan =
+        inserter_.PrepareTriangulation(frontend_map_, id, job.median_depth);
+    triangulating_ = true;
+    lock->unlock();
+    const std::vector<NewLandmark> found = inserter_.MatchNewLandmarks(plan);
+    lock->lock();
+    triangulating_ = false;
+    queue_changed_.notify_all();
+    inserter_.AddNewLandmarks(plan, found, &frontend_map_);
+  }
   timing.triangulate_ms = lap();
 
   // The adjustment, timed as the adjuster call. Sequential: adjust, then flag and cull with

@@ -205,14 +205,17 @@ class SlamSystem {
 
   // The mapping thread and its hand-over with the tracker. One mutex guards all the state
   // above (the frontend map, the tracker's, the inserter's); the tracker holds it while it
-  // tracks a frame (not while it detects corners), the mapping thread while it searches,
-  // triangulates and culls, never while it calls the adjuster. A threaded adjuster takes it
+  // tracks a frame (not while it detects corners), the mapping thread while it searches, reads
+  // what its triangulation needs and adds the landmarks it found, and while it culls, never
+  // while it scans epipolar segments (KeyframeInserter::MatchNewLandmarks) or calls the
+  // adjuster. A threaded adjuster takes it
   // itself to copy a problem and to write the results back (rba/map_adjuster.h), never while a
   // solve runs.
   mutable std::mutex mutex_;
   std::condition_variable queue_changed_;
   std::deque<MappingJob> queue_;
   bool mapping_busy_ = false;
+  bool triangulating_ = false;  // The mapping thread scans epipolar segments (without the lock).
   bool stop_ = false;
   // Declared after the map and the mutex, so destroyed before them (the destructor stops the
   // mapping thread first).

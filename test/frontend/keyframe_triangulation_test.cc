@@ -165,5 +165,51 @@ TEST(KeyframeTriangulationTest, NewLandmarksMatchTheRenderedDepthInFreeCells) {
   EXPECT_LT(Percentile(other_pixel_errors, 0.5), 0.5);
 }
 
+// The phases a mapping thread runs around the lock: the plan holds its own copies, so that
+// matching it after the map has changed (keyframe images added, which moves the map's image
+// storage, and the keyframes moved by an adjustment) finds exactly what it found at once, and
+// adding the result measures each new landmark in the two keyframes of the plan.
+TEST(KeyframeTriangulationTest, APlanIsMatchedTheSameAfterTheMapChanges) {
+  const RenderOptions render = DefaultRenderOptions(320, 240);
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kExplore, 16);
+  const Rigid3d T_0_1 = truth[0].T_world_camera.Inverse() * truth[15].T_world_camera;
+  const SlamOptions options;
+  FrontendMap map(render.camera, /*global_frame=*/false, options.orb);
+  map.map().AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  map.map().AddKeyframe(0, LogSE3(T_0_1));
+  map.AddKeyframeImage(room.Render(truth[0].T_world_camera, 0), options.detector);
+  map.AddKeyframeImage(room.Render(truth[15].T_world_camera, 15), options.detector);
+
+  const KeyframeInserter inserter(options);
+  const TriangulationPlan plan = inserter.PrepareTriangulation(map, 1, /*median_depth=*/2.0);
+  ASSERT_EQ(plan.other, 0u);
+  const std::vector<NewLandmark> at_once = inserter.MatchNewLandmarks(plan);
+  ASSERT_GE(at_once.size(), 50u);
+
+  const cv::Mat image = room.Render(truth[8].T_world_camera, 8);
+  for (int k = 0; k < 40; ++k) {
+    map.map().AddKeyframe(1, Vector6d::Zero());
+    map.AddKeyframeImage(image, options.detector);
+  }
+  map.map().mutable_twist(1) = LogSE3(T_0_1 * ExpSE3(Vector6d(Vector6d::Constant(0.01))));
+  const std::vector<NewLandmark> later = inserter.MatchNewLandmarks(plan);
+  ASSERT_EQ(later.size(), at_once.size());
+  for (size_t i = 0; i < later.size(); ++i) {
+    EXPECT_EQ(later[i].X, at_once[i].X);
+    EXPECT_EQ(later[i].pixel, at_once[i].pixel);
+    EXPECT_EQ(later[i].other_pixel, at_once[i].other_pixel);
+  }
+
+  const size_t measurements = map.map().num_measurements();
+  ASSERT_EQ(inserter.AddNewLandmarks(plan, later, &map), static_cast<int>(later.size()));
+  ASSERT_EQ(map.map().num_landmarks(), later.size());
+  ASSERT_EQ(map.map().num_measurements(), measurements + 2 * later.size());
+  for (size_t i = measurements; i < map.map().num_measurements(); i += 2) {
+    EXPECT_EQ(map.map().measurements()[i].keyframe, 1u);
+    EXPECT_EQ(map.map().measurements()[i + 1].keyframe, 0u);
+  }
+}
+
 }  // namespace
 }  // namespace rba
