@@ -98,7 +98,9 @@ struct SlamOptions {
   // With threaded_mapping: before tracking a frame, wait while three keyframes are queued (or
   // two wait for a threaded adjuster's foreground adjustment, MapAdjuster::KeyframesBehind),
   // so that an offline run (frames faster than real time) never loses keyframes to a busy
-  // mapper. A live system sets it false and drops keyframes instead, as PTAM does.
+  // mapper, and while the mapping thread triangulates a keyframe's new landmarks (which it does
+  // without the map's lock), so that the frame sees them. A live system sets it false and
+  // drops keyframes instead, as PTAM does, and tracks beside the triangulation.
   bool wait_for_mapper = true;
   // Keep every tracked frame's record (its keyframe, its pose relative to it and the landmarks
   // found in it, 16 bytes a landmark) for the final refinement of the trajectory

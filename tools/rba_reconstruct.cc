@@ -141,7 +141,8 @@ DEFINE_bool(threaded_mapping, false,
             "frame).");
 DEFINE_bool(wait_for_mapper, true,
             "With --threaded_mapping: hold the next frame while three keyframes wait to be "
-            "mapped (offline; false drops keyframes instead, as a live system must).");
+            "mapped or the newest one's landmarks are being triangulated (offline; false drops "
+            "keyframes instead and tracks beside the triangulation, as a live system must).");
 DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_int32(new_landmarks_per_keyframe, 400,
