@@ -45,15 +45,13 @@ PtamMapAdjuster::~PtamMapAdjuster() {
   worker_.join();
 }
 
-void PtamMapAdjuster::Plan(KeyframeId keyframe, int arrived, BundleAdjusterOptions* options,
+void PtamMapAdjuster::Plan(KeyframeId keyframe, bool full, BundleAdjusterOptions* options,
                            ProblemSelection* selection) {
   CHECK_LT(keyframe, map_->num_keyframes());
   *options = options_.ba;
   *selection = ProblemSelection();
-  keyframes_since_full_ += arrived;
-  if (options_.full_ba_interval > 0 && keyframes_since_full_ >= options_.full_ba_interval) {
+  if (full) {
     options->solver.max_num_iterations = options_.full_ba_iterations;
-    keyframes_since_full_ = 0;
     return;
   }
   // Local: the new keyframe and its nearest neighbours (by camera centre); every other
@@ -112,8 +110,18 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
     {
       std::lock_guard<std::mutex> lock(*mutex_);
       CHECK_LT(keyframe, map_->num_keyframes());
+      const auto now = std::chrono::steady_clock::now();
+      if (newest_ != kInvalidKeyframe) {
+        // The shorter of the last two intervals: keyframes come in bursts.
+        const double interval = std::chrono::duration<double>(now - last_announcement_).count();
+        keyframe_interval_s_ =
+            std::min(interval, last_interval_s_ < 0.0 ? interval : last_interval_s_);
+        last_interval_s_ = interval;
+      }
+      last_announcement_ = now;
       newest_ = keyframe;
       ++waiting_;
+      flushed_ = false;
       if (running_full_ && options_.stop_full_for_new_keyframe) stop_adjustment_ = true;
     }
     changed_.notify_all();
@@ -124,7 +132,10 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
   ProblemSelection selection;
   AdjustmentSummary summary;
   std::string error;
-  Plan(keyframe, /*arrived=*/1, &options, &selection);
+  ++keyframes_since_full_;
+  const bool full = FullDue();
+  if (full) keyframes_since_full_ = 0;
+  Plan(keyframe, full, &options, &selection);
   if (!Adjust(options, selection, map_, &summary, &error)) {
     LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
   }
@@ -136,45 +147,87 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
 void PtamMapAdjuster::Flush() {
   if (mutex_ == nullptr) return;
   std::unique_lock<std::mutex> lock(*mutex_);
+  flushed_ = true;
+  if (running_full_ && options_.stop_full_for_new_keyframe) stop_adjustment_ = true;
   changed_.wait(lock, [this] { return waiting_ == 0 && !running_; });
+}
+
+double PtamMapAdjuster::SecondsBeforeFull(std::chrono::steady_clock::time_point now) const {
+  if (full_seconds_per_measurement_ < 0.0 || keyframe_interval_s_ < 0.0) return 0.0;
+  const double expected = full_seconds_per_measurement_ * map_->measurements().size();
+  const double quiet = std::chrono::duration<double>(now - last_announcement_).count();
+  // Done before the next keyframe if they keep coming as the last two did, or they have paused
+  // for as long as it takes.
+  if (expected <= keyframe_interval_s_ - quiet) return 0.0;
+  return std::max(0.0, expected - quiet);
+}
+
+void PtamMapAdjuster::RunAdjustment(KeyframeId keyframe, bool full,
+                                    std::unique_lock<std::mutex>* lock) {
+  running_ = true;
+  running_full_ = full;
+  stop_adjustment_ = false;
+  const int keyframes_since_full = keyframes_since_full_;
+  if (full) keyframes_since_full_ = 0;
+  const size_t measurements = map_->measurements().size();
+  const auto start = std::chrono::steady_clock::now();
+  BundleAdjusterOptions options;
+  ProblemSelection selection;
+  AdjustmentSummary summary;
+  std::string error;
+  Plan(keyframe, full, &options, &selection);
+  options.stop = &stop_adjustment_;
+  const int map_keyframes = static_cast<int>(map_->num_keyframes());
+  PreparedAdjustment adjustment;
+  bool ok = adjustment.Prepare(options, selection, *map_, &error);
+  lock->unlock();
+  ok = ok && adjustment.Solve(&summary, &error);
+  lock->lock();
+  if (ok) {
+    adjustment.WriteBack(map_);
+  } else {
+    LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
+  }
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (full && ok && measurements > 0) {
+    const double per_measurement = 1e-3 * ms / static_cast<double>(measurements);
+    if (summary.iterations == 0) {
+      // Gave way before its first iteration: still due, and its first iteration takes longer
+      // than this attempt did.
+      keyframes_since_full_ = keyframes_since_full;
+      full_seconds_per_measurement_ = std::max(full_seconds_per_measurement_, per_measurement);
+    } else {
+      // The set-up and the first of its iterations (the evaluations and steps alike).
+      full_seconds_per_measurement_ =
+          (summary.setup_seconds + 2.0 * summary.solve_seconds / (summary.iterations + 1)) /
+          static_cast<double>(measurements);
+    }
+  }
+  RecordAdjustment(ms, map_keyframes, summary);
+  running_ = false;
+  running_full_ = false;
+  changed_.notify_all();
 }
 
 void PtamMapAdjuster::Worker() {
   std::unique_lock<std::mutex> lock(*mutex_);
-  while (true) {
-    changed_.wait(lock, [this] { return stop_ || waiting_ > 0; });
-    if (stop_) return;
-    // The newest keyframe, with those that arrived since the last adjustment started.
-    const KeyframeId keyframe = newest_;
-    const int arrived = waiting_;
-    waiting_ = 0;
-    running_ = true;
-    const auto start = std::chrono::steady_clock::now();
-    BundleAdjusterOptions options;
-    ProblemSelection selection;
-    AdjustmentSummary summary;
-    std::string error;
-    Plan(keyframe, arrived, &options, &selection);
-    running_full_ = selection.all_measurements;
-    stop_adjustment_ = false;
-    options.stop = &stop_adjustment_;
-    const int map_keyframes = static_cast<int>(map_->num_keyframes());
-    PreparedAdjustment adjustment;
-    bool ok = adjustment.Prepare(options, selection, *map_, &error);
-    lock.unlock();
-    ok = ok && adjustment.Solve(&summary, &error);
-    lock.lock();
-    if (ok) {
-      adjustment.WriteBack(map_);
+  while (!stop_) {
+    if (waiting_ > 0) {
+      // The newest keyframe, with those that arrived since the last adjustment started.
+      keyframes_since_full_ += waiting_;
+      waiting_ = 0;
+      RunAdjustment(newest_, /*full=*/false, &lock);
+    } else if (FullDue() && !flushed_) {
+      const double wait = SecondsBeforeFull(std::chrono::steady_clock::now());
+      if (wait <= 0.0) {
+        RunAdjustment(newest_, /*full=*/true, &lock);
+      } else {
+        changed_.wait_for(lock, std::chrono::duration<double>(wait));
+      }
     } else {
-      LOG(WARNING) << "PTAM adjustment after keyframe " << keyframe << " failed: " << error;
+      changed_.wait(lock);
     }
-    RecordAdjustment(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
-        map_keyframes, summary);
-    running_ = false;
-    running_full_ = false;
-    changed_.notify_all();
   }
 }
 

@@ -482,6 +482,16 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   FinalizeSolverOptions(problem, landmark_blocks, keyframe_blocks, options_.automatic_linear_solver,
                         &solver_options);
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
+  summary->num_residuals = problem.NumResidualBlocks();
+  if (options_.stop != nullptr && options_.stop->load()) {
+    // Stopped during the set-up: nothing solved, nothing to write back.
+    keyframe_optimised_.assign(num_keyframes, 0);
+    landmark_optimised_.assign(points_.size(), 0);
+    summary->stopped = true;
+    summary->solve_cpu_seconds = ThreadCpuSeconds() - cpu_start;
+    summary->termination = "stopped before the first iteration";
+    return true;
+  }
 
   // The cameras at the current values: with optimize_intrinsics each camera's intrinsics as
   // solved, from its keyframe's block.

@@ -84,8 +84,10 @@ struct BundleAdjusterOptions {
   double outlier_sigma = 0.0;
   // Not owned; null: never. When it reads true at the end of an iteration the solve ends there
   // (AdjustmentSummary::stopped) and keeps the values reached, each step so far having lowered
-  // the cost; with outlier_sigma nothing more is solved. What a mapping thread sets when a new
-  // keyframe waits, as PTAM's mapper abandons a global adjustment for the newest keyframe.
+  // the cost; with outlier_sigma nothing more is solved. Already true when the set-up ends:
+  // nothing is solved and nothing written back (no keyframe or landmark optimised). What a
+  // mapping thread sets when a new keyframe waits, as PTAM's mapper abandons a global
+  // adjustment for the newest keyframe.
   const std::atomic<bool>* stop = nullptr;
 
   // False, with the field and value at fault in *error, if an option is invalid.

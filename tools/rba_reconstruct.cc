@@ -87,7 +87,9 @@ DEFINE_string(mapping, "ptam",
               "similarity; joins in a thread of their own with --threaded_mapping). full, scism "
               "and submap make at most --max_iterations iterations per adjustment.");
 DEFINE_int32(full_ba_interval, 5,
-             "--mapping=ptam: a full adjustment every this many keyframes (0: never).");
+             "--mapping=ptam: a full adjustment every this many keyframes (0: never); with "
+             "--threaded_mapping, once due, when no keyframe waits and it can finish an "
+             "iteration before the next.");
 DEFINE_int32(local_min_keyframes, 14,
              "--mapping=scism: the local map grows to at least this many keyframes (|K_L|min).");
 DEFINE_int32(local_max_keyframes, 40,

@@ -1,9 +1,12 @@
 #include "frontend/ptam_adjuster.h"
 
+#include <ceres/iteration_callback.h>
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -54,8 +57,39 @@ TEST(PtamAdjusterTest, SequentialAdjustsEachKeyframe) {
   EXPECT_LT(MaxPositionError(scene.map, scene), 0.2 * before);
 }
 
+// The full adjustments among the stats' adjustments: those of every keyframe but the root.
+int FullAdjustments(const MapAdjusterStats& stats, const Map& map) {
+  return static_cast<int>(std::count(stats.local_problem_keyframes.begin(),
+                                     stats.local_problem_keyframes.end(),
+                                     static_cast<int>(map.num_keyframes()) - 1));
+}
+
+// Polls, with the mutex, until `done(stats)` holds; false after a minute.
+template <typename Done>
+bool WaitFor(std::mutex* mutex, const PtamMapAdjuster& adjuster, Done done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(1);
+  while (std::chrono::steady_clock::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(*mutex);
+      if (done(adjuster.stats())) return true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return false;
+}
+
+// Counts the solver's iterations after the starting point (every adjustment's).
+struct IterationsDone : ceres::IterationCallback {
+  std::atomic<int> done{0};
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (summary.iteration >= 1) ++done;
+    return ceres::SOLVER_CONTINUE;
+  }
+};
+
 // Threaded: the keyframes announced while an adjustment runs are adjusted together by the next
-// one, and Flush returns once every announced keyframe has been.
+// one; the full adjustment they make due follows once none waits; Flush returns once every
+// announced keyframe has been adjusted.
 TEST(PtamAdjusterTest, ThreadedAdjustsTheKeyframesThatArrivedTogether) {
   SyntheticScene scene = PerturbedScene(12);
   const double before = MaxPositionError(scene.map, scene);
@@ -63,16 +97,16 @@ TEST(PtamAdjusterTest, ThreadedAdjustsTheKeyframesThatArrivedTogether) {
   PtamMapAdjuster adjuster(&scene.map, &mutex, Options());
   // A burst: the ten announcements take microseconds, an adjustment milliseconds.
   for (KeyframeId k = 2; k < scene.map.num_keyframes(); ++k) adjuster.OnKeyframeAdded(k);
+  ASSERT_TRUE(WaitFor(&mutex, adjuster, [&](const MapAdjusterStats& stats) {
+    return FullAdjustments(stats, scene.map) >= 1;
+  }));
   adjuster.Flush();
   std::lock_guard<std::mutex> lock(mutex);
   EXPECT_EQ(adjuster.KeyframesBehind(), 0);
   const MapAdjusterStats stats = adjuster.stats();
-  ASSERT_GE(stats.local_ms.size(), 1u);
-  EXPECT_LT(stats.local_ms.size(), 10u);
-  // Ten keyframes arrived, so at least one adjustment found five since the last full one.
-  EXPECT_GE(std::count(stats.local_problem_keyframes.begin(), stats.local_problem_keyframes.end(),
-                       static_cast<int>(scene.map.num_keyframes()) - 1),
-            1);
+  const int full = FullAdjustments(stats, scene.map);
+  EXPECT_GE(static_cast<int>(stats.local_ms.size()) - full, 1);   // Local ones,
+  EXPECT_LT(static_cast<int>(stats.local_ms.size()) - full, 10);  // fewer than keyframes.
   EXPECT_LT(MaxPositionError(scene.map, scene), 0.2 * before);
 }
 
@@ -83,31 +117,65 @@ TEST(PtamAdjusterTest, ThreadedFullAdjustmentGivesWayToANewKeyframe) {
     SyntheticScene scene = PerturbedScene(40);
     const double before = MaxPositionError(scene.map, scene);
     PtamAdjusterOptions options;
-    options.full_ba_interval = 1;  // Every adjustment is full.
+    options.full_ba_interval = 1;  // A full adjustment after every local one.
     options.full_ba_iterations = 200;
     options.ba.solver.function_tolerance = 1e-16;
     options.ba.solver.gradient_tolerance = 1e-16;
     options.ba.solver.parameter_tolerance = 1e-16;
     options.stop_full_for_new_keyframe = stop_full;
+    IterationsDone iterations;
+    options.ba.solver.callbacks.push_back(&iterations);
     std::mutex mutex;
     PtamMapAdjuster adjuster(&scene.map, &mutex, options);
     adjuster.OnKeyframeAdded(38);
-    // Once the full adjustment runs (the worker has taken the announcement), the next one.
-    while (true) {
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (adjuster.KeyframesBehind() == 0) break;
-      }
-      std::this_thread::yield();
-    }
+    // The worker holds the mutex from the local adjustment's record to the full one's set-up:
+    // once the local one is recorded, the full one is solving. 39 arrives after its first step.
+    ASSERT_TRUE(WaitFor(&mutex, adjuster, [&](const MapAdjusterStats& stats) {
+      if (stats.local_ms.size() != 1) return false;
+      iterations.done = 0;
+      return true;
+    }));
+    while (iterations.done == 0) std::this_thread::yield();
     adjuster.OnKeyframeAdded(39);
-    adjuster.Flush();
+    adjuster.Flush();  // No full adjustment after 39's local one.
     std::lock_guard<std::mutex> lock(mutex);
     const MapAdjusterStats stats = adjuster.stats();
-    ASSERT_EQ(stats.local_ms.size(), 2u);
+    ASSERT_EQ(stats.local_ms.size(), 3u);
+    EXPECT_EQ(FullAdjustments(stats, scene.map), 1);
+    EXPECT_EQ(stats.local_problem_keyframes[1], 39);
     EXPECT_EQ(stats.stopped, stop_full ? 1 : 0);
+    if (!stop_full) {
+      EXPECT_GT(stats.local_iterations[1], 1);
+    }
     EXPECT_LT(MaxPositionError(scene.map, scene), 0.5 * before) << stop_full;
   }
+}
+
+// Threaded: after Flush no full adjustment starts until the next keyframe, so that the caller
+// has the map to itself (rba_reconstruct's final adjustment follows).
+TEST(PtamAdjusterTest, ThreadedStartsNoFullAdjustmentAfterFlush) {
+  SyntheticScene scene = PerturbedScene(12);
+  std::mutex mutex;
+  PtamAdjusterOptions options;
+  options.full_ba_interval = 1;  // A full adjustment due after every local one.
+  PtamMapAdjuster adjuster(&scene.map, &mutex, options);
+  for (KeyframeId k = 2; k < 11; ++k) adjuster.OnKeyframeAdded(k);
+  adjuster.Flush();
+  size_t adjustments = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    adjustments = adjuster.stats().local_ms.size();
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    EXPECT_EQ(adjuster.stats().local_ms.size(), adjustments);
+  }
+  adjuster.OnKeyframeAdded(11);  // Its local adjustment, then the full one.
+  EXPECT_TRUE(WaitFor(&mutex, adjuster, [&](const MapAdjusterStats& stats) {
+    return FullAdjustments(stats, scene.map) >= 1 && stats.local_ms.size() >= adjustments + 2;
+  }));
+  adjuster.Flush();
 }
 
 }  // namespace

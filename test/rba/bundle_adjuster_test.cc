@@ -458,6 +458,9 @@ TEST(BundleAdjusterTest, AStopFlagEndsTheSolveWithTheValuesReached) {
   ASSERT_TRUE(Adjust(options, ProblemSelection(), &untouched, &summary, &error)) << error;
   EXPECT_TRUE(summary.stopped);
   EXPECT_EQ(summary.iterations, 0);
+  EXPECT_EQ(summary.num_keyframes, 0);
+  EXPECT_EQ(summary.num_landmarks, 0);
+  EXPECT_GT(summary.num_residuals, 0);
   EXPECT_EQ(ComputeReprojectionStats(untouched).rms_px, ComputeReprojectionStats(start).rms_px);
 }
 
