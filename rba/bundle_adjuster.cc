@@ -296,6 +296,10 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
     r.observer = local_keyframe(static_cast<KeyframeId>(r.observer));
   }
   for (Link& link : links_) link.keyframe = local_keyframe(static_cast<KeyframeId>(link.keyframe));
+  // Each landmark's residuals together, so that the solver's passes over the residuals (the
+  // cost objects, allocated in this order) and over the landmarks visit memory in one order.
+  std::stable_sort(residuals_.begin(), residuals_.end(),
+                   [](const Residual& a, const Residual& b) { return a.landmark < b.landmark; });
 
   // The problem's own copies of the parameters, one contiguous array in id order.
   storage_.assign(keyframe_ids_.size() * block_size_, 0.0);

@@ -352,12 +352,14 @@ TEST_P(SchurAdjustTest, MatchesCeresAndReturnsToGroundTruth) {
       EXPECT_EQ(b.minimizer, MinimizerType::kSchur) << label;
       EXPECT_EQ(a.outliers, b.outliers) << label;
       // Both stop on tolerances (or the iteration limit on the slow loop), from steps that
-      // differ in rounding: the same minimum to about 1e-7.
+      // differ in rounding: the same minimum to about 1e-7. One stopped at the limit is short
+      // of the minimum along flat directions, where the two iterates differ a little more.
+      const bool converged = a.converged && b.converged;
       EXPECT_NEAR(a.final_cost, b.final_cost, 1e-6 * a.final_cost + 1e-12) << label;
       for (KeyframeId k = 0; k < start.num_keyframes(); ++k) {
         const Eigen::Vector3d pa = by_ceres.T_root_keyframe(k).t;
         const Eigen::Vector3d pb = by_schur.T_root_keyframe(k).t;
-        EXPECT_LT((pa - pb).norm(), 1e-4) << label << " keyframe " << k;
+        EXPECT_LT((pa - pb).norm(), converged ? 1e-4 : 1e-3) << label << " keyframe " << k;
         if (noise == 0.0) {
           EXPECT_LT((pb - scene.T_world_keyframe[k].t).norm(), 1e-6) << label << " keyframe " << k;
         }
