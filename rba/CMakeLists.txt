@@ -20,6 +20,12 @@ add_library(rba
   trajectory_io.cc
 )
 add_library(rba::rba ALIAS rba)
+# The sanitizer builds compile at -O1 (scripts/asan.sh), where Eigen's small fixed-size products
+# stay out-of-line calls: the solver's two hot files at -O2 (still instrumented) take a quarter
+# off the solver-bound tests' time under AddressSanitizer (RELIABILITY.md, "CI time").
+if(RBA_SANITIZER)
+  set_source_files_properties(bundle_adjuster.cc schur_minimizer.cc PROPERTIES COMPILE_OPTIONS -O2)
+endif()
 target_include_directories(rba PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${RBA_INSTALL_INCLUDEDIR}>)

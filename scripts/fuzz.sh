@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzes every parser (fuzz/parsers.cc) with libFuzzer, AddressSanitizer and
-# UndefinedBehaviorSanitizer, for FUZZ_SECONDS each (default 30), starting from a seed corpus
-# of the shared data's files of that kind (../shared/data, when present) and of fuzz/seeds/
+# UndefinedBehaviorSanitizer, for FUZZ_SECONDS each (default 30; as many parsers at a time as
+# there are cores), starting from a seed corpus of the shared data's files of that kind
+# (../shared/data, when present) and of fuzz/seeds/
 # (a small map file: the map file's fuzzers; map_file_body's inputs get their header and
 # checksum made to fit, so that it reaches the sections). Builds build-fuzz/
 # with clang; skips with a message when clang is not installed. A crash stops the run with
@@ -42,10 +43,11 @@ for parser in "${parsers[@]}"; do targets+=("fuzz_$parser"); done
 cmake --build "$build" -j "$(nproc)" --target "${targets[@]}"
 
 mkdir -p "$build/crashes"
-status=0
-summary=()
-for parser in "${parsers[@]}"; do
-  corpus="$build/corpus/$parser"
+rm -f "$build"/fuzz_*.rc
+# The parsers are fuzzed side by side, one per core: each still gets its FUZZ_SECONDS.
+jobs="$(nproc)"
+fuzz_one() {  # parser; its log and exit status land in build-fuzz/
+  local parser="$1" corpus="$build/corpus/$1"
   mkdir -p "$corpus"
   if [ -d "$root/fuzz/seeds/$parser" ]; then cp "$root/fuzz/seeds/$parser/"* "$corpus/"; fi
   if [ -d "$data" ]; then
@@ -55,11 +57,28 @@ for parser in "${parsers[@]}"; do
       done
     done
   fi
-  log="$build/fuzz_$parser.log"
   echo "== fuzz_$parser: ${seconds} s from $(ls "$corpus" | wc -l) inputs"
-  if ! "$build/fuzz/fuzz_$parser" "$corpus" -max_total_time="$seconds" -max_len=65536 \
-       -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
-       -artifact_prefix="$build/crashes/${parser}_" > "$log" 2>&1; then
+  local rc=0
+  "$build/fuzz/fuzz_$parser" "$corpus" -max_total_time="$seconds" -max_len=65536 \
+    -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+    -artifact_prefix="$build/crashes/${parser}_" > "$build/fuzz_$parser.log" 2>&1 || rc=$?
+  echo "$rc" > "$build/fuzz_$parser.rc"
+}
+running=0
+for parser in "${parsers[@]}"; do
+  fuzz_one "$parser" &
+  running=$((running + 1))
+  if [ "$running" -ge "$jobs" ]; then
+    wait -n || true
+    running=$((running - 1))
+  fi
+done
+wait
+status=0
+summary=()
+for parser in "${parsers[@]}"; do
+  log="$build/fuzz_$parser.log"
+  if [ "$(cat "$build/fuzz_$parser.rc" 2> /dev/null || echo missing)" != 0 ]; then
     echo "fuzz_$parser found a crash, a hang or a leak; see $log and $build/crashes/" >&2
     tail -30 "$log" >&2
     status=1
