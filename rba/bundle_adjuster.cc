@@ -352,6 +352,9 @@ Eigen::Vector3d PreparedAdjustment::PointInObserver(const Residual& r,
 
 namespace {
 
+// Above this many residuals a problem with outlier_sigma uses Ceres' fast removal (Solve).
+constexpr size_t kFastRemovalResiduals = 100000;
+
 // Ends a Ceres solve at the end of an iteration once *stop reads true.
 class StopCallback : public ceres::IterationCallback {
  public:
@@ -395,9 +398,15 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   ceres::Problem::Options problem_options;
   if (use_cache) problem_options.evaluation_callback = &cache;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  // Residual blocks are removed only to leave outliers out (outlier_sigma): otherwise skip the
-  // bookkeeping that removal needs.
-  problem_options.enable_fast_removal = options_.outlier_sigma > 0.0;
+  // Residual blocks are removed only to leave outliers out (outlier_sigma). Ceres' fast removal
+  // keeps a hash set of residual blocks for the problem and for each parameter block, and pays
+  // for it on every insertion and query (KITTI 07's local adjustments: set-up and solve 30 %
+  // slower with it); without it each removal is a linear search, K removals K times the
+  // residuals. So fast removal only for problems so large that a few percent of outliers would
+  // make those searches cost more than the bookkeeping. Either way the same blocks are removed
+  // in the same order, with the same result.
+  problem_options.enable_fast_removal =
+      options_.outlier_sigma > 0.0 && residuals_.size() > kFastRemovalResiduals;
   ceres::Problem problem(problem_options);
   const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options_.loss, options_.loss_scale);
 
