@@ -395,8 +395,14 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       options_.jacobian == JacobianType::kAnalytic && !options_.solver.use_inner_iterations;
   PoseCache cache(num_keyframes);
   std::vector<const PoseCache::Entry*> entry_of(num_keyframes, nullptr);
+  // The cost objects are the adjustment's own, declared before the problem so that they
+  // outlive it: a problem that owns them keeps a reference count per cost in a std::map, one
+  // insertion per residual and one erasure each at its destruction.
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+  costs.reserve(residuals_.size());
   ceres::Problem::Options problem_options;
   if (use_cache) problem_options.evaluation_callback = &cache;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   // Residual blocks are removed only to leave outliers out (outlier_sigma). Ceres' fast removal
   // keeps a hash set of residual blocks for the problem and for each parameter block, and pays
@@ -462,6 +468,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       }
       UsePoseCache(cost, camera.model, std::move(links));
     }
+    costs.emplace_back(cost);
     block_of[i] = problem.AddResidualBlock(cost, loss.get(), blocks);
     landmark_optimised_[r.landmark] = 1;
   }

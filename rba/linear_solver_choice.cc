@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <memory>
+#include <string>
 #include <unordered_map>
 
 namespace rba {
@@ -28,19 +29,31 @@ LinearSolverChoice ChooseLinearSolver(const ReducedCameraSystem& system) {
   return choice;
 }
 
-ReducedCameraSystem MeasureReducedCameraSystem(const ceres::Problem& problem,
-                                               const std::vector<double*>& landmark_blocks,
-                                               const std::vector<double*>& camera_blocks) {
+namespace {
+
+// S's cameras and dimension: the non-constant camera blocks, each once, with their indices.
+ReducedCameraSystem CountCameras(const ceres::Problem& problem,
+                                 const std::vector<double*>& camera_blocks,
+                                 std::unordered_map<const double*, int>* camera_index) {
   ReducedCameraSystem system;
-  std::unordered_map<const double*, int> camera_index;
   for (double* block : camera_blocks) {
     CHECK(problem.HasParameterBlock(block));
     if (problem.IsParameterBlockConstant(block)) continue;
-    if (camera_index.emplace(block, system.num_cameras).second) {
+    if (camera_index->emplace(block, system.num_cameras).second) {
       ++system.num_cameras;
       system.dimension += problem.ParameterBlockTangentSize(block);
     }
   }
+  return system;
+}
+
+}  // namespace
+
+ReducedCameraSystem MeasureReducedCameraSystem(const ceres::Problem& problem,
+                                               const std::vector<double*>& landmark_blocks,
+                                               const std::vector<double*>& camera_blocks) {
+  std::unordered_map<const double*, int> camera_index;
+  ReducedCameraSystem system = CountCameras(problem, camera_blocks, &camera_index);
   std::unordered_map<const double*, int> landmark_index;
   for (double* block : landmark_blocks) {
     CHECK(problem.HasParameterBlock(block));
@@ -105,11 +118,17 @@ void FinalizeSolverOptions(const ceres::Problem& problem,
                            ceres::Solver::Options* options) {
   CHECK(options != nullptr);
   if (automatic) {
-    const ReducedCameraSystem system =
-        MeasureReducedCameraSystem(problem, landmark_blocks, camera_blocks);
+    // A dimension up to kDenseMaxDimension is dense whatever its fill: the pass over every
+    // residual that measures the fill (most of this function's time on a local adjustment's
+    // few cameras) only where the choice depends on it.
+    std::unordered_map<const double*, int> camera_index;
+    ReducedCameraSystem system = CountCameras(problem, camera_blocks, &camera_index);
+    const bool measured = system.dimension > kDenseMaxDimension;
+    if (measured) system = MeasureReducedCameraSystem(problem, landmark_blocks, camera_blocks);
     const LinearSolverChoice choice = ChooseLinearSolver(system);
     VLOG(1) << "reduced camera system: " << system.num_cameras << " cameras, dimension "
-            << system.dimension << ", fill " << system.Fill() << ": "
+            << system.dimension << ", fill "
+            << (measured ? std::to_string(system.Fill()) : std::string("not needed")) << ": "
             << ceres::LinearSolverTypeToString(choice.type);
     options->linear_solver_type = choice.type;
     options->preconditioner_type = choice.preconditioner;
