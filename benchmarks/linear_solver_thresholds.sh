@@ -29,8 +29,10 @@ for n in "${sizes[@]}"; do
   solvers="sparse_schur iterative_schur"
   [ "$n" -le "$dense_max" ] && solvers="dense_schur $solvers"
   shape=$("$solve" --synthetic="$scene" --keyframes="$n" --frame="$frame" --max_iterations=0 \
-    --v=1 --logtostderr 2>&1 | sed -n 's/.*reduced camera system: [0-9]* cameras, dimension \([0-9]*\), fill \([0-9.e-]*\): \(.*\)/\1 \2 \3/p')
-  read -r dim fill picks <<< "$shape"
+    --v=1 --logtostderr 2>&1 | sed -n 's/.*reduced camera system: [0-9]* cameras, dimension \([0-9]*\), fill \([^:]*\): \(.*\)/\1|\2|\3/p')
+  # The fill reads "not needed" up to kDenseMaxDimension (dense whatever it is).
+  IFS='|' read -r dim fill picks <<< "$shape"
+  [[ "$fill" =~ ^[0-9.e-]+$ ]] && fill=$(printf '%.3f' "$fill")
   for r in $(seq "$reps"); do
     for ls in $solvers; do
       "$solve" --synthetic="$scene" --keyframes="$n" --frame="$frame" --linear_solver="$ls" \
@@ -51,7 +53,7 @@ for n in "${sizes[@]}"; do
     cost=$(awk '{print $1}' "$work/$ls.summary" | median)
     per=$(awk '{print $2}' "$work/$ls.summary" | median)
     hit=$(awk '{print $3}' "$work/$ls.summary" | median)
-    printf "| %s | %s | %.3f | %s | %s | %.6g | %.4f | %s |\n" "$n" "$dim" "$fill" "$picks" "$ls" \
+    printf "| %s | %s | %s | %s | %s | %.6g | %.4f | %s |\n" "$n" "$dim" "$fill" "$picks" "$ls" \
       "$cost" "$per" "$hit"
   done
   rm -f "$work"/*.csv
