@@ -1,5 +1,7 @@
 #include "frontend/frontend_map.h"
 
+#include <glog/logging.h>
+
 #include <algorithm>
 #include <cmath>
 #include <iterator>
@@ -88,14 +90,34 @@ bool FrontendMap::Restore(Map map, const std::vector<cv::Mat>& keyframe_images,
 void FrontendMap::AddKeyframeImage(const ImagePyramid& pyramid, std::vector<Corner> corners,
                                    std::vector<CornerGrid> grids,
                                    const CornerDescriptors* descriptors) {
+  AddKeyframeImageWithoutDescriptors(pyramid, std::move(corners), std::move(grids));
+  KeyframeImage& image = images_.back();
+  image.descriptors =
+      descriptors != nullptr ? *descriptors : ComputeDescriptors(pyramid, image.corners, orb_);
+  image.has_descriptors = true;
+}
+
+void FrontendMap::AddKeyframeImageWithoutDescriptors(const ImagePyramid& pyramid,
+                                                     std::vector<Corner> corners,
+                                                     std::vector<CornerGrid> grids) {
   KeyframeImage image;
   image.pyramid = pyramid;
   image.corners = std::move(corners);
   image.grids = std::move(grids);
   image.small_blurry = SmallBlurryImage(pyramid.levels[0]);
-  image.descriptors =
-      descriptors != nullptr ? *descriptors : ComputeDescriptors(pyramid, image.corners, orb_);
   images_.push_back(std::move(image));
+}
+
+void FrontendMap::SetKeyframeDescriptors(KeyframeId keyframe, CornerDescriptors descriptors) {
+  KeyframeImage& image = images_[keyframe];
+  CHECK(!image.has_descriptors) << "keyframe " << keyframe << " already has its descriptors";
+  CHECK_EQ(descriptors.valid.size(), image.corners.size());
+  image.descriptors = std::move(descriptors);
+  image.has_descriptors = true;
+  if (keyframe >= keyframe_landmarks_.size()) return;
+  for (LandmarkId landmark : keyframe_landmarks_[keyframe]) {
+    if (sources_[landmark].keyframe == keyframe) TakeSourceDescriptor(landmark);
+  }
 }
 
 void FrontendMap::AddKeyframeImage(const cv::Mat& gray, const FeatureDetectorOptions& detector) {
@@ -136,24 +158,29 @@ void FrontendMap::IndexMeasurement(LandmarkId landmark, KeyframeId keyframe,
   LandmarkSource& source = sources_[landmark];
   if (source.keyframe == kInvalidKeyframe || keyframe > source.keyframe) {
     source = {keyframe, pixel, level};
-    // The descriptor of the keyframe's corner at the measurement, if it has one.
-    const KeyframeImage& image = images_[keyframe];
-    const double scale = ImagePyramid::Scale(level);
-    const Eigen::Vector2f at = (pixel / scale).cast<float>();
-    int nearest = -1;
-    float nearest_distance = 1.5f;
-    image.grids[level].ForEachInRadius(at, 1.5f, [&](int index, const Eigen::Vector2f& position) {
-      const float d = (position - at).norm();
-      if (d <= nearest_distance && image.descriptors.valid[index]) {
-        nearest_distance = d;
-        nearest = index;
-      }
-    });
-    LandmarkAppearance& appearance = appearances_[landmark];
-    if (nearest >= 0) {
-      appearance.descriptor = image.descriptors.descriptors[nearest];
-      appearance.valid = true;
-    }
+    TakeSourceDescriptor(landmark);
+  }
+}
+
+void FrontendMap::TakeSourceDescriptor(LandmarkId landmark) {
+  const LandmarkSource& source = sources_[landmark];
+  const KeyframeImage& image = images_[source.keyframe];
+  if (!image.has_descriptors) return;  // SetKeyframeDescriptors comes back to it.
+  const Eigen::Vector2f at = (source.pixel / ImagePyramid::Scale(source.level)).cast<float>();
+  int nearest = -1;
+  float nearest_distance = 1.5f;
+  image.grids[source.level].ForEachInRadius(
+      at, 1.5f, [&](int index, const Eigen::Vector2f& position) {
+        const float d = (position - at).norm();
+        if (d <= nearest_distance && image.descriptors.valid[index]) {
+          nearest_distance = d;
+          nearest = index;
+        }
+      });
+  LandmarkAppearance& appearance = appearances_[landmark];
+  if (nearest >= 0) {
+    appearance.descriptor = image.descriptors.descriptors[nearest];
+    appearance.valid = true;
   }
 }
 

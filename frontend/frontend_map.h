@@ -26,6 +26,7 @@ struct KeyframeImage {
   std::vector<CornerGrid> grids;  // One per level.
   cv::Mat small_blurry;           // For relocalisation (zero-mean, 40x30, blurred).
   CornerDescriptors descriptors;  // Of the corners.
+  bool has_descriptors = false;   // False: `descriptors` is empty, not computed yet.
 };
 
 struct LandmarkSource {  // Where the landmark's patch is read from.
@@ -100,6 +101,17 @@ class FrontendMap {
   void AddKeyframeImage(const ImagePyramid& pyramid, std::vector<Corner> corners,
                         std::vector<CornerGrid> grids,
                         const CornerDescriptors* descriptors = nullptr);
+  // The same without the descriptors, for a caller that computes them elsewhere (the mapping
+  // thread, off the tracker's path) and adds them with SetKeyframeDescriptors. Until then the
+  // landmarks measured in the keyframe keep the descriptor of their previous view.
+  void AddKeyframeImageWithoutDescriptors(const ImagePyramid& pyramid, std::vector<Corner> corners,
+                                          std::vector<CornerGrid> grids);
+  bool has_descriptors(KeyframeId keyframe) const { return images_[keyframe].has_descriptors; }
+  // The keyframe's corner descriptors (ComputeDescriptors with orb() on its pyramid and
+  // corners), once; the landmarks whose patch source it is take their descriptor from it, as
+  // AddMeasurement would have given them.
+  void SetKeyframeDescriptors(KeyframeId keyframe, CornerDescriptors descriptors);
+  const OrbDescriptorOptions& orb() const { return orb_; }
   // The same from an image: its pyramid and corners detected with `detector`.
   void AddKeyframeImage(const cv::Mat& gray, const FeatureDetectorOptions& detector);
   LandmarkId AddLandmark(KeyframeId keyframe, const Eigen::Vector3d& p_keyframe,
@@ -130,6 +142,9 @@ class FrontendMap {
   // The side data of a measurement already in the map (see AddMeasurement).
   void IndexMeasurement(LandmarkId landmark, KeyframeId keyframe, const Eigen::Vector2d& pixel,
                         int level);
+  // The landmark's descriptor from its patch source's corner at the source pixel (within 1.5
+  // pixels of its level), if the source keyframe has descriptors and such a corner has one.
+  void TakeSourceDescriptor(LandmarkId landmark);
 
   Camera camera_;
   bool global_frame_;

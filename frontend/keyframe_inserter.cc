@@ -3,6 +3,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <limits>
+#include <thread>
 #include <utility>
 
 #include "frontend/geometry.h"
@@ -151,7 +152,11 @@ KeyframeId KeyframeInserter::AddKeyframe(FrontendMap* map, KeyframeId latest,
   const Rigid3d T_parent_new = T_latest_keyframe[parent].Inverse() * T_latest_camera;
   const KeyframeId id = map->map().AddKeyframe(parent, LogSE3(T_parent_new));
   map->map().mutable_timestamp(id) = timestamp;
-  map->AddKeyframeImage(pyramid, std::move(corners), std::move(grids), descriptors);
+  if (descriptors != nullptr) {
+    map->AddKeyframeImage(pyramid, std::move(corners), std::move(grids), descriptors);
+  } else {
+    map->AddKeyframeImageWithoutDescriptors(pyramid, std::move(corners), std::move(grids));
+  }
   for (const FoundLandmark& f : found) map->AddMeasurement(f.landmark, id, f.pixel, f.level);
   return id;
 }
@@ -159,6 +164,7 @@ KeyframeId KeyframeInserter::AddKeyframe(FrontendMap* map, KeyframeId latest,
 int KeyframeInserter::SearchKeyframe(FrontendMap* map, KeyframeId id) {
   // The tracker searched at most fine_features of them.
   if (options_.keyframe_search_budget <= 0) return 0;
+  CHECK(map->has_descriptors(id)) << "keyframe " << id << " is searched before its descriptors";
   std::vector<Rigid3d> T_id_keyframe = RootPoses(map->map());
   const Rigid3d T_id_root = T_id_keyframe[id].Inverse();
   for (Rigid3d& T : T_id_keyframe) T = T_id_root * T;
@@ -238,64 +244,85 @@ TriangulationPlan KeyframeInserter::PrepareTriangulation(const FrontendMap& map,
 }
 
 std::vector<NewLandmark> KeyframeInserter::MatchNewLandmarks(const TriangulationPlan& plan) const {
-  std::vector<NewLandmark> found;
-  if (plan.other == kInvalidKeyframe) return found;
+  if (plan.other == kInvalidKeyframe) return {};
   const KeyframeImage& data = plan.data;
-  const Camera& camera = plan.camera;
-  const Rigid3d& T_other_new = plan.T_other_new;
-  const int width = data.pyramid.levels[0].cols;
-  const int height = data.pyramid.levels[0].rows;
-  std::vector<char> occupied = plan.occupied;
   std::vector<const Corner*> candidates;
   for (const Corner& c : data.corners) candidates.push_back(&c);
   std::sort(candidates.begin(), candidates.end(),
             [](const Corner* a, const Corner* b) { return a->score > b->score; });
 
-  const double median_depth = plan.median_depth;
-  const double min_depth = 0.25 * median_depth;
-  const double max_depth = 4.0 * median_depth;
-  WarpedPatch patch;
-  EpipolarScanScratch scratch;
-  for (const Corner* corner : candidates) {
-    if (static_cast<int>(found.size()) >= options_.new_landmarks_per_keyframe) break;
-    const Eigen::Vector2d pixel = corner->Level0();
-    const int c = CellOf(plan, pixel);
-    if (occupied[c]) continue;
-    Eigen::Vector2d normalized;
-    if (!camera.Unproject(pixel, &normalized)) continue;
-    const Eigen::Vector3d ray(normalized.x(), normalized.y(), 1.0);
-    // The epipolar segment in the other keyframe, sampled at steps of the search radius.
-    const double radius = 3.0 * ImagePyramid::Scale(corner->level);
-    Eigen::Vector2d near_px, far_px;
-    if (!camera.Project(T_other_new * (min_depth * ray), &near_px) ||
-        !camera.Project(T_other_new * (max_depth * ray), &far_px)) {
-      continue;
+  // A cell takes at most one new landmark, from its first candidate (by score) that matches,
+  // and the first new_landmarks_per_keyframe of those (by score) are kept. So the cells are
+  // independent but for that count: each part scans the candidates of its cells (cell index
+  // modulo the parts) in score order until it has the count itself, and the parts' matches,
+  // merged in score order and cut to the count, are what one part alone finds.
+  const size_t most = static_cast<size_t>(options_.new_landmarks_per_keyframe);
+  const int parts = std::max(1, options_.triangulation_threads);
+  std::vector<std::vector<std::pair<size_t, NewLandmark>>> matches(parts);  // (rank, landmark).
+  auto scan = [&](int part) {
+    const Camera& camera = plan.camera;
+    const Rigid3d& T_other_new = plan.T_other_new;
+    const int width = data.pyramid.levels[0].cols;
+    const int height = data.pyramid.levels[0].rows;
+    const double median_depth = plan.median_depth;
+    const double min_depth = 0.25 * median_depth;
+    const double max_depth = 4.0 * median_depth;
+    std::vector<char> occupied = plan.occupied;
+    std::vector<std::pair<size_t, NewLandmark>>& found = matches[part];
+    WarpedPatch patch;
+    EpipolarScanScratch scratch;
+    for (size_t rank = 0; rank < candidates.size() && found.size() < most; ++rank) {
+      const Corner* corner = candidates[rank];
+      const Eigen::Vector2d pixel = corner->Level0();
+      const int c = CellOf(plan, pixel);
+      if (c % parts != part || occupied[c]) continue;
+      Eigen::Vector2d normalized;
+      if (!camera.Unproject(pixel, &normalized)) continue;
+      const Eigen::Vector3d ray(normalized.x(), normalized.y(), 1.0);
+      // The epipolar segment in the other keyframe, sampled at steps of the search radius.
+      const double radius = 3.0 * ImagePyramid::Scale(corner->level);
+      Eigen::Vector2d near_px, far_px;
+      if (!camera.Project(T_other_new * (min_depth * ray), &near_px) ||
+          !camera.Project(T_other_new * (max_depth * ray), &far_px)) {
+        continue;
+      }
+      const Eigen::Matrix2d warp = PatchWarp(camera, median_depth * ray, T_other_new);
+      if (!(warp.determinant() > 0.1)) continue;
+      if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
+      const PatchMatch best = ScanEpipolarSegment(patch, plan.other_data, near_px, far_px, radius,
+                                                  width, height, options_.patch, &scratch);
+      if (!best.found) continue;
+      // Midpoint triangulation in the new keyframe's frame.
+      Eigen::Vector2d other_normalized;
+      if (!camera.Unproject(best.pixel_level0, &other_normalized)) continue;
+      const MidpointTriangulation triangulated = TriangulateMidpoint(
+          ray, Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0), T_other_new);
+      if (!triangulated.success) continue;
+      const Eigen::Vector3d& X = triangulated.point_a;
+      const double parallax = triangulated.parallax_deg;
+      if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
+      const Eigen::Vector3d X_other = T_other_new * X;
+      Eigen::Vector2d uv1, uv2;
+      if (X_other.z() <= 0 || !camera.Project(X, &uv1) || !camera.Project(X_other, &uv2)) continue;
+      const double sigma = ImagePyramid::Scale(corner->level);
+      if ((uv1 - pixel).norm() > 2.0 * sigma || (uv2 - best.pixel_level0).norm() > 2.0 * sigma) {
+        continue;
+      }
+      found.push_back({rank, {X, pixel, corner->level, best.pixel_level0, best.level}});
+      occupied[c] = 1;
     }
-    const Eigen::Matrix2d warp = PatchWarp(camera, median_depth * ray, T_other_new);
-    if (!(warp.determinant() > 0.1)) continue;
-    if (!patch.Build(data.pyramid, pixel, warp, corner->level, options_.patch)) continue;
-    const PatchMatch best = ScanEpipolarSegment(patch, plan.other_data, near_px, far_px, radius,
-                                                width, height, options_.patch, &scratch);
-    if (!best.found) continue;
-    // Midpoint triangulation in the new keyframe's frame.
-    Eigen::Vector2d other_normalized;
-    if (!camera.Unproject(best.pixel_level0, &other_normalized)) continue;
-    const MidpointTriangulation triangulated = TriangulateMidpoint(
-        ray, Eigen::Vector3d(other_normalized.x(), other_normalized.y(), 1.0), T_other_new);
-    if (!triangulated.success) continue;
-    const Eigen::Vector3d& X = triangulated.point_a;
-    const double parallax = triangulated.parallax_deg;
-    if (X.z() < min_depth || X.z() > max_depth || parallax < 0.5) continue;
-    const Eigen::Vector3d X_other = T_other_new * X;
-    Eigen::Vector2d uv1, uv2;
-    if (X_other.z() <= 0 || !camera.Project(X, &uv1) || !camera.Project(X_other, &uv2)) continue;
-    const double sigma = ImagePyramid::Scale(corner->level);
-    if ((uv1 - pixel).norm() > 2.0 * sigma || (uv2 - best.pixel_level0).norm() > 2.0 * sigma) {
-      continue;
-    }
-    found.push_back({X, pixel, corner->level, best.pixel_level0, best.level});
-    occupied[c] = 1;
-  }
+  };
+  std::vector<std::thread> helpers;
+  for (int part = 1; part < parts; ++part) helpers.emplace_back(scan, part);
+  scan(0);
+  for (std::thread& helper : helpers) helper.join();
+
+  std::vector<std::pair<size_t, NewLandmark>> merged;
+  for (auto& part : matches) merged.insert(merged.end(), part.begin(), part.end());
+  std::sort(merged.begin(), merged.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<NewLandmark> found;
+  for (size_t i = 0; i < merged.size() && i < most; ++i) found.push_back(merged[i].second);
   return found;
 }
 

@@ -170,7 +170,8 @@ JoinedIds AppendJoinedMap(const FrontendMap& newer, const MapJoin& join, Fronten
     ids.keyframes[k] = target.AddKeyframe(parent, LogSE3(T_parent_k), keyframe.camera);
     target.mutable_timestamp(ids.keyframes[k]) = keyframe.timestamp;
     const KeyframeImage& image = newer.image(k);
-    older->AddKeyframeImage(image.pyramid, image.corners, image.grids, &image.descriptors);
+    older->AddKeyframeImage(image.pyramid, image.corners, image.grids,
+                            image.has_descriptors ? &image.descriptors : nullptr);
   }
   std::vector<LandmarkId> fused_into(source.num_landmarks(), kInvalidLandmark);
   for (const auto& [from, to] : join.fused) fused_into[from] = to;

@@ -85,6 +85,9 @@ struct SlamOptions {
   double keyframe_reference_share = 0.5;
   double keyframe_min_translation_ratio = 0.01;
   int new_landmarks_per_keyframe = 400;
+  // Threads of a keyframe's epipolar scans (KeyframeInserter::MatchNewLandmarks): the same new
+  // landmarks with any number; with threaded mapping the tracker waits for them (wait_for_mapper).
+  int triangulation_threads = 2;
   // Landmarks searched again in a new keyframe, beyond those the tracker found (0: none). On
   // long forward motion (KITTI) the old landmarks' patches mislead more than they help.
   int keyframe_search_budget = 3000;

@@ -106,7 +106,8 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   if (tracked.make_keyframe) {
     const auto keyframe_start = std::chrono::steady_clock::now();
     const double keyframe_cpu_start = ThreadCpuMilliseconds();
-    // A keyframe always gets its corners' descriptors (computed now if the tracker did not).
+    // A keyframe always gets its corners' descriptors: the tracker's, or the mapping's
+    // (MapKeyframe) if it did not need them.
     AddKeyframe(pyramid, std::move(corners), std::move(grids), tracked.descriptors, tracked.inliers,
                 &result);
     result.mapping_ms = MillisecondsSince(keyframe_start);
@@ -266,6 +267,25 @@ void SlamSystem::MapKeyframe(const MappingJob& job, std::unique_lock<std::mutex>
     start = std::chrono::steady_clock::now();
     return ms;
   };
+  if (!frontend_map_.has_descriptors(id)) {
+    // The keyframe's corner descriptors, left to the mapping by AddKeyframe so that the
+    // tracker does not wait for them; threaded, without the lock (from copies: the tracker may
+    // add keyframes meanwhile). Sequential, the same values at the same point of the run.
+    const KeyframeImage& image = frontend_map_.image(id);
+    if (lock == nullptr) {
+      frontend_map_.SetKeyframeDescriptors(
+          id, ComputeDescriptors(image.pyramid, image.corners, frontend_map_.orb()));
+    } else {
+      const ImagePyramid pyramid = image.pyramid;  // Shares the (immutable) level images.
+      const std::vector<Corner> corners = image.corners;
+      const OrbDescriptorOptions orb = frontend_map_.orb();
+      lock->unlock();
+      CornerDescriptors descriptors = ComputeDescriptors(pyramid, corners, orb);
+      lock->lock();
+      frontend_map_.SetKeyframeDescriptors(id, std::move(descriptors));
+    }
+  }
+  timing.descriptors_ms = lap();
   inserter_.SearchKeyframe(&frontend_map_, id);
   timing.search_ms = lap();
   if (lock == nullptr) {

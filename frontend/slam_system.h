@@ -145,17 +145,21 @@ class SlamSystem {
   // Wall time of each adjuster call (OnKeyframeAdded; with threaded_mapping, in the mapping
   // thread) and of each FinalAdjustment, milliseconds.
   const std::vector<double>& ba_milliseconds() const { return ba_ms_; }
-  // Each keyframe's insertion by the mapping (in order; read after WaitForMapping): the
-  // keyframe search, the triangulation, the adjuster call (with a threaded adjuster only the
-  // hand-over) and the outlier check, milliseconds.
+  // Each keyframe's insertion by the mapping (in order; read after WaitForMapping): its corners'
+  // descriptors (unless the tracker computed them), the keyframe search, the triangulation, the
+  // adjuster call (with a threaded adjuster only the hand-over) and the outlier check,
+  // milliseconds.
   struct KeyframeInsertion {
     KeyframeId keyframe = kInvalidKeyframe;
     size_t map_keyframes = 0;  // Keyframes in the map, the new one included.
+    double descriptors_ms = 0.0;
     double search_ms = 0.0;
     double triangulate_ms = 0.0;
     double adjuster_ms = 0.0;
     double cull_ms = 0.0;
-    double total_ms() const { return search_ms + triangulate_ms + adjuster_ms + cull_ms; }
+    double total_ms() const {
+      return descriptors_ms + search_ms + triangulate_ms + adjuster_ms + cull_ms;
+    }
   };
   const std::vector<KeyframeInsertion>& insertions() const { return insertions_; }
   // The adjuster's own account (strategy, foreground and background adjustment times, ...).

@@ -149,6 +149,8 @@ DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_int32(new_landmarks_per_keyframe, 400,
              "At most this many landmarks triangulated in each new keyframe.");
+DEFINE_int32(triangulation_threads, 2,
+             "Threads of each new keyframe's epipolar scans (the same landmarks with any number).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
 DEFINE_double(outlier_sigma, 3.0,
               "The mapping's adjustments leave out the measurements beyond this many sigma "
@@ -305,6 +307,7 @@ int Run() {
   options.lost_fraction = FLAGS_lost_fraction;
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
   options.new_landmarks_per_keyframe = FLAGS_new_landmarks_per_keyframe;
+  options.triangulation_threads = FLAGS_triangulation_threads;
   options.keep_frame_records = FLAGS_refine_trajectory;
   if (!ParseLandmarkMatcher(FLAGS_matcher, &options.matcher)) {
     return Fail("--matcher must be patch, descriptor or both, got '" + FLAGS_matcher + "'");
@@ -745,12 +748,13 @@ int Run() {
   // Every keyframe's insertion by the mapping, in parts (with threaded mapping, "adjuster" is
   // only the hand-over: the adjustment itself is in adjustments.csv).
   std::string insertions =
-      "keyframe,map_keyframes,search_ms,triangulate_ms,adjuster_ms,cull_ms,total_ms\n";
+      "keyframe,map_keyframes,descriptors_ms,search_ms,triangulate_ms,adjuster_ms,cull_ms,"
+      "total_ms\n";
   for (const SlamSystem::KeyframeInsertion& k : slam.insertions()) {
-    char row[160];
-    std::snprintf(row, sizeof(row), "%u,%zu,%.3f,%.3f,%.3f,%.3f,%.3f\n",
-                  static_cast<unsigned>(k.keyframe), k.map_keyframes, k.search_ms, k.triangulate_ms,
-                  k.adjuster_ms, k.cull_ms, k.total_ms());
+    char row[192];
+    std::snprintf(row, sizeof(row), "%u,%zu,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  static_cast<unsigned>(k.keyframe), k.map_keyframes, k.descriptors_ms, k.search_ms,
+                  k.triangulate_ms, k.adjuster_ms, k.cull_ms, k.total_ms());
     insertions += row;
   }
   if (!output_set.Add("insertions.csv", insertions, &error)) return Fail(error);

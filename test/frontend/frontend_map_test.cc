@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <map>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 #include <utility>
@@ -108,6 +109,72 @@ TEST_F(FrontendMapTest, LocalLandmarksAreThoseOfTheSeedAndItsCovisibleRings) {
     EXPECT_EQ(got.size(), landmarks.size()) << "a landmark listed twice";
     EXPECT_EQ(got, expected) << "seed " << seed;
   }
+}
+
+// A keyframe added without its descriptors (the tracker leaves them to the mapping) and given
+// them before the next keyframe, as the mapping does: until then its landmarks keep the
+// descriptor of their previous view; after, every landmark has what measuring it in a keyframe
+// with descriptors gave.
+TEST(FrontendMapDescriptorsTest, DescriptorsAddedLaterGiveTheLandmarksWhatMeasuringGave) {
+  const Camera camera = Camera::PinholeRadTan(400, 400, 160, 120);
+  const FeatureDetectorOptions detector;
+  FrontendMap at_once(camera, /*global_frame=*/false, OrbDescriptorOptions());
+  FrontendMap later(camera, /*global_frame=*/false, OrbDescriptorOptions());
+  cv::Mat noise(240, 320, CV_8UC1);
+  cv::RNG cv_rng(11);
+  constexpr int kLandmarks = 200;
+  std::vector<std::vector<LandmarkAppearance>> expected;  // at_once's, after each keyframe.
+  auto appearances = [](const FrontendMap& map) {
+    std::vector<LandmarkAppearance> all;
+    for (LandmarkId l = 0; l < map.map().num_landmarks(); ++l) all.push_back(map.appearance(l));
+    return all;
+  };
+  auto same = [](const std::vector<LandmarkAppearance>& a,
+                 const std::vector<LandmarkAppearance>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i) {
+      if (a[i].valid != b[i].valid || (a[i].valid && a[i].descriptor.bits != b[i].descriptor.bits))
+        return false;
+    }
+    return true;
+  };
+  for (int k = 0; k < 3; ++k) {
+    cv::Mat image;
+    cv_rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(noise, image, cv::Size(5, 5), 1.0);
+    const ImagePyramid pyramid = ImagePyramid::Build(image, detector.num_levels);
+    const std::vector<Corner> corners = DetectCorners(pyramid, detector);
+    const std::vector<CornerGrid> grids = MakeGrids(pyramid, corners);
+    std::vector<Eigen::Vector2d> pixels;  // Of level-0 corners.
+    for (const Corner& c : corners) {
+      if (c.level == 0) pixels.push_back(c.Level0());
+    }
+    ASSERT_GE(pixels.size(), static_cast<size_t>(kLandmarks));
+    for (FrontendMap* map : {&at_once, &later}) {
+      map->map().AddKeyframe(k == 0 ? kInvalidKeyframe : KeyframeId(k - 1), Vector6d::Zero());
+      if (map == &at_once || k == 0) {
+        map->AddKeyframeImage(pyramid, corners, grids);
+      } else {
+        map->AddKeyframeImageWithoutDescriptors(pyramid, corners, grids);
+        EXPECT_FALSE(map->has_descriptors(k));
+      }
+      for (int i = 0; i < kLandmarks; ++i) {
+        if (k == 0) map->AddLandmark(0, Eigen::Vector3d(0, 0, 2), pixels[i], 0);
+        // Keyframe 2 measures every other landmark (the rest keep keyframe 1's descriptor).
+        if (k < 2 || i % 2 == 0) map->AddMeasurement(LandmarkId(i), k, pixels[i], 0);
+      }
+    }
+    expected.push_back(appearances(at_once));
+    if (k == 0) continue;
+    EXPECT_TRUE(same(appearances(later), expected[k - 1])) << "keyframe " << k;
+    EXPECT_FALSE(same(expected[k], expected[k - 1])) << "keyframe " << k;
+    later.SetKeyframeDescriptors(k, ComputeDescriptors(pyramid, corners, later.orb()));
+    EXPECT_TRUE(later.has_descriptors(k));
+    EXPECT_TRUE(same(appearances(later), expected[k])) << "keyframe " << k;
+  }
+  int valid = 0;
+  for (const LandmarkAppearance& a : expected.back()) valid += a.valid ? 1 : 0;
+  EXPECT_GE(valid, kLandmarks / 2);
 }
 
 }  // namespace

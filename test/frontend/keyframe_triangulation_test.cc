@@ -211,5 +211,45 @@ TEST(KeyframeTriangulationTest, APlanIsMatchedTheSameAfterTheMapChanges) {
   }
 }
 
+// The epipolar scans in parts (SlamOptions::triangulation_threads) find the same new landmarks,
+// in the same order, as one part: with the per-keyframe count far away and with it cutting the
+// matches short (where each part's own matches beyond the merged count must be dropped).
+TEST(KeyframeTriangulationTest, ScansInPartsFindWhatOnePartFinds) {
+  const RenderOptions render = DefaultRenderOptions(320, 240);
+  const SyntheticRoom room(render);
+  const Trajectory truth = MakeTrajectory(RenderScenario::kExplore, 16);
+  const Rigid3d T_0_1 = truth[0].T_world_camera.Inverse() * truth[15].T_world_camera;
+  SlamOptions options;
+  FrontendMap map(render.camera, /*global_frame=*/false, options.orb);
+  map.map().AddKeyframe(kInvalidKeyframe, Vector6d::Zero());
+  map.map().AddKeyframe(0, LogSE3(T_0_1));
+  map.AddKeyframeImage(room.Render(truth[0].T_world_camera, 0), options.detector);
+  map.AddKeyframeImage(room.Render(truth[15].T_world_camera, 15), options.detector);
+
+  for (const int most : {400, 37}) {
+    options.new_landmarks_per_keyframe = most;
+    options.triangulation_threads = 1;
+    const KeyframeInserter one(options);
+    const TriangulationPlan plan = one.PrepareTriangulation(map, 1, /*median_depth=*/2.0);
+    const std::vector<NewLandmark> reference = one.MatchNewLandmarks(plan);
+    ASSERT_GE(reference.size(), 37u);
+    if (most == 400) {
+      ASSERT_LT(reference.size(), 400u);
+    }
+    for (const int threads : {2, 3}) {
+      SCOPED_TRACE(testing::Message() << most << " at most, " << threads << " threads");
+      options.triangulation_threads = threads;
+      const std::vector<NewLandmark> parts = KeyframeInserter(options).MatchNewLandmarks(plan);
+      ASSERT_EQ(parts.size(), reference.size());
+      for (size_t i = 0; i < parts.size(); ++i) {
+        EXPECT_EQ(parts[i].X, reference[i].X);
+        EXPECT_EQ(parts[i].pixel, reference[i].pixel);
+        EXPECT_EQ(parts[i].other_pixel, reference[i].other_pixel);
+        EXPECT_EQ(parts[i].level, reference[i].level);
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rba
