@@ -296,7 +296,7 @@ bool SegmentedSlam::FinalAdjustment(std::vector<AdjustmentSummary>* summaries, s
   bool ok = true;
   for (size_t s = 0; s < segments_.size(); ++s) {
     SlamSystem& slam = *segments_[s].slam;
-    slam.WaitForMapping();
+    slam.WaitForMapping(/*complete_adjustment_next=*/true);
     // A joined segment's map lives on in the one it was joined into.
     if (!slam.initialised() || segments_[s].joined_to >= 0) continue;
     std::string segment_error;

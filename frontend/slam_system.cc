@@ -341,13 +341,17 @@ void SlamSystem::MappingLoop() {
   }
 }
 
-void SlamSystem::WaitForMapping() {
+void SlamSystem::WaitForMapping(bool complete_adjustment_next) {
   if (options_.threaded_mapping) {
     std::unique_lock<std::mutex> lock(mutex_);
     queue_changed_.wait(lock, [this] { return queue_.empty() && !mapping_busy_; });
   }
   // Without the mutex: a threaded adjuster takes it to write its last results back.
-  adjuster_->Flush();
+  if (complete_adjustment_next) {
+    adjuster_->FlushForCompleteAdjustment();
+  } else {
+    adjuster_->Flush();
+  }
   // Each keyframe's check covers its local map and a slice of the rest (and, threaded, comes
   // before the hand-over, so the adjuster's last results are unchecked): check the whole map.
   std::lock_guard<std::mutex> lock(mutex_);
@@ -388,7 +392,7 @@ bool SlamSystem::CheckpointAdjustment(AdjustmentSummary* summary, std::string* e
 
 bool SlamSystem::CompleteAdjustment(bool write_back, bool wait_for_mapping,
                                     AdjustmentSummary* summary, std::string* error) {
-  if (wait_for_mapping || write_back) WaitForMapping();
+  if (wait_for_mapping || write_back) WaitForMapping(/*complete_adjustment_next=*/write_back);
   std::unique_lock<std::mutex> lock(mutex_);
   if (!initialised_) {
     *error = "not initialised";

@@ -99,8 +99,10 @@ class SlamSystem {
                             bool wait_for_mapping = true);
   // Waits for the mapping thread to map every queued keyframe and then for the adjuster to
   // finish (MapAdjuster::Flush), so that every result is in the map. The accessors below are
-  // for when no frame is being processed and the mapping is idle (after this call).
-  void WaitForMapping();
+  // for when no frame is being processed and the mapping is idle (after this call). With
+  // complete_adjustment_next (the caller adjusts the whole map next, as FinalAdjustment does)
+  // the adjuster's background work may end early (MapAdjuster::FlushForCompleteAdjustment).
+  void WaitForMapping(bool complete_adjustment_next = false);
 
   // Joining segments (frontend/map_join.h, frontend/segmented_slam.h). PlaceFrame places a
   // frame in this map by its corners' descriptors alone, with a relocaliser of its own: the

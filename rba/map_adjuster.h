@@ -49,7 +49,9 @@ struct MapAdjusterStats {
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.
   size_t excluded_measurements = 0;  // SCISM: measurements crossing the partition, now.
   int submaps = 0;                   // Submapping: submaps spawned (the first included).
-  int stopped = 0;  // Adjustments ended early for a new keyframe (BundleAdjusterOptions::stop).
+  // Adjustments ended early (BundleAdjusterOptions::stop): PTAM's full ones for a new keyframe,
+  // SCISM's bulk for a complete adjustment (FlushForCompleteAdjustment).
+  int stopped = 0;
 };
 
 class MapAdjuster {
@@ -61,6 +63,10 @@ class MapAdjuster {
   // Returns once every keyframe added so far has been adjusted and nothing runs any more, with
   // all results written to the map (call it before reading the final map).
   virtual void Flush() = 0;
+  // Flush for a caller that adjusts the whole map next (SlamSystem::FinalAdjustment), which
+  // supersedes the adjuster's background work: that may end early (SCISM's bulk at the end of
+  // its iteration, its values written). The same as Flush unless the adjuster says otherwise.
+  virtual void FlushForCompleteAdjustment() { Flush(); }
   // Read after Flush (or, with a mutex, while holding it).
   virtual MapAdjusterStats stats() const = 0;
   // Keyframes announced that no foreground adjustment has started on yet: nonzero only for an

@@ -109,6 +109,7 @@ void ScismMapper::OnKeyframeAdded(KeyframeId keyframe) {
   }
   {
     std::lock_guard<std::mutex> lock(*mutex_);
+    flushed_ = false;
     std::vector<AdjustmentRequest> requests = schedule_.OnKeyframeAdded(*map_, keyframe);
     if (!requests.empty()) {
       keyframes_since_local_built_ = 0;
@@ -126,12 +127,23 @@ void ScismMapper::Flush() {
   if (!options_.threaded) return;
   std::unique_lock<std::mutex> lock(*mutex_);
   WaitIdle(&lock);
-  if (local_state_ == JobState::kFinished && bulk_finished_since_local_built_) {
-    // The last bulk's results and its limbo join the next bulk request (case 3).
+  if (!flushed_ && local_state_ == JobState::kFinished && bulk_finished_since_local_built_) {
+    // The last bulk's results and its limbo join the next bulk request (case 3). That round's
+    // bulk also finishes after its local request was built, but with no keyframe since there is
+    // no limbo left: until the next keyframe, Flush runs nothing more.
     ReportLocalFinished();
     cv_.notify_all();
     WaitIdle(&lock);
   }
+  flushed_ = true;
+}
+
+void ScismMapper::FlushForCompleteAdjustment() {
+  if (!options_.threaded) return;
+  std::unique_lock<std::mutex> lock(*mutex_);
+  stop_bulk_ = true;
+  WaitIdle(&lock);
+  stop_bulk_ = false;
 }
 
 // ---- Sequential mode.
@@ -216,10 +228,12 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     // and written back under it; the frontend only appends to the map meanwhile.
     const auto start = std::chrono::steady_clock::now();
     const int keyframes = static_cast<int>(map_->num_keyframes());
+    BundleAdjusterOptions ba = options_.ba;
+    if (!local && ba.stop == nullptr) ba.stop = &stop_bulk_;
     PreparedAdjustment adjustment;
     AdjustmentSummary summary;
     std::string error;
-    bool ok = adjustment.Prepare(options_.ba, request.selection, *map_, &error);
+    bool ok = adjustment.Prepare(ba, request.selection, *map_, &error);
     lock.unlock();
     ok = ok && adjustment.Solve(&summary, &error);
     if (!ok) LOG(WARNING) << "SCISM adjustment failed: " << error;
@@ -246,6 +260,7 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
       if (keyframes_since_local_built_ > 0) ReportLocalFinished();
     } else {
       ++stats_.bulk_adjustments;
+      if (summary.stopped) ++stats_.bulk_stopped;
       stats_.bulk_ms.push_back(ms);
       state = JobState::kNone;
       schedule_.OnBulkFinished(*map_);

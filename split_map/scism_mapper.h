@@ -17,7 +17,8 @@
 // bulk results never disturb the local map below the partition keyframe. A finished local
 // adjustment is reported (and restarted) only when a keyframe arrived since its request was
 // built, so that the mapper is idle when the frontend is; Flush runs one more round when a bulk
-// finished after the local request was built, so that its limbo is adjusted too.
+// finished after the local request was built, so that its limbo is adjusted too (once: a
+// second Flush with no keyframe in between runs nothing).
 //
 // ScismOptions::complete_bulk: the bulk request adjusts the whole map; threaded, its result
 // is written for every keyframe (but the root) and landmark that existed when it started, and
@@ -27,6 +28,7 @@
 #ifndef SPLIT_MAP_SCISM_MAPPER_H_
 #define SPLIT_MAP_SCISM_MAPPER_H_
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <memory>
@@ -60,6 +62,7 @@ struct ScismStats {
   // dropped because a complete bulk wrote the map after they started.
   int local_discarded = 0;
   int bulk_adjustments = 0;
+  int bulk_stopped = 0;  // Of them, ended early by FlushForCompleteAdjustment.
   // Keyframes in limbo after each partition move (case 2), summed over the moves.
   int limbo_count = 0;
   int case_counts[5] = {0, 0, 0, 0, 0};      // Index: the case of OnLocalFinished (1..4).
@@ -94,6 +97,13 @@ class ScismMapper {
 
   // Threaded: waits until no adjustment is running or queued (see above). Sequential: no-op.
   void Flush();
+  // Threaded: for a caller about to adjust the whole map. A running or queued bulk ends at the
+  // end of its iteration (its values written back; one that has not started yet runs no
+  // iteration) and Flush's last round is left for the next Flush or keyframe; returns once
+  // nothing runs. A bulk stopped so counts in ScismStats::bulk_stopped. Bulks are stopped by
+  // BundleAdjusterOptions::stop, so not when options.ba.stop is the caller's own. Sequential:
+  // no-op.
+  void FlushForCompleteAdjustment();
 
   // Threaded, with *map_mutex held: keyframes announced since the running local request was
   // built (they wait for the next local adjustment). Sequential: 0.
@@ -141,7 +151,9 @@ class ScismMapper {
   JobState bulk_state_ = JobState::kNone;
   int keyframes_since_local_built_ = 0;
   bool bulk_finished_since_local_built_ = false;
-  int complete_bulks_written_ = 0;  // ScismOptions::complete_bulk: bulk results written so far.
+  bool flushed_ = false;                // Flush has run its round; no keyframe since.
+  std::atomic<bool> stop_bulk_{false};  // The bulk's BundleAdjusterOptions::stop.
+  int complete_bulks_written_ = 0;      // ScismOptions::complete_bulk: bulk results written so far.
   std::thread local_thread_;
   std::thread bulk_thread_;
 };

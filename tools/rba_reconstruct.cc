@@ -504,7 +504,7 @@ int Run() {
   // Where the wall time after the last frame goes: the mapping catching up, then the final
   // adjustments (the report's mapping_tail_seconds and final_adjustment_seconds).
   const auto frames_done = std::chrono::steady_clock::now();
-  slam.WaitForMapping();
+  slam.WaitForMapping(/*complete_adjustment_next=*/true);  // The final adjustment follows.
   const auto mapping_done = std::chrono::steady_clock::now();
   const MapAdjusterStats mapping = slam.mapping_stats();
   std::vector<AdjustmentSummary> final_summaries;

@@ -319,7 +319,12 @@ void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& opt
       }
     }
     mapper.Flush();
+    // A second Flush without a new keyframe has nothing to adjust: it runs nothing.
+    const ScismStats flushed = mapper.stats();
+    mapper.Flush();
     std::lock_guard<std::mutex> lock(mutex);
+    EXPECT_EQ(mapper.stats().local_adjustments, flushed.local_adjustments);
+    EXPECT_EQ(mapper.stats().bulk_adjustments, flushed.bulk_adjustments);
     ExpectNoMeasurementLost(s.map(), mapper.schedule());
     EXPECT_FALSE(mapper.schedule().bulk_running());
     EXPECT_TRUE(mapper.schedule().pending_measurements().empty());
@@ -442,6 +447,50 @@ TEST(ScismMapperTest, ThreadedCompleteBulkReachesTheCompleteAdjustment) {
   EXPECT_LT(later[later.size() / 2], 10.0) << Text(later);
   EXPECT_LT(MaxPositionError(scene.map(), scene.truth()), 0.1);
   EXPECT_GT(stats.bulk_adjustments, 0);
+}
+
+// FlushForCompleteAdjustment ends a bulk that would run long (100 iterations, no tolerance to
+// end it sooner) at the end of an iteration, and leaves nothing running and nothing lost; a
+// Flush after it still runs the round it left, as after any bulk.
+TEST(ScismMapperTest, FlushForCompleteAdjustmentEndsTheBulk) {
+  RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
+  ScismMapperOptions options = TestOptions(true);
+  options.ba.solver.max_num_iterations = 100;
+  options.ba.solver.function_tolerance = 0.0;
+  options.ba.solver.gradient_tolerance = 0.0;
+  options.ba.solver.parameter_tolerance = 0.0;
+  std::mutex mutex;
+  ScismMapper mapper(&scene.map(), &mutex, options);
+  while (true) {
+    KeyframeId k = kInvalidKeyframe;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (scene.done()) break;
+      k = scene.Reveal();
+    }
+    mapper.OnKeyframeAdded(k);
+  }
+  bool bulk = false;
+  for (int wait = 0; wait < 5000 && !bulk; ++wait) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      bulk = mapper.schedule().bulk_running();
+    }
+    if (!bulk) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_TRUE(bulk) << "no bulk was dispatched";
+  mapper.FlushForCompleteAdjustment();
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    EXPECT_GE(mapper.stats().bulk_stopped, 1);
+    EXPECT_FALSE(mapper.schedule().bulk_running());
+    ExpectNoMeasurementLost(scene.map(), mapper.schedule());
+  }
+  mapper.Flush();
+  std::lock_guard<std::mutex> lock(mutex);
+  EXPECT_FALSE(mapper.schedule().bulk_running());
+  EXPECT_TRUE(mapper.schedule().pending_measurements().empty());
+  ExpectNoMeasurementLost(scene.map(), mapper.schedule());
 }
 
 }  // namespace
