@@ -88,6 +88,8 @@ bool SlamOptions::Check(std::string* error) const {
   } else if (new_landmarks_per_keyframe < 0) {
     *error = "new_landmarks_per_keyframe must be >= 0, got " +
              std::to_string(new_landmarks_per_keyframe);
+  } else if (final_ba_threads < 1) {
+    *error = "final_ba_threads must be >= 1, got " + std::to_string(final_ba_threads);
   } else if (triangulation_threads < 1) {
     *error = "triangulation_threads must be >= 1, got " + std::to_string(triangulation_threads);
   } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {

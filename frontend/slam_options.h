@@ -114,6 +114,10 @@ struct SlamOptions {
   int full_ba_interval = 5;  // A full adjustment every this many keyframes (0: never).
   int local_ba_iterations = 10;
   int full_ba_iterations = 15;  // FinalAdjustment makes max(this, 30) iterations.
+  // With threaded_mapping, FinalAdjustment's threads (at least ba.solver.num_threads): nothing
+  // else runs then, and a threaded run's result depends on its threads' timing anyway. A fixed
+  // count, not the machine's; sequential runs keep ba's (and stay repeatable bit for bit).
+  int final_ba_threads = 2;
 
   bool Check(std::string* error) const;
 };

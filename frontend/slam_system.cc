@@ -400,6 +400,9 @@ bool SlamSystem::CompleteAdjustment(bool write_back, bool wait_for_mapping,
   }
   BundleAdjusterOptions options = options_.ba;
   options.solver.max_num_iterations = std::max(options_.full_ba_iterations, 30);
+  if (write_back && options_.threaded_mapping) {
+    options.solver.num_threads = std::max(options.solver.num_threads, options_.final_ba_threads);
+  }
   const auto start = std::chrono::steady_clock::now();
   if (!write_back) {
     // The problem holds its own copies: the mapping threads may go on meanwhile.

@@ -86,8 +86,9 @@ class SlamSystem {
   // The keyframes the map was loaded with (0: it was initialised or seeded), ids 0 to this - 1.
   size_t loaded_keyframes() const { return loaded_keyframes_; }
 
-  // Waits for the mapping (WaitForMapping), then makes a last full adjustment (call at the
-  // end of a sequence); false with a message on failure.
+  // Waits for the mapping (WaitForMapping, the adjuster's background work ended early), then
+  // makes a last full adjustment (call at the end of a sequence; with threaded_mapping on
+  // final_ba_threads); false with a message on failure.
   bool FinalAdjustment(AdjustmentSummary* summary, std::string* error);
   // The same complete adjustment on a copy, the map left as it is (after the wait): the gap
   // between summary->initial_cost and final_cost is what the mapping has left undone so far.

@@ -149,6 +149,9 @@ DEFINE_int32(keyframe_search_budget, 3000,
              "Landmarks searched again in each new keyframe (0: only those the tracker found).");
 DEFINE_int32(new_landmarks_per_keyframe, 400,
              "At most this many landmarks triangulated in each new keyframe.");
+DEFINE_int32(final_ba_threads, 2,
+             "With --threaded_mapping, the final adjustment's threads (a fixed count: nothing "
+             "else runs then).");
 DEFINE_int32(triangulation_threads, 2,
              "Threads of each new keyframe's epipolar scans (the same landmarks with any number).");
 DEFINE_double(lost_fraction, 0.08, "Tracking is lost below this share.");
@@ -308,6 +311,7 @@ int Run() {
   options.keyframe_search_budget = FLAGS_keyframe_search_budget;
   options.new_landmarks_per_keyframe = FLAGS_new_landmarks_per_keyframe;
   options.triangulation_threads = FLAGS_triangulation_threads;
+  options.final_ba_threads = FLAGS_final_ba_threads;
   options.keep_frame_records = FLAGS_refine_trajectory;
   if (!ParseLandmarkMatcher(FLAGS_matcher, &options.matcher)) {
     return Fail("--matcher must be patch, descriptor or both, got '" + FLAGS_matcher + "'");

@@ -761,6 +761,8 @@ TEST_F(RbaReconstructTest, OutOfRangeFlagValuesAreRefused) {
       {"--lost_fraction=nan", "need 0 <= lost_fraction < good_fraction <= 1"},
       {"--outlier_sigma=-1",
        "--outlier_sigma: outlier_sigma must be finite and >= 0 (0: off), got -1.000000"},
+      {"--triangulation_threads=0", "triangulation_threads must be >= 1, got 0"},
+      {"--final_ba_threads=0", "final_ba_threads must be >= 1, got 0"},
   };
   for (const auto& [flags, message] : cases) {
     const Result result = RunReconstruct(arguments + " " + flags);
