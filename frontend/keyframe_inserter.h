@@ -86,7 +86,7 @@ class KeyframeInserter {
   // Adds the frame (at T_camera_latest relative to keyframe `latest`, with every keyframe's
   // pose in `latest`) as a keyframe with its image, and measures the landmarks found in it;
   // returns its id. Without `descriptors` the keyframe waits for its corners' descriptors
-  // (FrontendMap::SetKeyframeDescriptors), which SearchKeyframe and the triangulation need.
+  // (FrontendMap::SetKeyframeDescriptors), which SearchKeyframe needs.
   KeyframeId AddKeyframe(FrontendMap* map, KeyframeId latest,
                          const std::vector<Rigid3d>& T_latest_keyframe,
                          const Rigid3d& T_camera_latest, double timestamp,
