@@ -142,6 +142,7 @@ void PtamMapAdjuster::OnKeyframeAdded(KeyframeId keyframe) {
   RecordAdjustment(
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
       static_cast<int>(map_->num_keyframes()), summary);
+  if (full) ++stats_.full_adjustments;
 }
 
 void PtamMapAdjuster::Flush() {
@@ -205,6 +206,7 @@ void PtamMapAdjuster::RunAdjustment(KeyframeId keyframe, bool full,
     }
   }
   RecordAdjustment(ms, map_keyframes, summary);
+  if (full) ++stats_.full_adjustments;
   running_ = false;
   running_full_ = false;
   changed_.notify_all();

@@ -49,6 +49,7 @@ struct MapAdjusterStats {
   int limbo_count = 0;               // SCISM: keyframes that waited in limbo, summed.
   size_t excluded_measurements = 0;  // SCISM: measurements crossing the partition, now.
   int submaps = 0;                   // Submapping: submaps spawned (the first included).
+  int full_adjustments = 0;  // PTAM: the full adjustments among local_ms (stopped ones too).
   // Adjustments ended early (BundleAdjusterOptions::stop): PTAM's full ones for a new keyframe,
   // SCISM's bulk for a complete adjustment (FlushForCompleteAdjustment).
   int stopped = 0;

@@ -54,14 +54,8 @@ TEST(PtamAdjusterTest, SequentialAdjustsEachKeyframe) {
   EXPECT_EQ(std::count(stats.local_problem_keyframes.begin(), stats.local_problem_keyframes.end(),
                        static_cast<int>(scene.map.num_keyframes()) - 1),
             2);  // The full adjustments (the root fixed).
+  EXPECT_EQ(stats.full_adjustments, 2);
   EXPECT_LT(MaxPositionError(scene.map, scene), 0.2 * before);
-}
-
-// The full adjustments among the stats' adjustments: those of every keyframe but the root.
-int FullAdjustments(const MapAdjusterStats& stats, const Map& map) {
-  return static_cast<int>(std::count(stats.local_problem_keyframes.begin(),
-                                     stats.local_problem_keyframes.end(),
-                                     static_cast<int>(map.num_keyframes()) - 1));
 }
 
 // Polls, with the mutex, until `done(stats)` holds; false after a minute.
@@ -97,14 +91,15 @@ TEST(PtamAdjusterTest, ThreadedAdjustsTheKeyframesThatArrivedTogether) {
   PtamMapAdjuster adjuster(&scene.map, &mutex, Options());
   // A burst: the ten announcements take microseconds, an adjustment milliseconds.
   for (KeyframeId k = 2; k < scene.map.num_keyframes(); ++k) adjuster.OnKeyframeAdded(k);
-  ASSERT_TRUE(WaitFor(&mutex, adjuster, [&](const MapAdjusterStats& stats) {
-    return FullAdjustments(stats, scene.map) >= 1;
-  }));
+  // Full as the adjuster counts them: a local adjustment of the burst's keyframes together
+  // with their neighbours may optimise every keyframe too.
+  ASSERT_TRUE(WaitFor(&mutex, adjuster,
+                      [&](const MapAdjusterStats& stats) { return stats.full_adjustments >= 1; }));
   adjuster.Flush();
   std::lock_guard<std::mutex> lock(mutex);
   EXPECT_EQ(adjuster.KeyframesBehind(), 0);
   const MapAdjusterStats stats = adjuster.stats();
-  const int full = FullAdjustments(stats, scene.map);
+  const int full = stats.full_adjustments;
   EXPECT_GE(static_cast<int>(stats.local_ms.size()) - full, 1);   // Local ones,
   EXPECT_LT(static_cast<int>(stats.local_ms.size()) - full, 10);  // fewer than keyframes.
   EXPECT_LT(MaxPositionError(scene.map, scene), 0.2 * before);
@@ -141,7 +136,7 @@ TEST(PtamAdjusterTest, ThreadedFullAdjustmentGivesWayToANewKeyframe) {
     std::lock_guard<std::mutex> lock(mutex);
     const MapAdjusterStats stats = adjuster.stats();
     ASSERT_EQ(stats.local_ms.size(), 3u);
-    EXPECT_EQ(FullAdjustments(stats, scene.map), 1);
+    EXPECT_EQ(stats.full_adjustments, 1);
     EXPECT_EQ(stats.local_problem_keyframes[1], 39);
     EXPECT_EQ(stats.stopped, stop_full ? 1 : 0);
     if (!stop_full) {
@@ -162,9 +157,11 @@ TEST(PtamAdjusterTest, ThreadedStartsNoFullAdjustmentAfterFlush) {
   for (KeyframeId k = 2; k < 11; ++k) adjuster.OnKeyframeAdded(k);
   adjuster.Flush();
   size_t adjustments = 0;
+  int full = 0;
   {
     std::lock_guard<std::mutex> lock(mutex);
     adjustments = adjuster.stats().local_ms.size();
+    full = adjuster.stats().full_adjustments;
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   {
@@ -173,7 +170,7 @@ TEST(PtamAdjusterTest, ThreadedStartsNoFullAdjustmentAfterFlush) {
   }
   adjuster.OnKeyframeAdded(11);  // Its local adjustment, then the full one.
   EXPECT_TRUE(WaitFor(&mutex, adjuster, [&](const MapAdjusterStats& stats) {
-    return FullAdjustments(stats, scene.map) >= 1 && stats.local_ms.size() >= adjustments + 2;
+    return stats.full_adjustments > full && stats.local_ms.size() >= adjustments + 2;
   }));
   adjuster.Flush();
 }
