@@ -2,8 +2,10 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <cstdint>
 #include <limits>
 #include <thread>
+#include <unordered_map>
 #include <utility>
 
 #include "frontend/geometry.h"
@@ -91,6 +93,15 @@ void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* la
   // Measurements beyond 3 sigma are outliers; landmarks left with fewer than two inlier
   // measurements, or with more outliers than inliers, are culled.
   std::vector<LandmarkId> cull;
+  // T_a_b of each (observer, reference) pair once: the landmarks checked share a few dozen
+  // references and observers, and each T_a_b walks the tree through their common ancestor.
+  std::unordered_map<uint64_t, Rigid3d> T_cache;
+  auto T_a_b = [&](KeyframeId a, KeyframeId b) -> const Rigid3d& {
+    const uint64_t key = (static_cast<uint64_t>(a.value()) << 32) | b.value();
+    auto it = T_cache.find(key);
+    if (it == T_cache.end()) it = T_cache.emplace(key, map->T_a_b(a, b)).first;
+    return it->second;
+  };
   auto check = [&](LandmarkId id) {
     const Landmark& lm = map->landmark(id);
     if (lm.removed) return;
@@ -98,7 +109,7 @@ void FlagOutliersAndCull(const Camera& camera, const std::vector<LandmarkId>* la
     for (size_t i : map->landmark_measurements(id)) {
       const Measurement& m = map->measurements()[i];
       if (!m.outlier) {
-        const Eigen::Vector3d p = map->T_a_b(m.keyframe, lm.reference) * lm.position;
+        const Eigen::Vector3d p = T_a_b(m.keyframe, lm.reference) * lm.position;
         Eigen::Vector2d uv;
         if (!camera.Project(p, &uv) || (uv - m.pixel).norm() > 3.0 * m.sigma) {
           map->mutable_measurement(i).outlier = true;

@@ -138,6 +138,7 @@ struct FrameResult {
   // the time the thread waited for a core (a busy machine, the hypervisor).
   double tracking_cpu_ms = 0.0;
   double wait_ms = 0.0;           // For the map's lock and a busy mapper (threaded mapping).
+  double lock_wait_ms = 0.0;      // Of it, for the lock alone.
   double mapping_ms = 0.0;        // Keyframe insertion and adjustments after this frame.
   double ba_ms = 0.0;             // Of which in the adjuster (sequential mapping only).
   double coarse_radius_px = 0.0;  // The search radii used for this frame.

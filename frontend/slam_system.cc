@@ -61,7 +61,9 @@ std::unique_ptr<SlamSystem> SlamSystem::Create(const Camera& camera, const SlamO
 }
 
 FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
+  const auto first_lock_start = std::chrono::steady_clock::now();
   std::unique_lock<std::mutex> lock(mutex_);
+  const double first_lock_ms = MillisecondsSince(first_lock_start);
   ++frame_index_;
   current_timestamp_ = timestamp;
   if (!width_set_) {
@@ -89,6 +91,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   const auto wait_start = std::chrono::steady_clock::now();
   const double wait_cpu_start = ThreadCpuMilliseconds();
   lock.lock();
+  const double lock_wait_ms = first_lock_ms + MillisecondsSince(wait_start);
   if (options_.threaded_mapping && options_.wait_for_mapper) {
     // Offline: hold the frame while three keyframes wait for the mapping thread, or two for
     // an adjuster's own threads (which do not signal queue_changed_: poll those).
@@ -113,7 +116,8 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
     result.mapping_ms = MillisecondsSince(keyframe_start);
     mapping_cpu_ms = ThreadCpuMilliseconds() - keyframe_cpu_start;
   }
-  result.wait_ms = wait_ms;
+  result.wait_ms = first_lock_ms + wait_ms;
+  result.lock_wait_ms = lock_wait_ms;
   result.tracking_ms = MillisecondsSince(start) - result.mapping_ms - wait_ms;
   result.tracking_cpu_ms = ThreadCpuMilliseconds() - cpu_start - mapping_cpu_ms - wait_cpu_ms;
   if (!tracked.tracked) return result;

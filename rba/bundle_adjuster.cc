@@ -146,6 +146,11 @@ bool BundleAdjusterOptions::Check(std::string* error) const {
     *error = "known_first_keyframes must be >= 0, got " + std::to_string(known_first_keyframes);
     return false;
   }
+  if (min_iterations_before_stop < 0) {
+    *error = "min_iterations_before_stop must be >= 0, got " +
+             std::to_string(min_iterations_before_stop);
+    return false;
+  }
   std::string message;
   if (!solver.IsValid(&message)) {
     *error = "solver options: " + message;
@@ -242,10 +247,18 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
   }
   cameras_ = map.cameras();
 
-  // The residuals with map ids first; the ids are then sorted and replaced by local indices.
-  // Sorted ids keep Ceres' order of the parameter blocks (by address within an elimination
-  // group) that of the map, so that a solve's arithmetic, and its result, do not depend on
-  // what else the map holds.
+  // The residuals with map ids first. The keyframes' ids are then sorted and replaced by local
+  // indices here; the landmarks', the larger part, after the lock (Index, at the start of
+  // Solve), from copies of their positions. Sorted ids keep Ceres' order of the parameter
+  // blocks (by address within an elimination group) that of the map, so that a solve's
+  // arithmetic, and its result, do not depend on what else the map holds.
+  std::vector<int> local_of_keyframe(map.num_keyframes(), -1);  // Map id -> local index.
+  auto use_keyframe = [&](KeyframeId k) {
+    if (local_of_keyframe[k] < 0) {
+      local_of_keyframe[k] = 0;
+      keyframe_ids_.push_back(k);
+    }
+  };
   auto add = [&](const Measurement& z, size_t index) {
     Residual r;
     r.measurement = index;
@@ -257,15 +270,11 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
     r.first_link = static_cast<int>(links_.size());
     for (const ChainLink& link : Chain(map, z.keyframe, map.landmark(z.landmark).reference)) {
       links_.push_back({static_cast<int>(link.keyframe), link.inverse});
-      if (keyframe_ids_.empty() || keyframe_ids_.back() != link.keyframe) {
-        keyframe_ids_.push_back(link.keyframe);  // (Most repeats are in a row.)
-      }
+      use_keyframe(link.keyframe);
     }
     r.num_links = static_cast<int>(links_.size()) - r.first_link;
-    if (keyframe_ids_.empty() || keyframe_ids_.back() != z.keyframe) {
-      keyframe_ids_.push_back(z.keyframe);
-    }
-    landmark_ids_.push_back(z.landmark);
+    use_keyframe(z.keyframe);
+    residual_points_.push_back(map.landmark(z.landmark).position);
     residuals_.push_back(r);
   };
   if (selection.all_measurements) {
@@ -273,33 +282,19 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
       if (!map.measurements()[m].outlier) add(map.measurements()[m], m);
     }
   } else {
+    residuals_.reserve(selection.measurements.size());
+    residual_points_.reserve(selection.measurements.size());
     for (size_t m : selection.measurements) add(map.measurements()[m], m);
   }
-  auto sort_unique = [](auto* ids) {
-    std::sort(ids->begin(), ids->end());
-    ids->erase(std::unique(ids->begin(), ids->end()), ids->end());
-  };
-  sort_unique(&keyframe_ids_);
-  sort_unique(&landmark_ids_);
-  auto local_keyframe = [this](KeyframeId id) {
-    const auto it = std::lower_bound(keyframe_ids_.begin(), keyframe_ids_.end(), id);
-    return it != keyframe_ids_.end() && *it == id ? static_cast<int>(it - keyframe_ids_.begin())
-                                                  : -1;
-  };
-  auto local_landmark = [this](LandmarkId id) {
-    const auto it = std::lower_bound(landmark_ids_.begin(), landmark_ids_.end(), id);
-    return it != landmark_ids_.end() && *it == id ? static_cast<int>(it - landmark_ids_.begin())
-                                                  : -1;
-  };
-  for (Residual& r : residuals_) {
-    r.landmark = local_landmark(static_cast<LandmarkId>(r.landmark));
-    r.observer = local_keyframe(static_cast<KeyframeId>(r.observer));
+  std::sort(keyframe_ids_.begin(), keyframe_ids_.end());
+  for (size_t k = 0; k < keyframe_ids_.size(); ++k) {
+    local_of_keyframe[keyframe_ids_[k]] = static_cast<int>(k);
   }
+  auto local_keyframe = [&](KeyframeId id) { return local_of_keyframe[id]; };
+  for (Residual& r : residuals_) r.observer = local_keyframe(static_cast<KeyframeId>(r.observer));
   for (Link& link : links_) link.keyframe = local_keyframe(static_cast<KeyframeId>(link.keyframe));
-  // Each landmark's residuals together, so that the solver's passes over the residuals (the
-  // cost objects, allocated in this order) and over the landmarks visit memory in one order.
-  std::stable_sort(residuals_.begin(), residuals_.end(),
-                   [](const Residual& a, const Residual& b) { return a.landmark < b.landmark; });
+  constant_landmarks_ = selection.constant_landmarks;
+  indexed_ = false;
 
   // The problem's own copies of the parameters, one contiguous array in id order.
   storage_.assign(keyframe_ids_.size() * block_size_, 0.0);
@@ -311,23 +306,14 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
       std::copy(params.begin(), params.end(), block(static_cast<int>(k)) + 6);
     }
   }
-  points_.resize(landmark_ids_.size());
-  for (size_t i = 0; i < landmark_ids_.size(); ++i) {
-    points_[i] = map.landmark(landmark_ids_[i]).position;
-  }
 
   keyframe_held_.assign(keyframe_ids_.size(), 0);
-  landmark_held_.assign(landmark_ids_.size(), 0);
   for (KeyframeId k : selection.constant_keyframes) {
     const int local = local_keyframe(k);
     if (local >= 0) keyframe_held_[local] = 1;
   }
   for (size_t k = 0; k < keyframe_ids_.size() && keyframe_ids_[k] < num_known; ++k) {
     keyframe_held_[k] = 1;
-  }
-  for (LandmarkId i : selection.constant_landmarks) {
-    const int local = local_landmark(i);
-    if (local >= 0) landmark_held_[local] = 1;
   }
   const KeyframeId anchor =
       selection.scale_anchor != kInvalidKeyframe ? selection.scale_anchor : ScaleAnchor(map);
@@ -336,6 +322,40 @@ bool PreparedAdjustment::Prepare(const BundleAdjusterOptions& options,
   }
   prepare_seconds_ = SecondsSince(start);
   return true;
+}
+
+void PreparedAdjustment::Index() {
+  if (indexed_) return;
+  indexed_ = true;
+  // Each landmark's residuals together (stable: a landmark's in the selection's order), so that
+  // the solver's passes over the residuals (the cost objects, allocated in this order) and over
+  // the landmarks visit memory in one order; landmarks numbered in increasing map id.
+  std::vector<int> order(residuals_.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::stable_sort(order.begin(), order.end(), [this](int a, int b) {
+    return static_cast<uint32_t>(residuals_[a].landmark) <
+           static_cast<uint32_t>(residuals_[b].landmark);
+  });
+  std::vector<Residual> sorted(residuals_.size());
+  landmark_ids_.clear();
+  points_.clear();
+  for (size_t i = 0; i < order.size(); ++i) {
+    Residual r = residuals_[order[i]];
+    const LandmarkId id = static_cast<LandmarkId>(static_cast<uint32_t>(r.landmark));
+    if (landmark_ids_.empty() || landmark_ids_.back() != id) {
+      landmark_ids_.push_back(id);
+      points_.push_back(residual_points_[order[i]]);
+    }
+    r.landmark = static_cast<int>(landmark_ids_.size()) - 1;
+    sorted[i] = r;
+  }
+  residuals_ = std::move(sorted);
+  residual_points_ = std::vector<Eigen::Vector3d>();
+  landmark_held_.assign(landmark_ids_.size(), 0);
+  for (LandmarkId i : constant_landmarks_) {
+    const auto it = std::lower_bound(landmark_ids_.begin(), landmark_ids_.end(), i);
+    if (it != landmark_ids_.end() && *it == i) landmark_held_[it - landmark_ids_.begin()] = 1;
+  }
 }
 
 Eigen::Vector3d PreparedAdjustment::PointInObserver(const Residual& r,
@@ -355,17 +375,24 @@ namespace {
 // Above this many residuals a problem with outlier_sigma uses Ceres' fast removal (Solve).
 constexpr size_t kFastRemovalResiduals = 100000;
 
-// Ends a Ceres solve at the end of an iteration once *stop reads true.
+// Ends a Ceres solve at the end of an iteration once *stop reads true and min_iterations have
+// run, counting those of the solves before (set_iterations_before).
 class StopCallback : public ceres::IterationCallback {
  public:
-  explicit StopCallback(const std::atomic<bool>* stop) : stop_(stop) {}
-  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-    return stop_->load(std::memory_order_relaxed) ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
-                                                  : ceres::SOLVER_CONTINUE;
+  StopCallback(const std::atomic<bool>* stop, int min_iterations)
+      : stop_(stop), min_iterations_(min_iterations) {}
+  void set_iterations_before(int iterations) { iterations_before_ = iterations; }
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    return iterations_before_ + summary.iteration >= min_iterations_ &&
+                   stop_->load(std::memory_order_relaxed)
+               ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
+               : ceres::SOLVER_CONTINUE;
   }
 
  private:
   const std::atomic<bool>* stop_;
+  int min_iterations_;
+  int iterations_before_ = 0;
 };
 
 }  // namespace
@@ -378,6 +405,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   const auto setup_start = std::chrono::steady_clock::now();
   const double cpu_start = ThreadCpuSeconds();
   *summary = AdjustmentSummary();
+  Index();
   const size_t num_keyframes = keyframe_ids_.size();
 
   std::vector<Rigid3d> T(num_keyframes), T_inverse(num_keyframes);
@@ -503,7 +531,8 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
                         &solver_options);
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
   summary->num_residuals = problem.NumResidualBlocks();
-  if (options_.stop != nullptr && options_.stop->load()) {
+  if (options_.stop != nullptr && options_.min_iterations_before_stop == 0 &&
+      options_.stop->load()) {
     // Stopped during the set-up: nothing solved, nothing to write back.
     keyframe_optimised_.assign(num_keyframes, 0);
     landmark_optimised_.assign(points_.size(), 0);
@@ -526,7 +555,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     return solved_cameras;
   };
 
-  StopCallback stop_callback(options_.stop);
+  StopCallback stop_callback(options_.stop, options_.min_iterations_before_stop);
   if (options_.stop != nullptr) solver_options.callbacks.push_back(&stop_callback);
   auto stopped = [&] {
     return options_.stop != nullptr && options_.stop->load() &&
@@ -569,9 +598,12 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   };
   count_iterations(summary->ceres);
   solver_options.max_num_iterations = max_iterations;
+  stop_callback.set_iterations_before(iterations);
   const double initial_cost = summary->ceres.initial_cost;
-  if (find_outliers && summary->ceres.IsSolutionUsable() && !stopped()) {
-    // Leave out the measurements beyond outlier_sigma at the solution, and solve again.
+  const bool stopped_first = stopped();
+  if (find_outliers && summary->ceres.IsSolutionUsable() && (!stopped_first || iterations > 0)) {
+    // Leave out the measurements beyond outlier_sigma at the solution (or where a stop left
+    // it), and solve again unless stopped.
     update_transforms();
     const std::vector<Camera>& cameras = current_cameras();
     for (size_t i = 0; i < residuals_.size(); ++i) {
@@ -588,7 +620,8 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     }
     summary->outliers = static_cast<int>(outlier_measurements_.size());
     const bool converged = summary->ceres.termination_type == ceres::CONVERGENCE;
-    if ((!outlier_measurements_.empty() || !converged) && problem.NumResidualBlocks() > 0) {
+    if (!stopped_first && (!outlier_measurements_.empty() || !converged) &&
+        problem.NumResidualBlocks() > 0) {
       solve(&summary->ceres);
       summary->solves = 2;
       count_iterations(summary->ceres);

@@ -84,11 +84,17 @@ struct BundleAdjusterOptions {
   double outlier_sigma = 0.0;
   // Not owned; null: never. When it reads true at the end of an iteration the solve ends there
   // (AdjustmentSummary::stopped) and keeps the values reached, each step so far having lowered
-  // the cost; with outlier_sigma nothing more is solved. Already true when the set-up ends:
-  // nothing is solved and nothing written back (no keyframe or landmark optimised). What a
-  // mapping thread sets when a new keyframe waits, as PTAM's mapper abandons a global
-  // adjustment for the newest keyframe.
+  // the cost. With outlier_sigma nothing more is solved; a stop in the first solve after a step
+  // still leaves out and flags the measurements beyond outlier_sigma at the values reached.
+  // Already true when the set-up ends (and min_iterations_before_stop is 0): nothing is solved
+  // and nothing written back (no keyframe or landmark optimised). What a mapping thread sets
+  // when a new keyframe waits, as PTAM's mapper abandons a global adjustment for the newest
+  // keyframe.
   const std::atomic<bool>* stop = nullptr;
+  // The stop is read only once this many iterations (successful and unsuccessful steps, both
+  // solves counted) have run, so that an adjustment stopped as often as keyframes come still
+  // makes progress. >= 0.
+  int min_iterations_before_stop = 0;
 
   // False, with the field and value at fault in *error, if an option is invalid.
   bool Check(std::string* error) const;
@@ -144,16 +150,17 @@ struct AdjustmentSummary {
 // rba/map_adjuster.h):
 //   1. Prepare, under the caller's lock: copies from the map only what the selection touches:
 //      its measurements, their landmarks, the keyframes of their chains (each chain's links
-//      with their directions) and the cameras.
-//   2. Solve, without the lock: builds the Ceres problem on those copies and solves it.
+//      with their directions) and the cameras, and numbers the keyframes.
+//   2. Solve, without the lock: numbers the landmarks and orders the residuals by them, builds
+//      the Ceres problem on those copies and solves it.
 //   3. WriteBack, under the lock again: stores the optimised twists and positions (and, with
 //      optimize_intrinsics, the intrinsics), and flags the outliers found (outlier_sigma).
 // Between the phases the map may grow (keyframes, landmarks and measurements appended) and
 // values that the adjustment does not optimise may change; the structure of what was copied
 // (parents, references) may not. Time and memory of each phase are proportional to the
-// selection and its chains, not to the map, except where the selection is the whole map
-// (all_measurements) or known_first_keyframes / optimize_intrinsics ask for a check over every
-// keyframe.
+// selection and its chains, not to the map (but for Prepare's index of an int per keyframe of
+// the map), except where the selection is the whole map (all_measurements) or
+// known_first_keyframes / optimize_intrinsics ask for a check over every keyframe.
 class PreparedAdjustment {
  public:
   // False with the option or selection at fault in *error; nothing to solve then.
@@ -184,6 +191,9 @@ class PreparedAdjustment {
     int keyframe = 0;  // Local index.
     bool inverse = false;
   };
+  // Numbers the landmarks and sorts the residuals by landmark (Prepare leaves the residuals'
+  // landmarks as map ids, their positions in residual_points_); once, at the start of Solve.
+  void Index();
   // p_observer of residual r at the current values.
   Eigen::Vector3d PointInObserver(const Residual& r, const std::vector<Rigid3d>& T,
                                   const std::vector<Rigid3d>& T_inverse) const;
@@ -202,6 +212,9 @@ class PreparedAdjustment {
   std::vector<size_t> outlier_measurements_;                   // Found by Solve.
   int scale_anchor_ = -1;                                      // Local index, or -1.
   std::vector<Residual> residuals_;
+  std::vector<Eigen::Vector3d> residual_points_;  // Until Index: each residual's landmark.
+  std::vector<LandmarkId> constant_landmarks_;    // Until Index: the selection's.
+  bool indexed_ = false;
   std::vector<Link> links_;
   double prepare_seconds_ = 0.0;
   bool solved_ = false;

@@ -51,7 +51,8 @@ struct MapAdjusterStats {
   int submaps = 0;                   // Submapping: submaps spawned (the first included).
   int full_adjustments = 0;  // PTAM: the full adjustments among local_ms (stopped ones too).
   // Adjustments ended early (BundleAdjusterOptions::stop): PTAM's full ones for a new keyframe,
-  // SCISM's bulk for a complete adjustment (FlushForCompleteAdjustment).
+  // SCISM's local ones for a new keyframe and its bulk for a complete adjustment
+  // (FlushForCompleteAdjustment).
   int stopped = 0;
 };
 

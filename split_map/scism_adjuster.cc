@@ -27,7 +27,7 @@ MapAdjusterStats ScismMapAdjuster::stats() const {
   stats.bulk_ms = scism.bulk_ms;
   stats.limbo_count = scism.limbo_count;
   stats.excluded_measurements = scism.excluded_measurements;
-  stats.stopped = scism.bulk_stopped;
+  stats.stopped = scism.bulk_stopped + scism.local_stopped;
   return stats;
 }
 

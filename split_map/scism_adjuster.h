@@ -24,7 +24,7 @@ class ScismMapAdjuster : public MapAdjuster {
   void Flush() override { mapper_.Flush(); }
   void FlushForCompleteAdjustment() override { mapper_.FlushForCompleteAdjustment(); }
   // mapping "scism"; local_ms and bulk_ms: each local and bulk adjustment; limbo_count and
-  // excluded_measurements: the mapper's (ScismStats); stopped: its bulk_stopped.
+  // excluded_measurements: the mapper's (ScismStats); stopped: its bulk_stopped plus local_stopped.
   MapAdjusterStats stats() const override;
   int KeyframesBehind() const override { return mapper_.keyframes_waiting(); }
 

@@ -17,6 +17,13 @@ bool ScismMapperOptions::Check(std::string* error) const {
     if (error != nullptr) *error = message;
     return false;
   }
+  if (local_iterations_before_new_keyframe < 0) {
+    if (error != nullptr) {
+      *error = "local_iterations_before_new_keyframe must be >= 0, got " +
+               std::to_string(local_iterations_before_new_keyframe);
+    }
+    return false;
+  }
   if (sequential_bulk_locals < 1) {
     if (error != nullptr) {
       *error = "sequential_bulk_locals must be >= 1, got " + std::to_string(sequential_bulk_locals);
@@ -117,6 +124,7 @@ void ScismMapper::OnKeyframeAdded(KeyframeId keyframe) {
       Dispatch(requests);
     } else if (schedule_.local_running()) {
       ++keyframes_since_local_built_;
+      stop_local_ = true;
       if (local_state_ == JobState::kFinished) ReportLocalFinished();
     }
   }
@@ -230,6 +238,11 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     const int keyframes = static_cast<int>(map_->num_keyframes());
     BundleAdjusterOptions ba = options_.ba;
     if (!local && ba.stop == nullptr) ba.stop = &stop_bulk_;
+    if (local && ba.stop == nullptr && options_.local_iterations_before_new_keyframe > 0) {
+      stop_local_ = keyframes_since_local_built_ > 0;
+      ba.stop = &stop_local_;
+      ba.min_iterations_before_stop = options_.local_iterations_before_new_keyframe;
+    }
     PreparedAdjustment adjustment;
     AdjustmentSummary summary;
     std::string error;
@@ -253,6 +266,7 @@ void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
     }
     if (local) {
       ++stats_.local_adjustments;
+      if (summary.stopped) ++stats_.local_stopped;
       stats_.local_ms.push_back(ms);
       stats_.local_map_keyframes.push_back(keyframes);
       RecordLocalProblem(summary);

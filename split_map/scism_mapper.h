@@ -16,7 +16,8 @@
 // never optimise the same parameter (the schedule guarantees it) and poses are relative, so the
 // bulk results never disturb the local map below the partition keyframe. A finished local
 // adjustment is reported (and restarted) only when a keyframe arrived since its request was
-// built, so that the mapper is idle when the frontend is; Flush runs one more round when a bulk
+// built, so that the mapper is idle when the frontend is (with local_iterations_before_new_keyframe
+// a keyframe's arrival also ends the running one early); Flush runs one more round when a bulk
 // finished after the local request was built, so that its limbo is adjusted too (once: a
 // second Flush with no keyframe in between runs nothing).
 //
@@ -51,6 +52,12 @@ struct ScismMapperOptions {
   // adjustments were reported since it started (as if it took that long). 1 alternates the
   // cases 1/2 and 3; larger values let the local map grow and the partition move. >= 1.
   int sequential_bulk_locals = 1;
+  // Threaded mode: a keyframe announced while a local adjustment runs ends it at the end of an
+  // iteration once it has run this many (its values kept and written back, its outliers
+  // flagged; BundleAdjusterOptions::stop), so that the next one, which adjusts the new keyframe,
+  // starts sooner, as PTAM's mapper gives up its global adjustment for a new keyframe. 0: a
+  // local adjustment always runs to its end.
+  int local_iterations_before_new_keyframe = 0;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;
@@ -58,6 +65,7 @@ struct ScismMapperOptions {
 
 struct ScismStats {
   int local_adjustments = 0;  // Completed (written back, or discarded).
+  int local_stopped = 0;      // Of them, ended early for a new keyframe.
   // Threaded, ScismOptions::complete_bulk: completed local adjustments whose results were
   // dropped because a complete bulk wrote the map after they started.
   int local_discarded = 0;
@@ -151,9 +159,10 @@ class ScismMapper {
   JobState bulk_state_ = JobState::kNone;
   int keyframes_since_local_built_ = 0;
   bool bulk_finished_since_local_built_ = false;
-  bool flushed_ = false;                // Flush has run its round; no keyframe since.
-  std::atomic<bool> stop_bulk_{false};  // The bulk's BundleAdjusterOptions::stop.
-  int complete_bulks_written_ = 0;      // ScismOptions::complete_bulk: bulk results written so far.
+  bool flushed_ = false;                 // Flush has run its round; no keyframe since.
+  std::atomic<bool> stop_bulk_{false};   // The bulk's BundleAdjusterOptions::stop.
+  std::atomic<bool> stop_local_{false};  // The local's (local_iterations_before_new_keyframe).
+  int complete_bulks_written_ = 0;  // ScismOptions::complete_bulk: bulk results written so far.
   std::thread local_thread_;
   std::thread bulk_thread_;
 };

@@ -115,6 +115,10 @@ DEFINE_bool(complete_bulk, false,
             "measurement, the local map free) and only its bulk side is kept; with "
             "--retain_bulk_measurements the local map then fits itself to it (implies "
             "--retain_local_measurements; no longer conditionally independent).");
+DEFINE_int32(local_iterations_before_new_keyframe, 0,
+             "--mapping=scism with --threaded_mapping: a new keyframe ends a running local "
+             "adjustment at the end of an iteration once it has run this many (its values and "
+             "outliers kept), so that the next, with the new keyframe, starts sooner (0: never).");
 DEFINE_int32(bulk_every, 1,
              "--mapping=scism without --threaded_mapping: a bulk adjustment counts as finished "
              "after this many local ones (the sequential stand-in for a bulk that takes longer).");
@@ -262,6 +266,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.schedule.max_local_keyframes = FLAGS_local_max_keyframes;
     scism.ba = slam.ba;
     scism.sequential_bulk_locals = FLAGS_bulk_every;
+    scism.local_iterations_before_new_keyframe = FLAGS_local_iterations_before_new_keyframe;
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
     scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
     scism.schedule.retain_local_measurements = FLAGS_retain_local_measurements;
@@ -390,6 +395,9 @@ int Run() {
   // Every frame's decoding and tracking (initialisation attempts included; the mapping and the
   // waits for it excluded): what the run would take without its mapping.
   double decode_and_tracking_ms = 0.0;
+  // With --threaded_mapping, the frames' waits (for the map's lock, of which for the lock alone)
+  // and the tracker's share of keyframe insertions.
+  double wait_ms = 0.0, lock_wait_ms = 0.0, keyframe_ms = 0.0;
   // --forget_pose_frames: the frames at which the pose is forgotten, and what happened there.
   std::set<size_t> forget_at;
   for (int k = 0; k < FLAGS_forget_pose_frames; ++k) {
@@ -446,6 +454,9 @@ int Run() {
       relocalisations += row;
     }
     decode_and_tracking_ms += decode_ms.back() + r.tracking_ms;
+    wait_ms += r.wait_ms;
+    lock_wait_ms += r.lock_wait_ms;
+    keyframe_ms += r.mapping_ms;
     if (slam.initialised()) {
       tracking_ms.push_back(r.tracking_ms);
       tracking_cpu_ms.push_back(r.tracking_cpu_ms);
@@ -604,6 +615,9 @@ int Run() {
   report.Set("wall_seconds", wall_seconds);
   report.Set("decode_and_tracking_seconds", 1e-3 * decode_and_tracking_ms);
   report.Set("frames_seconds", std::chrono::duration<double>(frames_done - wall_start).count());
+  report.Set("frames_wait_seconds", 1e-3 * wait_ms);
+  report.Set("frames_lock_wait_seconds", 1e-3 * lock_wait_ms);
+  report.Set("frames_keyframe_seconds", 1e-3 * keyframe_ms);
   report.Set("mapping_tail_seconds",
              std::chrono::duration<double>(mapping_done - frames_done).count());
   report.Set("final_adjustment_seconds",

@@ -464,6 +464,61 @@ TEST(BundleAdjusterTest, AStopFlagEndsTheSolveWithTheValuesReached) {
   EXPECT_EQ(ComputeReprojectionStats(untouched).rms_px, ComputeReprojectionStats(start).rms_px);
 }
 
+// min_iterations_before_stop: a flag already raised is read only once that many iterations
+// have run; a first solve stopped after a step still finds its outliers (at the values reached)
+// and flags them, with no second solve.
+TEST(BundleAdjusterTest, AStopAfterAMinimumOfIterationsStillFlagsTheOutliers) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 20;
+  scene_options.pixel_noise = 0.5;
+  scene_options.outlier_fraction = 0.05;
+  scene_options.seed = 11;
+  SyntheticScene scene;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
+  Map start = scene.map;
+  PerturbMap(0.01, 0.02, 0.05, 23, &start);
+  BundleAdjusterOptions options = TightOptions();
+  options.outlier_sigma = 3.0;
+  std::atomic<bool> stop{true};
+  options.stop = &stop;
+  options.min_iterations_before_stop = 3;
+
+  Map stopped = start;
+  AdjustmentSummary summary;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &stopped, &summary, &error)) << error;
+  EXPECT_TRUE(summary.stopped);
+  EXPECT_EQ(summary.iterations, 3);
+  EXPECT_EQ(summary.solves, 1);
+  EXPECT_LT(summary.final_cost, summary.initial_cost);
+  int true_outliers = 0, caught = 0, flagged = 0;
+  for (size_t m = 0; m < stopped.num_measurements(); ++m) {
+    const bool is_flagged = stopped.measurements()[m].outlier;
+    flagged += is_flagged;
+    true_outliers += scene.outlier[m];
+    caught += is_flagged && scene.outlier[m];
+  }
+  EXPECT_EQ(flagged, summary.outliers);
+  ASSERT_GT(true_outliers, 50);
+  EXPECT_GE(caught, 0.95 * true_outliers);
+  EXPECT_LE(flagged - caught, 0.03 * (stopped.num_measurements() - true_outliers));
+
+  // A minimum beyond the first solve's iterations (8 / 4 = 2): the outlier round runs, and the
+  // second solve stops once both solves together have made the minimum.
+  options.solver.max_num_iterations = 8;
+  options.min_iterations_before_stop = 4;
+  Map later = start;
+  ASSERT_TRUE(Adjust(options, ProblemSelection(), &later, &summary, &error)) << error;
+  EXPECT_TRUE(summary.stopped);
+  EXPECT_EQ(summary.solves, 2);
+  EXPECT_EQ(summary.iterations, 4);
+  EXPECT_GT(summary.outliers, 0);
+
+  options.min_iterations_before_stop = -1;
+  EXPECT_FALSE(Adjust(options, ProblemSelection(), &later, &summary, &error));
+  EXPECT_EQ(error, "min_iterations_before_stop must be >= 0, got -1");
+}
+
 TEST(BundleAdjusterTest, AnalyticAndAutomaticJacobiansSolveAlike) {
   SyntheticSceneOptions scene_options;
   scene_options.num_keyframes = 12;

@@ -131,6 +131,10 @@ TEST(ScismMapperTest, OptionsCheck) {
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "sequential_bulk_locals must be >= 1, got 0");
   options.sequential_bulk_locals = 1;
+  options.local_iterations_before_new_keyframe = -1;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "local_iterations_before_new_keyframe must be >= 0, got -1");
+  options.local_iterations_before_new_keyframe = 0;
   options.schedule.max_local_keyframes = 13;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "max_local_keyframes must be >= partition.min_local_keyframes (14), got 13");
@@ -447,6 +451,42 @@ TEST(ScismMapperTest, ThreadedCompleteBulkReachesTheCompleteAdjustment) {
   EXPECT_LT(later[later.size() / 2], 10.0) << Text(later);
   EXPECT_LT(MaxPositionError(scene.map(), scene.truth()), 0.1);
   EXPECT_GT(stats.bulk_adjustments, 0);
+}
+
+// local_iterations_before_new_keyframe: with the keyframes revealed in a burst, the first local
+// adjustment (20 iterations, no tolerance to end it sooner) sees keyframes arrive and ends
+// after the minimum; none ends before it; nothing is lost (RunThreaded), and after Flush,
+// whose last local adjustment runs to its end, the map is as near its complete adjustment as
+// a burst's without the stop. With 0 no local adjustment is stopped.
+TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
+  for (const int minimum : {0, 2}) {
+    SCOPED_TRACE(minimum);
+    RevealedScene scene(SyntheticTrajectory::kLoop, 13, kNumKeyframes);
+    ScismMapperOptions options = TestOptions(true);
+    options.ba.solver.max_num_iterations = 20;
+    options.ba.solver.function_tolerance = 0.0;
+    options.ba.solver.gradient_tolerance = 0.0;
+    options.ba.solver.parameter_tolerance = 0.0;
+    options.local_iterations_before_new_keyframe = minimum;
+    ScismStats stats;
+    std::vector<size_t> excluded;
+    RunThreaded(&scene, /*paced=*/false, options, &stats, &excluded);
+    const std::vector<size_t> held = Inliers(scene.map(), excluded);
+    const double cost = Cost(scene.map(), held);
+    const double complete_cost = Cost(CompleteAdjustment(scene.map(), held), held);
+    LOG(INFO) << "burst, minimum " << minimum << ": cost " << cost << " complete " << complete_cost
+              << "; locals " << stats.local_adjustments << " (" << stats.local_stopped
+              << " stopped), iterations"
+              << Text(std::vector<double>(stats.local_iterations.begin(),
+                                          stats.local_iterations.end()));
+    EXPECT_LE(cost, 1.5 * complete_cost);
+    if (minimum == 0) {
+      EXPECT_EQ(stats.local_stopped, 0);
+    } else {
+      EXPECT_GE(stats.local_stopped, 1);
+      for (int iterations : stats.local_iterations) EXPECT_GE(iterations, minimum);
+    }
+  }
 }
 
 // FlushForCompleteAdjustment ends a bulk that would run long (100 iterations, no tolerance to
