@@ -56,8 +56,9 @@ struct ScismMapperOptions {
   // iteration once it has run this many (its values kept and written back, its outliers
   // flagged; BundleAdjusterOptions::stop), so that the next one, which adjusts the new keyframe,
   // starts sooner, as PTAM's mapper gives up its global adjustment for a new keyframe. 0: a
-  // local adjustment always runs to its end.
-  int local_iterations_before_new_keyframe = 0;
+  // local adjustment always runs to its end. (The long rendered path, a keyframe every 5
+  // frames: the tracker's waits for the local map 21 -> 8 s, the same accuracy; BENCHMARKS.md.)
+  int local_iterations_before_new_keyframe = 2;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;

@@ -115,7 +115,7 @@ DEFINE_bool(complete_bulk, false,
             "measurement, the local map free) and only its bulk side is kept; with "
             "--retain_bulk_measurements the local map then fits itself to it (implies "
             "--retain_local_measurements; no longer conditionally independent).");
-DEFINE_int32(local_iterations_before_new_keyframe, 0,
+DEFINE_int32(local_iterations_before_new_keyframe, 2,
              "--mapping=scism with --threaded_mapping: a new keyframe ends a running local "
              "adjustment at the end of an iteration once it has run this many (its values and "
              "outliers kept), so that the next, with the new keyframe, starts sooner (0: never).");
