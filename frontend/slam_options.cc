@@ -90,6 +90,8 @@ bool SlamOptions::Check(std::string* error) const {
              std::to_string(new_landmarks_per_keyframe);
   } else if (final_ba_threads < 1) {
     *error = "final_ba_threads must be >= 1, got " + std::to_string(final_ba_threads);
+  } else if (finishing_threads < 1) {
+    *error = "finishing_threads must be >= 1, got " + std::to_string(finishing_threads);
   } else if (triangulation_threads < 1) {
     *error = "triangulation_threads must be >= 1, got " + std::to_string(triangulation_threads);
   } else if (init_min_frames < 1 || init_max_frames <= init_min_frames) {

@@ -118,6 +118,10 @@ struct SlamOptions {
   // else runs then, and a threaded run's result depends on its threads' timing anyway. A fixed
   // count, not the machine's; sequential runs keep ba's (and stay repeatable bit for bit).
   int final_ba_threads = 2;
+  // The final refinement of the trajectory (RefinedTrajectory) and the placing of frames left
+  // unplaced run in this many threads: each frame on its own, so the same result with any
+  // count, sequential runs included.
+  int finishing_threads = 2;
 
   bool Check(std::string* error) const;
 };

@@ -476,6 +476,7 @@ TrajectoryRefinement SlamSystem::RefinedTrajectory() const {
   TrajectoryRefinerOptions options;
   options.pose = options_.pose;
   options.min_matches = options_.min_found;
+  options.num_threads = options_.finishing_threads;
   return RefineTrajectory(map_, camera_, frame_records_, options);
 }
 

@@ -41,6 +41,9 @@ struct TrajectoryRefinerOptions {
   // A frame is re-optimised only with at least this many of its landmarks still in the map;
   // the optimised pose is taken only with at least this many inliers.
   int min_matches = 25;
+  // The records are refined in this many parts at once (each frame on its own: the same result
+  // with any count). >= 1.
+  int num_threads = 1;
 };
 
 struct TrajectoryRefinement {

@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # Builds the tests of the threaded modules (the split mappers, the MapAdjuster seam, SlamSystem's
-# mapping thread and the Schur minimiser's parts) with ThreadSanitizer in build-tsan/ and runs
-# them; fails on any report that test/tsan.supp does not suppress. Run by .ci/run after the
-# tests; assumes scripts/setup_debian.sh has run.
+# mapping thread, the Schur minimiser's parts and the trajectory refiner's) with ThreadSanitizer
+# in build-tsan/ and runs them; fails on any report that test/tsan.supp does not suppress. Run by
+# .ci/run after the tests; assumes scripts/setup_debian.sh has run.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build-tsan"
 # Each entry: test binary and the gtest filter of its tests that start threads (the others run
 # single-threaded, where ThreadSanitizer has nothing to check).
-runs=("scism_mapper_test:*Threaded*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
+runs=("scism_mapper_test:*Threaded*:*ANewKeyframe*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
       "map_adjuster_test:*Mutex*" "ptam_adjuster_test:*Threaded*"
-      "slam_system_test:*MappingThread*:*MapCounts*" "schur_minimizer_test:*Threads*")
+      "slam_system_test:*MappingThread*:*MapCounts*" "schur_minimizer_test:*Threads*"
+      "trajectory_refiner_test:*ReoptimisesFrames*")
 tests=()
 for run in "${runs[@]}"; do tests+=("${run%%:*}"); done
 mkdir -p "$build"

@@ -35,6 +35,7 @@
 #include <opencv2/core/version.hpp>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "frontend/dataset.h"
@@ -535,27 +536,51 @@ int Run() {
   // Frames no segment placed (before the initialisation, lost), placed now in the largest map
   // as it is after its final adjustment (frontend/frame_placer.h).
   int placed_afterwards = 0;
+  const auto place_start = std::chrono::steady_clock::now();
   if (FLAGS_place_unplaced && slam.initialised() && InterruptSignal() == 0) {
     std::set<int> placed;
     for (const Segment& segment : segmented->segments()) {
       placed.insert(segment.frame_indices.begin(), segment.frame_indices.end());
     }
-    FramePlacer placer(options);
+    // Decoded in order (a video reads forwards), placed options.finishing_threads at a time,
+    // each by a placer of its own on the map, which none changes.
+    const size_t batch = static_cast<size_t>(options.finishing_threads);
+    std::vector<std::unique_ptr<FramePlacer>> placers;
+    for (size_t b = 0; b < batch; ++b) placers.push_back(std::make_unique<FramePlacer>(options));
+    std::vector<size_t> frames;
+    std::vector<cv::Mat> images(batch);
+    std::vector<Rigid3d> poses(batch);
+    std::vector<char> ok(batch, 0);
+    auto place_batch = [&] {
+      std::vector<std::thread> threads;
+      for (size_t b = 1; b < frames.size(); ++b) {
+        threads.emplace_back(
+            [&, b] { ok[b] = placers[b]->Place(slam.frontend_map(), images[b], &poses[b]); });
+      }
+      if (!frames.empty()) ok[0] = placers[0]->Place(slam.frontend_map(), images[0], &poses[0]);
+      for (std::thread& thread : threads) thread.join();
+      for (size_t b = 0; b < frames.size(); ++b) {
+        if (!ok[b]) continue;
+        trajectory.push_back({dataset->timestamp(frames[b]), poses[b]});
+        ++placed_afterwards;
+      }
+      frames.clear();
+    };
     for (size_t i = 0; i < frames_processed && InterruptSignal() == 0; ++i) {
-      if (placed.count(static_cast<int>(i)) != 0 || !dataset->LoadImage(i, &image, &error)) {
+      if (placed.count(static_cast<int>(i)) != 0 ||
+          !dataset->LoadImage(i, &images[frames.size()], &error)) {
         continue;
       }
-      Rigid3d T_world_camera;
-      if (!placer.Place(slam.frontend_map(), image, &T_world_camera)) continue;
-      trajectory.push_back({dataset->timestamp(i), T_world_camera});
-      ++placed_afterwards;
+      frames.push_back(i);
+      if (frames.size() == batch) place_batch();
     }
+    if (InterruptSignal() == 0) place_batch();
     std::stable_sort(
         trajectory.begin(), trajectory.end(),
         [](const StampedPose& a, const StampedPose& b) { return a.timestamp < b.timestamp; });
   }
-  const double wall_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const auto place_done = std::chrono::steady_clock::now();
+  const double wall_seconds = std::chrono::duration<double>(place_done - wall_start).count();
 
   JsonReport report;
   report.Set("dataset", FLAGS_dataset);
@@ -576,6 +601,8 @@ int Run() {
   report.Set("refine_trajectory", FLAGS_refine_trajectory);
   report.Set("frames_refined", refinement.optimised);
   report.Set("refine_ms", refinement.milliseconds);
+  report.Set("place_ms",
+             std::chrono::duration<double, std::milli>(place_done - place_start).count());
   report.Set("largest_map_frames", trajectory.size());
   report.Set("initialised", first_slam.initialised());
   report.Set("init_frame", first_slam.init_frame());

@@ -83,6 +83,26 @@ TEST(TrajectoryRefinerTest, ReoptimisesFramesAgainstTheMapAsItIs) {
   EXPECT_LT((refined.poses[1].T_world_camera.t - T_root_latest.t).norm(), 1e-12);
   const Rigid3d anchored = T_root_latest * culled.T_camera_latest.Inverse();
   EXPECT_LT((refined.poses[2].T_world_camera.t - anchored.t).norm(), 1e-12);
+
+  // In parts on threads (more threads than records too): the same poses to the bit, in order.
+  const std::vector<TrackedFrameRecord> records = {frame, keyframe, culled, frame, keyframe};
+  const TrajectoryRefinement one =
+      RefineTrajectory(map, camera, records, TrajectoryRefinerOptions());
+  for (const int threads : {2, 3, 8}) {
+    TrajectoryRefinerOptions options;
+    options.num_threads = threads;
+    const TrajectoryRefinement parts = RefineTrajectory(map, camera, records, options);
+    ASSERT_EQ(parts.poses.size(), records.size()) << threads;
+    EXPECT_EQ(parts.optimised, 2);
+    EXPECT_EQ(parts.keyframes, 2);
+    EXPECT_EQ(parts.anchored, 1);
+    for (size_t i = 0; i < records.size(); ++i) {
+      EXPECT_EQ(parts.poses[i].timestamp, one.poses[i].timestamp);
+      EXPECT_EQ(parts.poses[i].T_world_camera.t, one.poses[i].T_world_camera.t)
+          << threads << " " << i;
+      EXPECT_EQ(parts.poses[i].T_world_camera.R, one.poses[i].T_world_camera.R);
+    }
+  }
 }
 
 // The rendered room's exploration: every tracked frame placed again in the finished map (after
