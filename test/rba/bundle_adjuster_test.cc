@@ -330,6 +330,47 @@ INSTANTIATE_TEST_SUITE_P(Trajectories, SyntheticConvergenceTest,
                                            SceneCase{SyntheticTrajectory::kTurn90, "turn90"}),
                          [](const auto& info) { return std::string(info.param.name); });
 
+// 20 keyframes with 0.5 px noise and 5 percent of the measurements replaced by uniformly
+// random pixels (scene->outlier), and a start perturbed from them.
+void OutlierScene(SyntheticScene* scene, Map* start) {
+  SyntheticSceneOptions scene_options;
+  scene_options.num_keyframes = 20;
+  scene_options.pixel_noise = 0.5;
+  scene_options.outlier_fraction = 0.05;
+  scene_options.seed = 11;
+  std::string error;
+  ASSERT_TRUE(GenerateSyntheticScene(scene_options, scene, &error)) << error;
+  *start = scene->map;
+  PerturbMap(0.01, 0.02, 0.05, 23, start);
+}
+
+// The map's outlier flags against the scene's replaced measurements: nearly every replaced one
+// flagged, few true ones (about 1 percent lie beyond 3 sigma of the noise alone), and as many
+// flags as the summary counts.
+struct FlagCounts {
+  int true_outliers = 0, caught = 0, false_alarms = 0;
+};
+FlagCounts ExpectOutliersFlagged(const Map& map, const SyntheticScene& scene,
+                                 int summary_outliers) {
+  FlagCounts c;
+  int flagged = 0;
+  for (size_t m = 0; m < map.num_measurements(); ++m) {
+    const bool is_flagged = map.measurements()[m].outlier;
+    flagged += is_flagged;
+    if (scene.outlier[m]) {
+      ++c.true_outliers;
+      c.caught += is_flagged;
+    } else {
+      c.false_alarms += is_flagged;
+    }
+  }
+  EXPECT_EQ(flagged, summary_outliers);
+  EXPECT_GT(c.true_outliers, 50);
+  EXPECT_GE(c.caught, 0.95 * c.true_outliers);
+  EXPECT_LE(c.false_alarms, 0.03 * (map.num_measurements() - c.true_outliers));
+  return c;
+}
+
 // outlier_sigma: after the first solve the measurements beyond 3 sigma are left out, the rest
 // is solved again, and WriteBack flags them. On a scene with 0.5 px noise and 5 percent of the
 // measurements replaced by uniformly random pixels, nearly every replaced one is flagged and
@@ -337,16 +378,10 @@ INSTANTIATE_TEST_SUITE_P(Trajectories, SyntheticConvergenceTest,
 // keyframes end nearer the truth than under the Huber loss alone. A listed selection's flags
 // stay within the list.
 TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
-  SyntheticSceneOptions scene_options;
-  scene_options.num_keyframes = 20;
-  scene_options.pixel_noise = 0.5;
-  scene_options.outlier_fraction = 0.05;
-  scene_options.seed = 11;
   SyntheticScene scene;
+  Map start;
+  ASSERT_NO_FATAL_FAILURE(OutlierScene(&scene, &start));
   std::string error;
-  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
-  Map start = scene.map;
-  PerturbMap(0.01, 0.02, 0.05, 23, &start);
   BundleAdjusterOptions options = TightOptions();
 
   Map huber = start;
@@ -360,21 +395,7 @@ TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
   Map rejected = start;
   ASSERT_TRUE(Adjust(options, ProblemSelection(), &rejected, &summary, &error)) << error;
   EXPECT_EQ(summary.solves, 2);
-  int true_outliers = 0, caught = 0, false_alarms = 0, flagged = 0;
-  for (size_t m = 0; m < rejected.num_measurements(); ++m) {
-    const bool is_flagged = rejected.measurements()[m].outlier;
-    flagged += is_flagged;
-    if (scene.outlier[m]) {
-      ++true_outliers;
-      caught += is_flagged;
-    } else {
-      false_alarms += is_flagged;
-    }
-  }
-  EXPECT_EQ(flagged, summary.outliers);
-  ASSERT_GT(true_outliers, 50);
-  EXPECT_GE(caught, 0.95 * true_outliers);
-  EXPECT_LE(false_alarms, 0.03 * (rejected.num_measurements() - true_outliers));
+  const FlagCounts flags = ExpectOutliersFlagged(rejected, scene, summary.outliers);
   // The true measurements fit better once the wrong ones no longer pull.
   const std::vector<size_t> inliers = TrueMeasurements(scene);
   const double rms_rejected = ComputeReprojectionStats(rejected, &inliers).rms_px;
@@ -383,9 +404,9 @@ TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
   std::printf(
       "%d of %d outliers flagged, %d true measurements flagged of %zu; true ones' rms "
       "%.4f px, %.4f under Huber alone; keyframes %.4f m from the truth, %.4f\n",
-      caught, true_outliers, false_alarms, rejected.num_measurements() - true_outliers,
-      rms_rejected, rms_huber, PositionRmse(rejected, scene.T_world_keyframe),
-      PositionRmse(huber, scene.T_world_keyframe));
+      flags.caught, flags.true_outliers, flags.false_alarms,
+      rejected.num_measurements() - flags.true_outliers, rms_rejected, rms_huber,
+      PositionRmse(rejected, scene.T_world_keyframe), PositionRmse(huber, scene.T_world_keyframe));
 
   // Only the listed measurements (the first half) are in the problem, and only they get flags.
   ProblemSelection half;
@@ -468,16 +489,10 @@ TEST(BundleAdjusterTest, AStopFlagEndsTheSolveWithTheValuesReached) {
 // have run; a first solve stopped after a step still finds its outliers (at the values reached)
 // and flags them, with no second solve.
 TEST(BundleAdjusterTest, AStopAfterAMinimumOfIterationsStillFlagsTheOutliers) {
-  SyntheticSceneOptions scene_options;
-  scene_options.num_keyframes = 20;
-  scene_options.pixel_noise = 0.5;
-  scene_options.outlier_fraction = 0.05;
-  scene_options.seed = 11;
   SyntheticScene scene;
+  Map start;
+  ASSERT_NO_FATAL_FAILURE(OutlierScene(&scene, &start));
   std::string error;
-  ASSERT_TRUE(GenerateSyntheticScene(scene_options, &scene, &error)) << error;
-  Map start = scene.map;
-  PerturbMap(0.01, 0.02, 0.05, 23, &start);
   BundleAdjusterOptions options = TightOptions();
   options.outlier_sigma = 3.0;
   std::atomic<bool> stop{true};
@@ -491,17 +506,7 @@ TEST(BundleAdjusterTest, AStopAfterAMinimumOfIterationsStillFlagsTheOutliers) {
   EXPECT_EQ(summary.iterations, 3);
   EXPECT_EQ(summary.solves, 1);
   EXPECT_LT(summary.final_cost, summary.initial_cost);
-  int true_outliers = 0, caught = 0, flagged = 0;
-  for (size_t m = 0; m < stopped.num_measurements(); ++m) {
-    const bool is_flagged = stopped.measurements()[m].outlier;
-    flagged += is_flagged;
-    true_outliers += scene.outlier[m];
-    caught += is_flagged && scene.outlier[m];
-  }
-  EXPECT_EQ(flagged, summary.outliers);
-  ASSERT_GT(true_outliers, 50);
-  EXPECT_GE(caught, 0.95 * true_outliers);
-  EXPECT_LE(flagged - caught, 0.03 * (stopped.num_measurements() - true_outliers));
+  ExpectOutliersFlagged(stopped, scene, summary.outliers);
 
   // A minimum beyond the first solve's iterations (8 / 4 = 2): the outlier round runs, and the
   // second solve stops once both solves together have made the minimum.

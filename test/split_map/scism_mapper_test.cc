@@ -25,6 +25,14 @@ constexpr int kNumKeyframes = 60;
 
 using test::RevealedScene;
 
+// Every adjustment runs to `iterations`: no tolerance ends one sooner.
+void NoTolerances(int iterations, ScismMapperOptions* options) {
+  options->ba.solver.max_num_iterations = iterations;
+  options->ba.solver.function_tolerance = 0.0;
+  options->ba.solver.gradient_tolerance = 0.0;
+  options->ba.solver.parameter_tolerance = 0.0;
+}
+
 ScismMapperOptions TestOptions(bool threaded) {
   ScismMapperOptions options;
   options.threaded = threaded;
@@ -463,10 +471,7 @@ TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
     SCOPED_TRACE(minimum);
     RevealedScene scene(SyntheticTrajectory::kLoop, 13, kNumKeyframes);
     ScismMapperOptions options = TestOptions(true);
-    options.ba.solver.max_num_iterations = 20;
-    options.ba.solver.function_tolerance = 0.0;
-    options.ba.solver.gradient_tolerance = 0.0;
-    options.ba.solver.parameter_tolerance = 0.0;
+    NoTolerances(20, &options);
     options.local_iterations_before_new_keyframe = minimum;
     ScismStats stats;
     std::vector<size_t> excluded;
@@ -495,10 +500,7 @@ TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
 TEST(ScismMapperTest, FlushForCompleteAdjustmentEndsTheBulk) {
   RevealedScene scene(SyntheticTrajectory::kLoop, 7, kNumKeyframes);
   ScismMapperOptions options = TestOptions(true);
-  options.ba.solver.max_num_iterations = 100;
-  options.ba.solver.function_tolerance = 0.0;
-  options.ba.solver.gradient_tolerance = 0.0;
-  options.ba.solver.parameter_tolerance = 0.0;
+  NoTolerances(100, &options);
   std::mutex mutex;
   ScismMapper mapper(&scene.map(), &mutex, options);
   while (true) {
