@@ -5,8 +5,9 @@
 # (../shared/data, when present) and of fuzz/seeds/
 # (a small map file: the map file's fuzzers; map_file_body's inputs get their header and
 # checksum made to fit, so that it reaches the sections). Builds build-fuzz/
-# with clang; skips with a message when clang is not installed. A crash stops the run with
-# the reproducing input kept in build-fuzz/crashes/ (make it a regression test).
+# with clang; skips with a message when clang is not installed. A crash ends that fuzzer with
+# the reproducing input kept in build-fuzz/crashes/ (make it a regression test); the others
+# finish, then the script prints the crashing fuzzer's log and fails.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seconds="${FUZZ_SECONDS:-30}"
