@@ -30,6 +30,12 @@ target_include_directories(rba PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${RBA_INSTALL_INCLUDEDIR}>)
 target_link_libraries(rba PUBLIC Ceres::ceres Eigen3::Eigen glog::glog)
+# The Schur minimiser's sparse path factors the reduced camera system with CHOLMOD (Debian's
+# libsuitesparse-dev, which Ceres' SPARSE_SCHUR uses too), through Eigen's CholmodSupport.
+find_path(RBA_CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(RBA_CHOLMOD_LIBRARY cholmod REQUIRED)
+target_include_directories(rba PRIVATE ${RBA_CHOLMOD_INCLUDE_DIR})
+target_link_libraries(rba PRIVATE ${RBA_CHOLMOD_LIBRARY})
 target_compile_features(rba PUBLIC cxx_std_17)
 
 # The solver's own export set: it needs Ceres, Eigen and glog, nothing of OpenCV.

@@ -142,6 +142,10 @@ bool BundleAdjusterOptions::Check(std::string* error) const {
     *error = "outlier_sigma must be finite and >= 0 (0: off), got " + std::to_string(outlier_sigma);
     return false;
   }
+  if (max_residual_removals < 0) {
+    *error = "max_residual_removals must be >= 0, got " + std::to_string(max_residual_removals);
+    return false;
+  }
   if (known_first_keyframes < 0) {
     *error = "known_first_keyframes must be >= 0, got " + std::to_string(known_first_keyframes);
     return false;
@@ -372,9 +376,6 @@ Eigen::Vector3d PreparedAdjustment::PointInObserver(const Residual& r,
 
 namespace {
 
-// Above this many residuals a problem with outlier_sigma uses Ceres' fast removal (Solve).
-constexpr size_t kFastRemovalResiduals = 100000;
-
 // Ends a Ceres solve at the end of an iteration once *stop reads true and min_iterations have
 // run, counting those of the solves before (set_iterations_before).
 class StopCallback : public ceres::IterationCallback {
@@ -426,22 +427,19 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   // The cost objects are the adjustment's own, declared before the problem so that they
   // outlive it: a problem that owns them keeps a reference count per cost in a std::map, one
   // insertion per residual and one erasure each at its destruction.
-  std::vector<std::unique_ptr<ceres::CostFunction>> costs;
-  costs.reserve(residuals_.size());
+  // Per residual: its cost, or null if left out.
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs(residuals_.size());
   ceres::Problem::Options problem_options;
   if (use_cache) problem_options.evaluation_callback = &cache;
   problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  // Residual blocks are removed only to leave outliers out (outlier_sigma). Ceres' fast removal
-  // keeps a hash set of residual blocks for the problem and for each parameter block, and pays
-  // for it on every insertion and query (KITTI 07's local adjustments: set-up and solve 30 %
-  // slower with it); without it each removal is a linear search, K removals K times the
-  // residuals. So fast removal only for problems so large that a few percent of outliers would
-  // make those searches cost more than the bookkeeping. Either way the same blocks are removed
-  // in the same order, with the same result.
-  problem_options.enable_fast_removal =
-      options_.outlier_sigma > 0.0 && residuals_.size() > kFastRemovalResiduals;
-  ceres::Problem problem(problem_options);
+  // Residual blocks are removed only to leave outliers out (outlier_sigma), and never with
+  // Ceres' fast removal: its hash sets, one for the problem and one per parameter block, cost
+  // on every insertion and query and at the problem's destruction (on the long rendered path's
+  // final adjustment of 550,000 residuals, 1.4 s of its 5.3 s). Without them each removal is a
+  // linear search of the residual blocks: up to options_.max_residual_removals of them are
+  // removed so, and beyond that the problem is built again without its outliers.
+  auto problem = std::make_unique<ceres::Problem>(problem_options);
   const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options_.loss, options_.loss_scale);
 
   keyframe_optimised_.assign(num_keyframes, 0);
@@ -453,6 +451,25 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   ChainLayout layout;
   layout.block_size = block_size_;
   layout.reject_behind_camera = options_.reject_behind_camera;
+  // Residual r's parameter blocks, in its cost's order, and the cost's chain layout.
+  auto parameter_blocks = [&](const Residual& r) {
+    blocks.clear();
+    layout.inverse.clear();
+    blocks.push_back(points_[r.landmark].data());
+    for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
+      blocks.push_back(block(links_[l].keyframe));
+      layout.inverse.push_back(links_[l].inverse);
+    }
+    layout.intrinsics_block = -1;
+    if (options_.optimize_intrinsics) {
+      if (r.num_links > 0 && links_[r.first_link].keyframe == r.observer) {
+        layout.intrinsics_block = 0;
+      } else {  // The observer is the local root: its block joins for its intrinsics only.
+        layout.intrinsics_block = r.num_links;
+        blocks.push_back(block(r.observer));
+      }
+    }
+  };
   for (size_t i = 0; i < residuals_.size(); ++i) {
     const Residual& r = residuals_[i];
     const Camera& camera = cameras_[r.camera];
@@ -463,24 +480,11 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
         continue;
       }
     }
-    blocks.clear();
-    layout.inverse.clear();
-    blocks.push_back(points_[r.landmark].data());
+    parameter_blocks(r);
     for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
-      blocks.push_back(block(links_[l].keyframe));
-      layout.inverse.push_back(links_[l].inverse);
       keyframe_optimised_[links_[l].keyframe] = 1;
     }
-    layout.intrinsics_block = -1;
-    if (options_.optimize_intrinsics) {
-      if (r.num_links > 0 && links_[r.first_link].keyframe == r.observer) {
-        layout.intrinsics_block = 0;
-      } else {  // The observer is the local root: its block joins for its intrinsics only.
-        layout.intrinsics_block = r.num_links;
-        blocks.push_back(block(r.observer));
-        keyframe_optimised_[r.observer] = 1;
-      }
-    }
+    if (layout.intrinsics_block == r.num_links) keyframe_optimised_[r.observer] = 1;
     Measurement z;
     z.pixel = r.pixel;
     z.sigma = r.sigma;
@@ -496,41 +500,47 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       }
       UsePoseCache(cost, camera.model, std::move(links));
     }
-    costs.emplace_back(cost);
-    block_of[i] = problem.AddResidualBlock(cost, loss.get(), blocks);
+    costs[i].reset(cost);
+    block_of[i] = problem->AddResidualBlock(cost, loss.get(), blocks);
     landmark_optimised_[r.landmark] = 1;
   }
   for (size_t k = 0; k < num_keyframes; ++k) {
-    if (keyframe_held_[k] && keyframe_optimised_[k]) {
-      problem.SetParameterBlockConstant(block(static_cast<int>(k)));
-      keyframe_optimised_[k] = 0;  // Not written back.
-    }
+    if (keyframe_held_[k] && keyframe_optimised_[k]) keyframe_optimised_[k] = 0;  // Not written.
   }
   for (size_t i = 0; i < points_.size(); ++i) {
-    if (landmark_held_[i] && landmark_optimised_[i]) {
-      problem.SetParameterBlockConstant(points_[i].data());
-      landmark_optimised_[i] = 0;
-    }
+    if (landmark_held_[i] && landmark_optimised_[i]) landmark_optimised_[i] = 0;
   }
-  if (scale_anchor_ >= 0 && keyframe_optimised_[scale_anchor_] &&
-      Eigen::Map<const Eigen::Vector3d>(block(scale_anchor_)).norm() > 0.0) {
-    problem.SetManifold(block(scale_anchor_), new ScaleAnchorManifold(block_size_));
-  }
-
+  const bool anchored = scale_anchor_ >= 0 && keyframe_optimised_[scale_anchor_] &&
+                        Eigen::Map<const Eigen::Vector3d>(block(scale_anchor_)).norm() > 0.0;
+  // The held blocks constant, the scale anchor's manifold, the blocks of each kind in the
+  // problem, and the solver options for them (automatic: the linear solver chosen).
   ceres::Solver::Options solver_options = options_.solver;
   std::vector<double*> landmark_blocks;
   std::vector<double*> keyframe_blocks;
-  for (Eigen::Vector3d& point : points_) {
-    if (problem.HasParameterBlock(point.data())) landmark_blocks.push_back(point.data());
-  }
-  for (size_t k = 0; k < num_keyframes; ++k) {
-    double* b = block(static_cast<int>(k));
-    if (problem.HasParameterBlock(b)) keyframe_blocks.push_back(b);
-  }
-  FinalizeSolverOptions(problem, landmark_blocks, keyframe_blocks, options_.automatic_linear_solver,
-                        &solver_options);
+  auto finish_problem = [&](bool automatic) {
+    landmark_blocks.clear();
+    keyframe_blocks.clear();
+    for (size_t k = 0; k < num_keyframes; ++k) {
+      double* b = block(static_cast<int>(k));
+      if (!problem->HasParameterBlock(b)) continue;
+      if (keyframe_held_[k]) problem->SetParameterBlockConstant(b);
+      keyframe_blocks.push_back(b);
+    }
+    for (size_t i = 0; i < points_.size(); ++i) {
+      double* b = points_[i].data();
+      if (!problem->HasParameterBlock(b)) continue;
+      if (landmark_held_[i]) problem->SetParameterBlockConstant(b);
+      landmark_blocks.push_back(b);
+    }
+    if (anchored && problem->HasParameterBlock(block(scale_anchor_))) {
+      problem->SetManifold(block(scale_anchor_), new ScaleAnchorManifold(block_size_));
+    }
+    if (!options_.solver.linear_solver_ordering) solver_options.linear_solver_ordering.reset();
+    FinalizeSolverOptions(*problem, landmark_blocks, keyframe_blocks, automatic, &solver_options);
+  };
+  finish_problem(options_.automatic_linear_solver);
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
-  summary->num_residuals = problem.NumResidualBlocks();
+  summary->num_residuals = problem->NumResidualBlocks();
   if (options_.stop != nullptr && options_.min_iterations_before_stop == 0 &&
       options_.stop->load()) {
     // Stopped during the set-up: nothing solved, nothing to write back.
@@ -564,21 +574,22 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
 
   // rba's minimiser where it applies (MinimizerType::kSchur), Ceres' otherwise.
   const bool try_schur = options_.minimizer == MinimizerType::kSchur &&
-                         solver_options.linear_solver_type == ceres::DENSE_SCHUR;
+                         (solver_options.linear_solver_type == ceres::DENSE_SCHUR ||
+                          solver_options.linear_solver_type == ceres::SPARSE_SCHUR);
   auto solve = [&](ceres::Solver::Summary* out) {
     if (try_schur) {
       std::string why_not;
       SchurMinimizerLimits limits;
       limits.max_dimension = kDenseMaxFilledDimension;
       if (SchurMinimize(solver_options, landmark_blocks, use_cache ? &cache : nullptr, limits,
-                        &problem, out, &why_not)) {
+                        problem.get(), out, &why_not)) {
         summary->minimizer = MinimizerType::kSchur;
         return;
       }
       VLOG(1) << "Schur minimiser not used: " << why_not;
     }
     summary->minimizer = MinimizerType::kCeres;
-    ceres::Solve(solver_options, &problem, out);
+    ceres::Solve(solver_options, problem.get(), out);
   };
 
   const auto solve_start = std::chrono::steady_clock::now();
@@ -606,6 +617,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     // it), and solve again unless stopped.
     update_transforms();
     const std::vector<Camera>& cameras = current_cameras();
+    std::vector<size_t> outliers;
     for (size_t i = 0; i < residuals_.size(); ++i) {
       if (block_of[i] == nullptr) continue;
       const Residual& r = residuals_[i];
@@ -614,14 +626,30 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
           (uv - r.pixel).norm() <= options_.outlier_sigma * r.sigma) {
         continue;
       }
-      problem.RemoveResidualBlock(block_of[i]);
-      block_of[i] = nullptr;
+      outliers.push_back(i);
       outlier_measurements_.push_back(r.measurement);
     }
     summary->outliers = static_cast<int>(outlier_measurements_.size());
     const bool converged = summary->ceres.termination_type == ceres::CONVERGENCE;
-    if (!stopped_first && (!outlier_measurements_.empty() || !converged) &&
-        problem.NumResidualBlocks() > 0) {
+    const int inliers = problem->NumResidualBlocks() - static_cast<int>(outliers.size());
+    if (!stopped_first && (!outliers.empty() || !converged) && inliers > 0) {
+      if (outliers.size() <= static_cast<size_t>(options_.max_residual_removals)) {
+        for (size_t i : outliers) {
+          problem->RemoveResidualBlock(block_of[i]);
+          block_of[i] = nullptr;
+        }
+      } else {
+        // The same problem without them, its residuals in the same order.
+        for (size_t i : outliers) block_of[i] = nullptr;
+        problem.reset();
+        problem = std::make_unique<ceres::Problem>(problem_options);
+        for (size_t i = 0; i < residuals_.size(); ++i) {
+          if (block_of[i] == nullptr) continue;
+          parameter_blocks(residuals_[i]);
+          block_of[i] = problem->AddResidualBlock(costs[i].get(), loss.get(), blocks);
+        }
+        finish_problem(/*automatic=*/false);  // The linear solver chosen for the first.
+      }
       solve(&summary->ceres);
       summary->solves = 2;
       count_iterations(summary->ceres);

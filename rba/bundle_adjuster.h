@@ -33,8 +33,10 @@ enum class LossType { kNone, kHuber, kCauchy };
 enum class JacobianType { kAnalytic, kAutomatic };
 // Who runs Levenberg-Marquardt on the problem Adjust builds: ceres::Solve, or rba's minimiser
 // on the reduced camera system (rba/schur_minimizer.h, the default) where the linear solver is
-// DENSE_SCHUR (chosen or given) and the problem fits it, ceres::Solve elsewhere. The same
-// iterations to within rounding, about twice as fast (BENCHMARKS.md, "The Schur minimiser").
+// DENSE_SCHUR or SPARSE_SCHUR (chosen or given) and the problem fits it, ceres::Solve elsewhere
+// (ITERATIVE_SCHUR, the other solvers). The same iterations to within rounding, two to four
+// times as fast (BENCHMARKS.md, "The Schur minimiser" and "The Schur minimiser's sparse reduced
+// system").
 enum class MinimizerType { kCeres, kSchur };
 
 bool ParseLossType(const std::string& name, LossType* out);
@@ -82,6 +84,11 @@ struct BundleAdjusterOptions {
   // adjustment wants (3 is usual). 0 (the default) leaves every selected measurement in and the
   // flags alone.
   double outlier_sigma = 0.0;
+  // The outlier round takes up to this many outliers out of the problem one by one (each a
+  // linear search of Ceres' residual blocks: about 1 ns a residual); more, and it builds the
+  // problem again without them (about 1 us a residual). The same solution either way, to
+  // within rounding (the residuals' order differs). >= 0.
+  int max_residual_removals = 500;
   // Not owned; null: never. When it reads true at the end of an iteration the solve ends there
   // (AdjustmentSummary::stopped) and keeps the values reached, each step so far having lowered
   // the cost. With outlier_sigma nothing more is solved; a stop in the first solve after a step

@@ -6,7 +6,9 @@
 #include <glog/logging.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/CholmodSupport>
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -129,6 +131,40 @@ void AddLowerTriangle(const double* from, Eigen::Index n, double* to) {
   }
 }
 
+// Where the camera-camera blocks of U and S are stored: for DENSE_SCHUR a dimension x dimension
+// column-major matrix; for SPARSE_SCHUR one D x D column-major block per nonzero block of the
+// lower triangle, block column by block column. Either way block (a, b), a >= b, starts at
+// Offset(a, b) and its columns are `stride` apart; only the lower triangle of a diagonal block
+// is formed.
+template <int D>
+struct CameraBlockLayout {
+  bool sparse = false;
+  Eigen::Index dimension = 0;
+  Eigen::Index stride = 0;
+  // Sparse: block column b's blocks are [column_begin[b], column_begin[b + 1]), their block rows
+  // in block_row, ascending (the diagonal first).
+  std::vector<int> column_begin, block_row;
+  std::vector<Eigen::Index> diagonal;  // Per camera: the offset of its diagonal block.
+
+  size_t size() const {
+    return sparse ? size_t(D) * D * block_row.size() : size_t(dimension) * dimension;
+  }
+  Eigen::Index Offset(int a, int b) const {
+    if (!sparse) return D * a + D * b * dimension;
+    const auto first = block_row.begin() + column_begin[b];
+    const auto last = block_row.begin() + column_begin[b + 1];
+    const auto it = std::lower_bound(first, last, a);
+    CHECK(it != last && *it == a) << "block (" << a << ", " << b << ") is not in S's structure";
+    return Eigen::Index(D) * D * (it - block_row.begin());
+  }
+  // to += from, for two matrices of this layout (the lower triangle).
+  void Add(const double* from, double* to) const {
+    if (!sparse) return AddLowerTriangle(from, dimension, to);
+    const size_t n = size();
+    for (size_t k = 0; k < n; ++k) to[k] += from[k];
+  }
+};
+
 // S -= A B^T for D x 3 column-major A and B into the D x D block at S (column stride
 // `stride`): the inner loop runs down A's contiguous columns and S's, which the compiler
 // vectorises; Eigen's lazy product of the same is about a third slower here. kLower: only the
@@ -219,10 +255,8 @@ struct Normal {
   std::vector<Eigen::Matrix3d> V;                         // Per landmark: sum of E^T E.
   std::vector<Eigen::Vector3d> g_point;                   // Per landmark: sum of E^T r.
   std::vector<MatrixD3, HugePageAllocator<MatrixD3>> WT;  // Per (landmark, camera) pair: F^T E.
-  // Camera-camera J^T J, its lower triangle only (the upper is zero), dimension x dimension,
-  // column-major.
+  // Camera-camera J^T J, U, its lower triangle only, in the minimiser's CameraBlockLayout.
   HugeVector u_storage;
-  Eigen::Map<Eigen::MatrixXd> U{nullptr, 0, 0};
   Eigen::VectorXd g_camera;            // Sum of F^T r.
   std::vector<double> point_diagonal;  // Column squared norms, 3 per landmark.
   Eigen::VectorXd camera_diagonal;     // Column squared norms of the camera columns.
@@ -259,6 +293,19 @@ class Minimizer {
   // The damped step at the current point for `radius`; false if the reduced system is not
   // positive definite.
   bool SolveStep(double radius);
+  // The offset in U's and S's storage of block (pair_camera_[q], pair_camera_[p]) of landmark i's
+  // pairs q > p (indices into pair_camera_).
+  Eigen::Index PairOffset(int i, int q, int p) const {
+    if (!layout_.sparse) return D * pair_camera_[q] + D * pair_camera_[p] * layout_.dimension;
+    const int lq = q - pair_begin_[i], lp = p - pair_begin_[i];
+    return Eigen::Index(D) * D * pair_block_[pair_table_begin_[i] + lq * (lq - 1) / 2 + lp];
+  }
+  // Sparse: S's structure from the landmarks' pairs and the residuals without one, the pairs'
+  // blocks, and the scalar pattern CHOLMOD factors (analysed once).
+  void BuildSparseStructure();
+  // Sparse: factors S (in s_storage_) and solves for step_camera_; false if S is not positive
+  // definite.
+  bool SolveSparse();
   // -(r . J delta + |J delta|^2 / 2): the decrease of the linear model's cost.
   double ModelCostChange();
   double GradientMaxNorm() const;
@@ -307,9 +354,18 @@ class Minimizer {
   // The last step (tangent): per landmark 3, per camera D.
   std::vector<Eigen::Vector3d> step_point_;
   Eigen::VectorXd step_camera_;
+  CameraBlockLayout<D> layout_;               // Of U and S.
+  std::vector<Eigen::Index> diagonal_index_;  // Per camera parameter: its diagonal entry's offset.
+  // Sparse: per landmark, the block index of each of its pairs' blocks q > p, at
+  // pair_table_begin_[i] + lq (lq - 1) / 2 + lp for its pairs' local indices lq > lp.
+  std::vector<int64_t> pair_table_begin_;
+  std::vector<int> pair_block_;
   // Scratch of SolveStep.
-  HugeVector s_storage_;  // The damped reduced camera system, factored in place.
-  Eigen::Map<Eigen::MatrixXd> S_{nullptr, 0, 0};
+  HugeVector s_storage_;  // The damped reduced camera system (dense: factored in place).
+  // Sparse: S's lower triangle, scalar by scalar, and its factorisation (CHOLMOD, as Ceres'
+  // SPARSE_SCHUR with SuiteSparse), analysed once.
+  Eigen::SparseMatrix<double> s_sparse_;
+  std::unique_ptr<Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower>> cholmod_;
   Eigen::VectorXd rhs_;
   std::vector<Eigen::Matrix3d> V_inverse_;
   std::vector<Eigen::Vector3d> V_inverse_g_;
@@ -425,7 +481,10 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
     jacobian_size += (residual.landmark >= 0 ? 6 : 0) + 2 * D * residual.num_cameras;
   }
   const int dimension = static_cast<int>(cameras_.size()) * D;
-  if (dimension > limits.max_dimension) {
+  layout_.sparse = options_.linear_solver_type == ceres::SPARSE_SCHUR && dimension > 0;
+  layout_.dimension = dimension;
+  layout_.stride = layout_.sparse ? D : dimension;
+  if (!layout_.sparse && dimension > limits.max_dimension) {
     *why_not = "the reduced camera system has " + std::to_string(dimension) +
                " rows, more than the dense limit of " + std::to_string(limits.max_dimension);
     return false;
@@ -477,13 +536,20 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   r_.resize(num_residual_rows_);
   candidate_r_.resize(num_residual_rows_);
   const size_t num_pairs = pair_camera_.size();
+  if (layout_.sparse) BuildSparseStructure();
+  layout_.diagonal.resize(cameras_.size());
+  for (size_t c = 0; c < cameras_.size(); ++c) {
+    layout_.diagonal[c] = layout_.Offset(static_cast<int>(c), static_cast<int>(c));
+  }
+  diagonal_index_.resize(dimension);
+  for (int j = 0; j < dimension; ++j) {
+    diagonal_index_[j] = layout_.diagonal[j / D] + (j % D) * (1 + layout_.stride);
+  }
   normal_.V.resize(landmarks_.size());
   normal_.g_point.resize(landmarks_.size());
   normal_.WT.resize(num_pairs);
-  normal_.u_storage.resize(size_t(dimension) * dimension);
-  new (&normal_.U) Eigen::Map<Eigen::MatrixXd>(normal_.u_storage.data(), dimension, dimension);
-  s_storage_.resize(size_t(dimension) * dimension);
-  new (&S_) Eigen::Map<Eigen::MatrixXd>(s_storage_.data(), dimension, dimension);
+  normal_.u_storage.resize(layout_.size());
+  s_storage_.resize(layout_.size());
   normal_.g_camera.resize(dimension);
   normal_.point_diagonal.resize(3 * landmarks_.size());
   normal_.camera_diagonal.resize(dimension);
@@ -512,8 +578,8 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   part_g_.resize(parts);
   part_rhs_.resize(parts);
   for (int p = 1; p < parts; ++p) {
-    part_u_[p].resize(size_t(dimension) * dimension);
-    part_s_[p].resize(size_t(dimension) * dimension);
+    part_u_[p].resize(layout_.size());
+    part_s_[p].resize(layout_.size());
     part_g_[p].resize(dimension);
     part_rhs_[p].resize(dimension);
   }
@@ -523,8 +589,112 @@ bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& la
   VLOG(1) << "schur minimiser: " << residuals_.size() << " residuals, "
           << camera_slot_camera_.size() << " camera Jacobian blocks, " << landmarks_.size()
           << " landmarks, " << pair_camera_.size() << " landmark-camera pairs, " << cameras_.size()
-          << " cameras of " << D << ", S of " << dimension << ", " << parts << " thread(s)";
+          << " cameras of " << D << ", S of " << dimension
+          << (layout_.sparse ? ", sparse with " + std::to_string(layout_.block_row.size()) +
+                                   " blocks in its lower triangle"
+                             : std::string(", dense"))
+          << ", " << parts << " thread(s)";
   return true;
+}
+
+template <int D>
+void Minimizer<D>::BuildSparseStructure() {
+  const int num_cameras = static_cast<int>(cameras_.size());
+  // Per block column b, the block rows a >= b that are nonzero: the diagonal, every pair of a
+  // landmark's cameras, every pair of cameras of a residual without a landmark (the cameras of
+  // a residual with one are among its landmark's pairs).
+  std::vector<std::vector<int>> rows_of(num_cameras);
+  for (int c = 0; c < num_cameras; ++c) rows_of[c].push_back(c);
+  const int num_landmarks = static_cast<int>(landmarks_.size());
+  for (int i = 0; i < num_landmarks; ++i) {
+    for (int q = pair_begin_[i]; q < pair_begin_[i + 1]; ++q) {
+      for (int p = pair_begin_[i]; p < q; ++p) rows_of[pair_camera_[p]].push_back(pair_camera_[q]);
+    }
+  }
+  for (int k = 0; k < residual_begin_[0]; ++k) {
+    const Residual& residual = residuals_[k];
+    for (int a = 0; a < residual.num_cameras; ++a) {
+      for (int b = 0; b < residual.num_cameras; ++b) {
+        const int ca = camera_slot_camera_[residual.first_camera + a];
+        const int cb = camera_slot_camera_[residual.first_camera + b];
+        if (cb > ca) rows_of[ca].push_back(cb);
+      }
+    }
+  }
+  layout_.column_begin.assign(1, 0);
+  layout_.block_row.clear();
+  for (std::vector<int>& rows : rows_of) {
+    std::sort(rows.begin(), rows.end());
+    rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+    layout_.block_row.insert(layout_.block_row.end(), rows.begin(), rows.end());
+    layout_.column_begin.push_back(static_cast<int>(layout_.block_row.size()));
+    std::vector<int>().swap(rows);
+  }
+  // The pairs' blocks, found once.
+  pair_table_begin_.assign(1, 0);
+  for (int i = 0; i < num_landmarks; ++i) {
+    const int64_t m = pair_begin_[i + 1] - pair_begin_[i];
+    pair_table_begin_.push_back(pair_table_begin_.back() + m * (m - 1) / 2);
+  }
+  pair_block_.resize(pair_table_begin_.back());
+  for (int i = 0; i < num_landmarks; ++i) {
+    int64_t entry = pair_table_begin_[i];
+    for (int q = pair_begin_[i]; q < pair_begin_[i + 1]; ++q) {
+      for (int p = pair_begin_[i]; p < q; ++p) {
+        pair_block_[entry++] =
+            static_cast<int>(layout_.Offset(pair_camera_[q], pair_camera_[p]) / (D * D));
+      }
+    }
+  }
+  // The scalar lower triangle, column by column: each block column's D columns, down its
+  // blocks (the diagonal block's lower triangle, then whole blocks); SolveSparse copies the
+  // values in the same order.
+  const int dimension = num_cameras * D;
+  int64_t nonzeros = 0;
+  for (int b = 0; b < num_cameras; ++b) {
+    const int blocks = layout_.column_begin[b + 1] - layout_.column_begin[b];
+    nonzeros += int64_t(D) * (D + 1) / 2 + int64_t(D) * D * (blocks - 1);
+  }
+  CHECK_LE(nonzeros, std::numeric_limits<int>::max())
+      << "S has too many nonzeros for CHOLMOD's int";
+  s_sparse_.resize(dimension, dimension);
+  s_sparse_.resizeNonZeros(nonzeros);
+  int* outer = s_sparse_.outerIndexPtr();
+  int* inner = s_sparse_.innerIndexPtr();
+  int k = 0;
+  for (int b = 0; b < num_cameras; ++b) {
+    for (int j = 0; j < D; ++j) {
+      outer[D * b + j] = k;
+      for (int block = layout_.column_begin[b]; block < layout_.column_begin[b + 1]; ++block) {
+        const int a = layout_.block_row[block];
+        for (int i = a == b ? j : 0; i < D; ++i) inner[k++] = D * a + i;
+      }
+    }
+  }
+  outer[dimension] = k;
+  std::fill_n(s_sparse_.valuePtr(), nonzeros, 0.0);
+  cholmod_ =
+      std::make_unique<Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower>>();
+  cholmod_->cholmod().print = 0;  // A matrix that is not positive definite is a failed step.
+  cholmod_->analyzePattern(s_sparse_);
+}
+
+template <int D>
+bool Minimizer<D>::SolveSparse() {
+  double* value = s_sparse_.valuePtr();
+  const int num_cameras = static_cast<int>(cameras_.size());
+  for (int b = 0; b < num_cameras; ++b) {
+    for (int j = 0; j < D; ++j) {
+      for (int block = layout_.column_begin[b]; block < layout_.column_begin[b + 1]; ++block) {
+        const double* column = s_storage_.data() + size_t(D) * D * block + D * j;
+        for (int i = layout_.block_row[block] == b ? j : 0; i < D; ++i) *value++ = column[i];
+      }
+    }
+  }
+  cholmod_->factorize(s_sparse_);
+  if (cholmod_->info() != Eigen::Success) return false;
+  step_camera_ = -cholmod_->solve(rhs_);
+  return cholmod_->info() == Eigen::Success && step_camera_.allFinite();
 }
 
 template <int D>
@@ -658,14 +828,13 @@ bool Minimizer<D>::EvaluateRange(bool jacobians, int begin, int end, double* cos
 template <int D>
 void Minimizer<D>::FormNormalEquations() {
   Normal<D>& n = normal_;
-  const Eigen::Index dimension = n.U.rows();
   ForParts(landmark_bounds_, [&](int part, int begin, int end) {
     // Part 0 adds into U and g_camera, the others into their own buffers.
-    double* U_data = part == 0 ? n.U.data() : part_u_[part].data();
+    double* U_data = part == 0 ? n.u_storage.data() : part_u_[part].data();
     Eigen::VectorXd& g_camera = part == 0 ? n.g_camera : part_g_[part];
-    std::fill_n(U_data, dimension * dimension, 0.0);
+    std::fill_n(U_data, layout_.size(), 0.0);
     g_camera.setZero();
-    const Eigen::Index stride = dimension;
+    const Eigen::Index stride = layout_.stride;
     // The camera-camera part of residual k, over the columns of its blocks that can be nonzero.
     auto add_cameras = [&](const Residual& residual, const double* F, const double* r_data) {
       const Eigen::Map<const Eigen::Vector2d> r(r_data);
@@ -678,11 +847,16 @@ void Minimizer<D>::FormNormalEquations() {
               Eigen::Map<const RowMajor2D>(Fa).template middleCols<kNA>(kLoA).transpose() * r;
           // The lower triangle of U: of its own diagonal block, and the blocks below.
           AddProductTransposed2<D, kLoA, kNA, kLoA, kNA, true>(
-              Fa, Fa, U_data + D * ca * (1 + stride), stride);
+              Fa, Fa, U_data + layout_.diagonal[ca], stride);
           for (int b = 0; b < residual.num_cameras; ++b) {
             const int cb = camera_slot_camera_[residual.first_camera + b];
             if (cb < ca || b == a) continue;
-            double* U = U_data + D * cb + D * ca * stride;
+            // Block (cb, ca): through the landmark's pairs if it has one (found once).
+            const int pair_a = camera_slot_pair_[residual.first_camera + a];
+            const int pair_b = camera_slot_pair_[residual.first_camera + b];
+            double* U = U_data + (residual.landmark >= 0 && cb != ca
+                                      ? PairOffset(residual.landmark, pair_b, pair_a)
+                                      : layout_.Offset(cb, ca));
             WithColumns<D>(camera_slot_columns_[residual.first_camera + b], [&](auto lo_b,
                                                                                 auto n_b) {
               constexpr int kLoB = decltype(lo_b)::value;
@@ -732,10 +906,12 @@ void Minimizer<D>::FormNormalEquations() {
     }
   });
   for (size_t part = 1; part < part_u_.size(); ++part) {
-    AddLowerTriangle(part_u_[part].data(), dimension, n.U.data());
+    layout_.Add(part_u_[part].data(), n.u_storage.data());
     n.g_camera += part_g_[part];
   }
-  n.camera_diagonal = n.U.diagonal();
+  for (size_t j = 0; j < diagonal_index_.size(); ++j) {
+    n.camera_diagonal[j] = n.u_storage[diagonal_index_[j]];
+  }
 }
 
 template <int D>
@@ -755,19 +931,20 @@ bool Minimizer<D>::SolveStep(double radius) {
     return std::clamp(scaled, min_diagonal, max_diagonal) / (radius * scale * scale);
   };
   const int dimension = static_cast<int>(n.g_camera.size());
-  S_ = n.U;
+  const Eigen::Index stride = layout_.stride;
+  std::copy(n.u_storage.begin(), n.u_storage.end(), s_storage_.begin());
   rhs_ = n.g_camera;
   camera_damping_.resize(dimension);
   for (int j = 0; j < dimension; ++j) {
     camera_damping_[j] = damping(n.camera_diagonal[j]);
-    S_(j, j) += camera_damping_[j];
+    s_storage_[diagonal_index_[j]] += camera_damping_[j];
   }
   ForParts(landmark_bounds_, [&](int part, int begin, int end) {
-    // Part 0 subtracts from S_ and rhs_, the others into their own buffers.
-    double* S = part == 0 ? S_.data() : part_s_[part].data();
+    // Part 0 subtracts from S and rhs_, the others into their own buffers.
+    double* S = part == 0 ? s_storage_.data() : part_s_[part].data();
     Eigen::VectorXd& rhs = part == 0 ? rhs_ : part_rhs_[part];
     if (part > 0) {
-      std::fill_n(S, Eigen::Index(dimension) * dimension, 0.0);
+      std::fill_n(S, layout_.size(), 0.0);
       rhs.setZero();
     }
     std::vector<MatrixD3>& YT = part_yt_[part];  // (V^-1 W)^T of one landmark's pairs.
@@ -792,11 +969,10 @@ bool Minimizer<D>::SolveStep(double radius) {
         const int cb = pair_camera_[q];
         for (int p = first; p < q; ++p) {
           SubtractProductTransposed<D, false>(n.WT[q].data(), YT[p - first].data(),
-                                              S + D * cb + D * pair_camera_[p] * dimension,
-                                              dimension);
+                                              S + PairOffset(i, q, p), stride);
         }
         SubtractProductTransposed<D, true>(n.WT[q].data(), YT[q - first].data(),
-                                           S + D * cb * (1 + dimension), dimension);
+                                           S + layout_.diagonal[cb], stride);
       }
     }
   });
@@ -807,15 +983,21 @@ bool Minimizer<D>::SolveStep(double radius) {
     }
   }
   for (size_t part = 1; part < part_s_.size(); ++part) {
-    AddLowerTriangle(part_s_[part].data(), dimension, S_.data());
+    layout_.Add(part_s_[part].data(), s_storage_.data());
     rhs_ += part_rhs_[part];
   }
-  // In place: a copy of S each step would be fresh pages for every factorisation.
-  const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(S_);
-  bool ok = llt.info() == Eigen::Success;
-  if (ok) {
-    step_camera_ = -llt.solve(rhs_);
-    ok = step_camera_.allFinite();
+  bool ok = false;
+  if (layout_.sparse) {
+    ok = SolveSparse();
+  } else {
+    // In place: a copy of S each step would be fresh pages for every factorisation.
+    Eigen::Map<Eigen::MatrixXd> S(s_storage_.data(), dimension, dimension);
+    const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(S);
+    ok = llt.info() == Eigen::Success;
+    if (ok) {
+      step_camera_ = -llt.solve(rhs_);
+      ok = step_camera_.allFinite();
+    }
   }
   if (ok) {
     ForParts(landmark_bounds_, [&](int, int begin, int end) {
@@ -875,7 +1057,8 @@ void Minimizer<D>::Minimize(ceres::Solver::Summary* summary) {
   s.minimizer_type = ceres::TRUST_REGION;
   s.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   s.linear_solver_type_given = options_.linear_solver_type;
-  s.linear_solver_type_used = ceres::DENSE_SCHUR;
+  s.linear_solver_type_used = layout_.sparse ? ceres::SPARSE_SCHUR : ceres::DENSE_SCHUR;
+  s.sparse_linear_algebra_library_type = options_.sparse_linear_algebra_library_type;
   s.num_threads_given = options_.num_threads;
   s.num_threads_used = workers_->size();
   s.num_parameter_blocks = static_cast<int>(landmarks_.size() + cameras_.size());
@@ -1141,6 +1324,17 @@ bool SchurMinimize(const ceres::Solver::Options& options,
   }
   if (options.use_inner_iterations || options.use_nonmonotonic_steps) {
     *why_not = "no inner iterations or non-monotonic steps";
+    return false;
+  }
+  if (options.linear_solver_type != ceres::DENSE_SCHUR &&
+      options.linear_solver_type != ceres::SPARSE_SCHUR) {
+    *why_not = std::string("DENSE_SCHUR or SPARSE_SCHUR only, not ") +
+               ceres::LinearSolverTypeToString(options.linear_solver_type);
+    return false;
+  }
+  if (options.linear_solver_type == ceres::SPARSE_SCHUR &&
+      options.sparse_linear_algebra_library_type != ceres::SUITE_SPARSE) {
+    *why_not = "SPARSE_SCHUR with SuiteSparse only";
     return false;
   }
   // The camera block size: that of any non-constant block that is not a landmark.

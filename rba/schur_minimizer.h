@@ -1,15 +1,18 @@
 // Levenberg-Marquardt for bundle adjustment on the reduced camera system, in place of
 // ceres::Solve for the problems it fits: Ceres still holds the model (the ceres::Problem with
 // its cost functions, losses, manifolds and constant blocks), and this minimiser replaces
-// Ceres' TrustRegionMinimizer with DENSE_SCHUR. It runs the same algorithm (the same
-// Levenberg-Marquardt radius updates, Jacobi scaling, damping clamps, step acceptance and
+// Ceres' TrustRegionMinimizer with DENSE_SCHUR or SPARSE_SCHUR. It runs the same algorithm (the
+// same Levenberg-Marquardt radius updates, Jacobi scaling, damping clamps, step acceptance and
 // termination tests, so the same iterations to within rounding), with bundle adjustment's
 // structure written out instead of discovered: every residual has 2 rows, at most one landmark
 // block of size 3 (eliminated) and any number of camera blocks of one size, 6 or 9. Per
 // Jacobian it forms J^T J's landmark blocks, landmark-camera blocks and the camera-camera part
-// of S once; a rejected step only redoes the elimination with its new damping. The reduced
-// system is dense (Eigen's Cholesky), so it serves up to a few thousand camera parameters, the
-// sizes for which Ceres' own choice would be DENSE_SCHUR. With options.num_threads > 1 the
+// of S once; a rejected step only redoes the elimination with its new damping. With
+// DENSE_SCHUR the reduced system is a dense matrix factored by Eigen's Cholesky (up to
+// SchurMinimizerLimits::max_dimension rows); with SPARSE_SCHUR (SuiteSparse only) it is stored
+// block by block, only the blocks of camera pairs that share a landmark or a residual, and
+// factored by CHOLMOD, as Ceres' SPARSE_SCHUR factors it (the pattern analysed once, at the
+// start). With options.num_threads > 1 the
 // loops over residuals and landmarks run in parts on that many threads (the factorisation of
 // the reduced system stays on one); a thread count gives the same result every run, and
 // another thread count the same to within rounding.
@@ -30,7 +33,9 @@
 namespace rba {
 
 struct SchurMinimizerLimits {
-  int max_dimension = 2000;  // Rows of the reduced camera system (camera blocks x their size).
+  // DENSE_SCHUR: rows of the reduced camera system (camera blocks x their size). SPARSE_SCHUR
+  // has no limit: its storage grows with S's nonzero blocks.
+  int max_dimension = 2000;
   // Threads: one per this many residual blocks, at most options.num_threads (on smaller
   // problems waking a thread costs more than the part it would take).
   int min_residuals_per_thread = 4000;
@@ -46,9 +51,10 @@ struct SchurMinimizerLimits {
 //
 // Returns false, with the reason in *why_not and nothing changed, when the problem or the
 // options are outside what it handles (another minimiser or strategy, inner iterations,
-// non-monotonic steps, bounds, residuals other than 2-vectors, a residual with two landmark
-// blocks, camera blocks of different sizes or of a size other than 6 or 9, a reduced system
-// beyond `limits`): solve those with ceres::Solve.
+// non-monotonic steps, a linear solver other than DENSE_SCHUR or SPARSE_SCHUR with SuiteSparse,
+// bounds, residuals other than 2-vectors, a residual with two landmark blocks, camera blocks of
+// different sizes or of a size other than 6 or 9, a dense reduced system beyond `limits`):
+// solve those with ceres::Solve.
 bool SchurMinimize(const ceres::Solver::Options& options,
                    const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
                    const SchurMinimizerLimits& limits, ceres::Problem* problem,

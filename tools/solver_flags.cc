@@ -18,7 +18,8 @@ DEFINE_double(loss_scale, 1.0, "Scale of the robust loss, in units of the measur
 DEFINE_string(jacobian, "analytic", "analytic (hand-derived) or automatic differentiation.");
 DEFINE_string(minimizer, "schur",
               "schur (rba's Levenberg-Marquardt on the reduced camera system, "
-              "rba/schur_minimizer.h, where the linear solver is dense_schur; Ceres elsewhere) "
+              "rba/schur_minimizer.h, where the linear solver is dense_schur or sparse_schur; "
+              "Ceres elsewhere) "
               "or ceres (ceres::Solve always).");
 DEFINE_double(function_tolerance, 1e-6, "Ceres function_tolerance.");
 DEFINE_double(gradient_tolerance, 1e-10, "Ceres gradient_tolerance.");

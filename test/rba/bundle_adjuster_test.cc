@@ -424,6 +424,62 @@ TEST(BundleAdjusterTest, OutliersBeyondTheThresholdAreLeftOutAndFlagged) {
   EXPECT_EQ(error, "outlier_sigma must be finite and >= 0 (0: off), got -1.000000");
 }
 
+// max_residual_removals: the outlier round takes its outliers out of the problem one by one,
+// or (more of them than that) builds the problem again without them, with the held blocks and
+// the scale anchor as before. Both ways give the same flags and the same solution, in both
+// frames and with either minimiser.
+TEST(BundleAdjusterTest, OutliersRemovedOrLeftOutOfAProblemBuiltAgainAlike) {
+  SyntheticScene scene;
+  Map start;
+  ASSERT_NO_FATAL_FAILURE(OutlierScene(&scene, &start));
+  ProblemSelection holding;  // Two keyframes and three landmarks held.
+  holding.constant_keyframes = {2, 5};
+  holding.constant_landmarks = {0, 1, 2};
+  for (const ProblemSelection& selection : {ProblemSelection(), holding}) {
+    for (const bool relative : {true, false}) {
+      for (const MinimizerType minimizer : {MinimizerType::kSchur, MinimizerType::kCeres}) {
+        SCOPED_TRACE(std::string(relative ? "relative, " : "global, ") +
+                     MinimizerTypeName(minimizer) +
+                     (selection.constant_keyframes.empty() ? "" : ", holding"));
+        BundleAdjusterOptions options = TightOptions();
+        options.outlier_sigma = 3.0;
+        options.minimizer = minimizer;
+        const Map before = relative ? start : ToGlobalFrame(start);
+        Map removed = before, rebuilt = before;
+        AdjustmentSummary a, b;
+        std::string error;
+        options.max_residual_removals = 1000000;
+        ASSERT_TRUE(Adjust(options, selection, &removed, &a, &error)) << error;
+        options.max_residual_removals = 0;
+        ASSERT_TRUE(Adjust(options, selection, &rebuilt, &b, &error)) << error;
+        EXPECT_EQ(b.solves, 2);
+        EXPECT_GT(b.outliers, 50);
+        EXPECT_EQ(a.outliers, b.outliers);
+        for (size_t m = 0; m < start.num_measurements(); ++m) {
+          ASSERT_EQ(removed.measurements()[m].outlier, rebuilt.measurements()[m].outlier) << m;
+        }
+        EXPECT_NEAR(a.final_cost, b.final_cost, 1e-8 * a.final_cost);
+        EXPECT_EQ(a.num_residuals, b.num_residuals);
+        for (KeyframeId k = 0; k < start.num_keyframes(); ++k) {
+          EXPECT_LT((removed.T_root_keyframe(k).t - rebuilt.T_root_keyframe(k).t).norm(), 1e-7)
+              << "keyframe " << k;
+        }
+        for (KeyframeId k : selection.constant_keyframes) {
+          EXPECT_EQ(rebuilt.T_parent_keyframe(k).t, before.T_parent_keyframe(k).t);
+        }
+        for (LandmarkId i : selection.constant_landmarks) {
+          EXPECT_EQ(rebuilt.landmark(i).position, before.landmark(i).position);
+        }
+      }
+    }
+  }
+  BundleAdjusterOptions bad;
+  bad.max_residual_removals = -1;
+  std::string error;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_EQ(error, "max_residual_removals must be >= 0, got -1");
+}
+
 // Raises a stop flag at a given iteration, as another thread would.
 class RaiseAt : public ceres::IterationCallback {
  public:

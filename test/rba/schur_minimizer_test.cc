@@ -46,6 +46,17 @@ struct IntrinsicsPrior {
   }
 };
 
+// A weak link between two 9-value cameras' x translations and f, without a point: a residual
+// with two camera blocks and no landmark (its block of S is not any landmark's).
+struct CameraLink {
+  template <typename T>
+  bool operator()(const T* a, const T* b, T* residual) const {
+    residual[0] = T(0.01) * (b[3] - a[3] + T(0.3));
+    residual[1] = T(0.01) * (b[6] - a[6]);
+    return true;
+  }
+};
+
 // A small bundle adjustment problem, built twice from the same numbers: cameras along a line
 // looking at a cloud of points, 0.5 px of noise, 3 % of the observations replaced by random
 // pixels, started away from the truth; camera 0 and point 0 held constant.
@@ -57,7 +68,7 @@ struct SmallProblem {
 
   // narrow_blocks (9-value cameras): the odd cameras' projections ignore f, and every camera has
   // an IntrinsicsPrior, so that camera Jacobian blocks come with zero intrinsics columns, zero
-  // pose columns, or neither.
+  // pose columns, or neither; cameras 1 and 5 are linked by a CameraLink.
   explicit SmallProblem(ceres::LossFunction* (*make_loss)(), unsigned seed = 3,
                         bool narrow_blocks = false)
       : problem(MakeOptions()) {
@@ -100,6 +111,9 @@ struct SmallProblem {
             new ceres::AutoDiffCostFunction<IntrinsicsPrior, 2, kCameraSize>(new IntrinsicsPrior),
             nullptr, &cameras[c * kCameraSize]);
       }
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<CameraLink, 2, kCameraSize, kCameraSize>(new CameraLink),
+          nullptr, &cameras[1 * kCameraSize], &cameras[5 * kCameraSize]);
     }
     for (int i = 0; i < num_points; ++i) {
       for (int j = 0; j < 3; ++j) points[3 * i + j] += 0.05 * u(rng);
@@ -125,9 +139,9 @@ struct SmallProblem {
     return blocks;
   }
 
-  ceres::Solver::Options DenseSchur() {
+  ceres::Solver::Options DenseSchur(ceres::LinearSolverType type = ceres::DENSE_SCHUR) {
     ceres::Solver::Options options;
-    options.linear_solver_type = ceres::DENSE_SCHUR;
+    options.linear_solver_type = type;
     options.max_num_iterations = 100;
     options.function_tolerance = 1e-14;
     options.gradient_tolerance = 1e-14;
@@ -148,16 +162,18 @@ ceres::LossFunction* Cauchy() { return new ceres::CauchyLoss(1.0); }
 // rho'' > 0: the corrected Jacobian's second-order term (Triggs et al.) is exercised.
 ceres::LossFunction* Tolerant() { return new ceres::TolerantLoss(2.0, 1.0); }
 
-// threads > 1: ours in that many parts (a thread per residual: the problem is small).
+// threads > 1: ours in that many parts (a thread per residual: the problem is small). Ours with
+// `type`'s reduced system (DENSE_SCHUR or SPARSE_SCHUR), against Ceres' DENSE_SCHUR.
 template <int kCameraSize>
 void ExpectSameSolutionAsCeres(ceres::LossFunction* (*make_loss)(), const char* name,
-                               bool narrow_blocks = false, int threads = 1) {
+                               bool narrow_blocks = false, int threads = 1,
+                               ceres::LinearSolverType type = ceres::DENSE_SCHUR) {
   SmallProblem<kCameraSize> ceres_side(make_loss, 3, narrow_blocks),
       ours(make_loss, 3, narrow_blocks);
   ceres::Solver::Summary reference, summary;
   ceres::Solve(ceres_side.DenseSchur(), &ceres_side.problem, &reference);
   std::string why_not;
-  ceres::Solver::Options options = ours.DenseSchur();
+  ceres::Solver::Options options = ours.DenseSchur(type);
   options.num_threads = threads;
   SchurMinimizerLimits limits;
   limits.min_residuals_per_thread = 1;
@@ -165,6 +181,7 @@ void ExpectSameSolutionAsCeres(ceres::LossFunction* (*make_loss)(), const char* 
                             &why_not))
       << why_not;
   EXPECT_EQ(summary.num_threads_used, threads) << name;
+  EXPECT_EQ(summary.linear_solver_type_used, type) << name;
   EXPECT_EQ(reference.termination_type, ceres::CONVERGENCE) << name;
   EXPECT_EQ(summary.termination_type, ceres::CONVERGENCE) << name << ": " << summary.message;
   EXPECT_NEAR(summary.initial_cost, reference.initial_cost, 1e-12 * reference.initial_cost);
@@ -199,6 +216,18 @@ TEST(SchurMinimizerTest, ReachesCeresSolutionWithNineParameterCameras) {
 TEST(SchurMinimizerTest, ReachesCeresSolutionWithNarrowCameraBlocks) {
   ExpectSameSolutionAsCeres<9>(NoLoss, "no loss, narrow blocks", true);
   ExpectSameSolutionAsCeres<9>(Cauchy, "cauchy, narrow blocks", true);
+}
+
+// The reduced system block-sparse, factored by CHOLMOD: Ceres' solution, with every loss, narrow
+// blocks, a residual with two cameras and no landmark, and threads.
+TEST(SchurMinimizerTest, ReachesCeresSolutionWithTheSparseReducedSystem) {
+  ExpectSameSolutionAsCeres<6>(NoLoss, "sparse, no loss", false, 1, ceres::SPARSE_SCHUR);
+  ExpectSameSolutionAsCeres<6>(Huber, "sparse, huber", false, 1, ceres::SPARSE_SCHUR);
+  ExpectSameSolutionAsCeres<6>(Tolerant, "sparse, tolerant", false, 1, ceres::SPARSE_SCHUR);
+  ExpectSameSolutionAsCeres<9>(Cauchy, "sparse, cauchy, narrow blocks", true, 1,
+                               ceres::SPARSE_SCHUR);
+  ExpectSameSolutionAsCeres<9>(Huber, "sparse, huber, narrow blocks, 3 threads", true, 3,
+                               ceres::SPARSE_SCHUR);
 }
 
 // In parts on several threads: the same solution, and the same to the bit every run.
@@ -290,9 +319,22 @@ TEST(SchurMinimizerTest, RefusesWhatItDoesNotHandleAndChangesNothing) {
   options = problem.DenseSchur();
   options.use_nonmonotonic_steps = true;
   refuses(&problem, options, SchurMinimizerLimits(), "non-monotonic");
+  refuses(&problem, problem.DenseSchur(ceres::ITERATIVE_SCHUR), SchurMinimizerLimits(),
+          "not ITERATIVE_SCHUR");
+  options = problem.DenseSchur(ceres::SPARSE_SCHUR);
+  options.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+  refuses(&problem, options, SchurMinimizerLimits(), "SuiteSparse only");
   SchurMinimizerLimits small;
   small.max_dimension = 30;  // 7 cameras of 6.
   refuses(&problem, problem.DenseSchur(), small, "42 rows");
+  {  // The dense limit only: the sparse system has none.
+    SmallProblem<6> sparse(NoLoss);
+    ceres::Solver::Summary summary;
+    std::string why_not;
+    EXPECT_TRUE(SchurMinimize(sparse.DenseSchur(ceres::SPARSE_SCHUR), sparse.PointBlocks(), nullptr,
+                              small, &sparse.problem, &summary, &why_not))
+        << why_not;
+  }
   problem.problem.SetParameterLowerBound(&problem.cameras[6], 3, -10.0);
   refuses(&problem, problem.DenseSchur(), SchurMinimizerLimits(), "bounds");
 

@@ -303,7 +303,12 @@ int LocalAdjustments(const ScismMapper& mapper, std::mutex* mutex) {
 // keyframes under the mutex; checks the accounting after Flush. *live (if not null): every
 // 10 keyframes, the map as the mapper has it at that moment (copied under the mutex, between
 // its writes), before the next keyframe arrives.
-void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& options,
+// How the frontend paces its keyframes: as fast as it can, once the local adjustment has
+// restarted (a frontend slower than it), or while a local adjustment runs (each keyframe
+// arrives during one, whatever the threads' timing).
+enum class Pace { kBurst, kAfterLocalRestart, kWhileLocalRuns };
+
+void RunThreaded(RevealedScene* scene, Pace pace, const ScismMapperOptions& options,
                  ScismStats* stats, std::vector<size_t>* excluded,
                  std::vector<Map>* live = nullptr) {
   RevealedScene& s = *scene;
@@ -321,9 +326,21 @@ void RunThreaded(RevealedScene* scene, bool paced, const ScismMapperOptions& opt
       // A frontend slower than the local adjustment: the next keyframe comes once the local
       // adjustment has restarted (or after 200 ms); the bulk runs beside it meanwhile.
       const int locals = LocalAdjustments(mapper, &mutex);
-      for (int wait = 0; paced && wait < 200 && LocalAdjustments(mapper, &mutex) == locals;
+      for (int wait = 0; pace == Pace::kAfterLocalRestart && wait < 200 &&
+                         LocalAdjustments(mapper, &mutex) == locals;
            ++wait) {
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      // Or once a local adjustment runs (or after 200 ms: the first keyframes have none), 5 ms
+      // into it: inside its solve, not in the moments after it when it waits for the mutex.
+      for (int wait = 0; pace == Pace::kWhileLocalRuns && wait < 200; ++wait) {
+        bool running = false;
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          running = mapper.schedule().local_running();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(running ? 5 : 1));
+        if (running) break;
       }
       if (live != nullptr && (k + 1) % 10 == 0) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -366,7 +383,7 @@ TEST(ScismMapperTest, ThreadedCompletesAndLosesNothing) {
   ScismStats stats;
   std::vector<size_t> excluded;
   std::vector<Map> live;
-  RunThreaded(&scene, /*paced=*/true, TestOptions(true), &stats, &excluded, &live);
+  RunThreaded(&scene, Pace::kAfterLocalRestart, TestOptions(true), &stats, &excluded, &live);
   const Map& map = scene.map();
   const std::vector<size_t> held = Inliers(map, excluded);
   const double cost = Cost(map, held);
@@ -390,7 +407,7 @@ TEST(ScismMapperTest, ThreadedBurstLosesNothing) {
   RevealedScene scene(SyntheticTrajectory::kLoop, 13, kNumKeyframes);
   ScismStats stats;
   std::vector<size_t> excluded;
-  RunThreaded(&scene, /*paced=*/false, TestOptions(true), &stats, &excluded);
+  RunThreaded(&scene, Pace::kBurst, TestOptions(true), &stats, &excluded);
   const std::vector<size_t> held = Inliers(scene.map(), excluded);
   const double cost = Cost(scene.map(), held);
   const double complete_cost = Cost(CompleteAdjustment(scene.map(), held), held);
@@ -414,7 +431,7 @@ TEST(ScismMapperTest, ThreadedWithBothRetentionsLosesNothing) {
   ScismStats stats;
   std::vector<size_t> excluded;
   std::vector<Map> live;
-  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded, &live);
+  RunThreaded(&scene, Pace::kAfterLocalRestart, options, &stats, &excluded, &live);
   const std::vector<size_t> all = Inliers(scene.map(), {});
   LOG(INFO) << "threaded, both retained: cost over every inlier " << Cost(scene.map(), all)
             << " complete " << Cost(CompleteAdjustment(scene.map(), all), all)
@@ -438,7 +455,7 @@ TEST(ScismMapperTest, ThreadedCompleteBulkReachesTheCompleteAdjustment) {
   ScismStats stats;
   std::vector<size_t> excluded;
   std::vector<Map> live;
-  RunThreaded(&scene, /*paced=*/true, options, &stats, &excluded, &live);
+  RunThreaded(&scene, Pace::kAfterLocalRestart, options, &stats, &excluded, &live);
   const std::vector<size_t> all = Inliers(scene.map(), {});
   const double cost = Cost(scene.map(), all);
   const double complete = Cost(CompleteAdjustment(scene.map(), all), all);
@@ -461,11 +478,11 @@ TEST(ScismMapperTest, ThreadedCompleteBulkReachesTheCompleteAdjustment) {
   EXPECT_GT(stats.bulk_adjustments, 0);
 }
 
-// local_iterations_before_new_keyframe: with the keyframes revealed in a burst, the first local
-// adjustment (20 iterations, no tolerance to end it sooner) sees keyframes arrive and ends
-// after the minimum; none ends before it; nothing is lost (RunThreaded), and after Flush,
-// whose last local adjustment runs to its end, the map is as near its complete adjustment as
-// a burst's without the stop. With 0 no local adjustment is stopped.
+// local_iterations_before_new_keyframe: with each keyframe revealed while a local adjustment
+// runs (20 iterations, no tolerance to end it sooner), local adjustments see keyframes arrive
+// and end after the minimum; none ends before it; nothing is lost (RunThreaded), and after
+// Flush, whose last local adjustment runs to its end, the map is as near its complete
+// adjustment as without the stop. With 0 no local adjustment is stopped.
 TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
   for (const int minimum : {0, 2}) {
     SCOPED_TRACE(minimum);
@@ -475,13 +492,13 @@ TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
     options.local_iterations_before_new_keyframe = minimum;
     ScismStats stats;
     std::vector<size_t> excluded;
-    RunThreaded(&scene, /*paced=*/false, options, &stats, &excluded);
+    RunThreaded(&scene, Pace::kWhileLocalRuns, options, &stats, &excluded);
     const std::vector<size_t> held = Inliers(scene.map(), excluded);
     const double cost = Cost(scene.map(), held);
     const double complete_cost = Cost(CompleteAdjustment(scene.map(), held), held);
-    LOG(INFO) << "burst, minimum " << minimum << ": cost " << cost << " complete " << complete_cost
-              << "; locals " << stats.local_adjustments << " (" << stats.local_stopped
-              << " stopped), iterations"
+    LOG(INFO) << "during locals, minimum " << minimum << ": cost " << cost << " complete "
+              << complete_cost << "; locals " << stats.local_adjustments << " ("
+              << stats.local_stopped << " stopped), iterations"
               << Text(std::vector<double>(stats.local_iterations.begin(),
                                           stats.local_iterations.end()));
     EXPECT_LE(cost, 1.5 * complete_cost);
@@ -489,7 +506,13 @@ TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
       EXPECT_EQ(stats.local_stopped, 0);
     } else {
       EXPECT_GE(stats.local_stopped, 1);
-      for (int iterations : stats.local_iterations) EXPECT_GE(iterations, minimum);
+      // Every local adjustment that had something to solve ran the minimum (some requests in
+      // a run as fast as this one are empty: no residual, no iteration).
+      for (size_t j = 0; j < stats.local_iterations.size(); ++j) {
+        if (stats.local_problem_residuals[j] > 0) {
+          EXPECT_GE(stats.local_iterations[j], minimum) << "local adjustment " << j;
+        }
+      }
     }
   }
 }
