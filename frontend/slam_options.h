@@ -157,6 +157,9 @@ struct FrameResult {
   int relocalisation_matches = 0;  // its descriptor matches over the map
   int relocalisation_inliers = 0;  // and the inliers of its pose (0: none found).
   std::string message;             // Why not initialised, lost, etc.
+  // Keyframes in the map once the frame is done, read under the lock ProcessFrame holds (a
+  // caller showing progress needs no lock of its own, which would wait for the mapping).
+  size_t map_keyframes = 0;
 };
 
 // PTAM's adjustments from the fields of SlamOptions that describe them.

@@ -120,6 +120,7 @@ FrameResult SlamSystem::ProcessFrame(const cv::Mat& gray, double timestamp) {
   result.lock_wait_ms = lock_wait_ms;
   result.tracking_ms = MillisecondsSince(start) - result.mapping_ms - wait_ms;
   result.tracking_cpu_ms = ThreadCpuMilliseconds() - cpu_start - mapping_cpu_ms - wait_cpu_ms;
+  result.map_keyframes = map_.num_keyframes();
   if (!tracked.tracked) return result;
   // After the keyframe's mapping, which may have adjusted the latest keyframe's pose.
   result.T_world_camera =
@@ -154,6 +155,7 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   if (!done) {
     init_message_ = initializer_.message();
     result.message = init_message_;
+    result.map_keyframes = map_.num_keyframes();
     return result;
   }
   AdoptInitialMap(initial, gray, timestamp);
@@ -167,6 +169,7 @@ FrameResult SlamSystem::TryInitialise(const cv::Mat& gray, double timestamp) {
   result.new_keyframe = true;
   result.T_world_camera = map_.T_root_keyframe(1);
   result.message = init_message_;
+  result.map_keyframes = map_.num_keyframes();
   if (options_.keep_frame_records) {
     frame_records_.push_back({timestamp, 1, 1, Rigid3d::Identity(), {}});
   }

@@ -1,8 +1,14 @@
 #include "split_map/scism_mapper.h"
 
 #include <glog/logging.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
@@ -22,6 +28,10 @@ bool ScismMapperOptions::Check(std::string* error) const {
       *error = "local_iterations_before_new_keyframe must be >= 0, got " +
                std::to_string(local_iterations_before_new_keyframe);
     }
+    return false;
+  }
+  if (bulk_nice < 0 || bulk_nice > 19) {
+    if (error != nullptr) *error = "bulk_nice must be in [0, 19], got " + std::to_string(bulk_nice);
     return false;
   }
   if (sequential_bulk_locals < 1) {
@@ -221,11 +231,32 @@ void ScismMapper::WaitIdle(std::unique_lock<std::mutex>* lock) {
   });
 }
 
+namespace {
+
+// Adds `increment` to the calling thread's nice value (Linux: a thread's own, by its id), at
+// most 19; returns the value read back, or -100 if it could not be read.
+int LowerThreadPriority(int increment) {
+  const id_t thread = static_cast<id_t>(syscall(SYS_gettid));
+  errno = 0;
+  const int current = getpriority(PRIO_PROCESS, thread);
+  if (current == -1 && errno != 0) return -100;
+  if (increment > 0 && setpriority(PRIO_PROCESS, thread, std::min(19, current + increment)) != 0) {
+    LOG(WARNING) << "the bulk thread's priority was not lowered: " << std::strerror(errno);
+  }
+  errno = 0;
+  const int now = getpriority(PRIO_PROCESS, thread);
+  return now == -1 && errno != 0 ? -100 : now;
+}
+
+}  // namespace
+
 void ScismMapper::Worker(AdjustmentRequest::Kind kind) {
   const bool local = kind == AdjustmentRequest::kLocal;
   JobState& state = local ? local_state_ : bulk_state_;
   const AdjustmentRequest& job = local ? local_job_ : bulk_job_;
+  const int nice = local ? 0 : LowerThreadPriority(options_.bulk_nice);
   std::unique_lock<std::mutex> lock(*mutex_);
+  if (!local) stats_.bulk_thread_nice = nice;
   while (true) {
     cv_.wait(lock, [&] { return stop_ || state == JobState::kQueued; });
     if (stop_) return;

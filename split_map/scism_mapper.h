@@ -59,6 +59,13 @@ struct ScismMapperOptions {
   // local adjustment always runs to its end. (The long rendered path, a keyframe every 5
   // frames: the tracker's waits for the local map 21 -> 8 s, the same accuracy; BENCHMARKS.md.)
   int local_iterations_before_new_keyframe = 2;
+  // Threaded mode: added to the bulk thread's nice value (Linux, setpriority on the thread; at
+  // most 19). The bulk is the background optimisation, whose results may come late: at a lower
+  // priority it takes what the tracker and the local adjustment leave of the cores instead of
+  // taking turns with them (on two cores the tracker otherwise waits for a core a third of its
+  // time: the long rendered path's wall time 42 -> 36 s; BENCHMARKS.md). 0: the same priority.
+  // 0 to 19.
+  int bulk_nice = 10;
 
   // False, with the field and value at fault in *error (if not null), if an option is invalid.
   bool Check(std::string* error) const;
@@ -72,6 +79,8 @@ struct ScismStats {
   int local_discarded = 0;
   int bulk_adjustments = 0;
   int bulk_stopped = 0;  // Of them, ended early by FlushForCompleteAdjustment.
+  // Threaded: the bulk thread's nice value as read back once set (bulk_nice); -100 before.
+  int bulk_thread_nice = -100;
   // Keyframes in limbo after each partition move (case 2), summed over the moves.
   int limbo_count = 0;
   int case_counts[5] = {0, 0, 0, 0, 0};      // Index: the case of OnLocalFinished (1..4).

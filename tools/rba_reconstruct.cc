@@ -116,6 +116,10 @@ DEFINE_bool(complete_bulk, false,
             "measurement, the local map free) and only its bulk side is kept; with "
             "--retain_bulk_measurements the local map then fits itself to it (implies "
             "--retain_local_measurements; no longer conditionally independent).");
+DEFINE_int32(bulk_nice, 10,
+             "--mapping=scism, threaded: added to the bulk adjustment thread's nice value (0 to "
+             "19; 0: the tracker's priority), so that the background bulk takes what the "
+             "tracker and the local adjustment leave of the cores.");
 DEFINE_int32(local_iterations_before_new_keyframe, 2,
              "--mapping=scism with --threaded_mapping: a new keyframe ends a running local "
              "adjustment at the end of an iteration once it has run this many (its values and "
@@ -268,6 +272,7 @@ bool MappingFromFlags(const SlamOptions& slam, MapAdjusterFactory* factory, std:
     scism.ba = slam.ba;
     scism.sequential_bulk_locals = FLAGS_bulk_every;
     scism.local_iterations_before_new_keyframe = FLAGS_local_iterations_before_new_keyframe;
+    scism.bulk_nice = FLAGS_bulk_nice;
     scism.schedule.min_keyframe_measurements = FLAGS_local_min_measurements;
     scism.schedule.retain_bulk_measurements = FLAGS_retain_bulk_measurements;
     scism.schedule.retain_local_measurements = FLAGS_retain_local_measurements;
@@ -396,6 +401,9 @@ int Run() {
   // Every frame's decoding and tracking (initialisation attempts included; the mapping and the
   // waits for it excluded): what the run would take without its mapping.
   double decode_and_tracking_ms = 0.0;
+  // The same with the tracking's CPU time instead of its wall time: without the moments the
+  // tracker waited for a core that the mapping threads held.
+  double decode_and_tracking_cpu_ms = 0.0;
   // With --threaded_mapping, the frames' waits (for the map's lock, of which for the lock alone)
   // and the tracker's share of keyframe insertions.
   double wait_ms = 0.0, lock_wait_ms = 0.0, keyframe_ms = 0.0;
@@ -455,6 +463,7 @@ int Run() {
       relocalisations += row;
     }
     decode_and_tracking_ms += decode_ms.back() + r.tracking_ms;
+    decode_and_tracking_cpu_ms += decode_ms.back() + r.tracking_cpu_ms;
     wait_ms += r.wait_ms;
     lock_wait_ms += r.lock_wait_ms;
     keyframe_ms += r.mapping_ms;
@@ -482,9 +491,9 @@ int Run() {
     if (!r.message.empty()) last_message = r.message;
     const auto elapsed = std::chrono::steady_clock::now() - wall_start;
     progress.Update(std::chrono::duration<double>(elapsed).count(), i + 1, dataset->size(),
-                    TrackingStateName(r.state), slam.map_counts().keyframes);
+                    TrackingStateName(r.state), r.map_keyframes);
     if (FLAGS_checkpoint_every > 0 && r.new_keyframe &&
-        slam.map_counts().keyframes % FLAGS_checkpoint_every == 0) {
+        r.map_keyframes % FLAGS_checkpoint_every == 0) {
       AdjustmentSummary summary;
       if (!slam.CheckpointAdjustment(&summary, &error, !FLAGS_checkpoint_live)) {
         return Fail("checkpoint: " + error);
@@ -641,6 +650,7 @@ int Run() {
   report.Set("submaps", mapping.submaps);
   report.Set("wall_seconds", wall_seconds);
   report.Set("decode_and_tracking_seconds", 1e-3 * decode_and_tracking_ms);
+  report.Set("decode_and_tracking_cpu_seconds", 1e-3 * decode_and_tracking_cpu_ms);
   report.Set("frames_seconds", std::chrono::duration<double>(frames_done - wall_start).count());
   report.Set("frames_wait_seconds", 1e-3 * wait_ms);
   report.Set("frames_lock_wait_seconds", 1e-3 * lock_wait_ms);
@@ -656,6 +666,9 @@ int Run() {
   report.Set("final_adjustment_cpu_seconds", final_summary.solve_cpu_seconds);
   report.Set("wall_over_decode_and_tracking",
              decode_and_tracking_ms > 0 ? wall_seconds / (1e-3 * decode_and_tracking_ms) : 0.0);
+  report.Set(
+      "wall_over_decode_and_tracking_cpu",
+      decode_and_tracking_cpu_ms > 0 ? wall_seconds / (1e-3 * decode_and_tracking_cpu_ms) : 0.0);
   if (dataset->size() > 1) {
     const double duration = dataset->timestamp(dataset->size() - 1) - dataset->timestamp(0);
     report.Set("sequence_seconds", duration);

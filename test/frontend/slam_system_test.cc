@@ -463,7 +463,8 @@ RenderedRun RunRendered(const SlamOptions& options, MapAdjusterFactory factory) 
 // With the mapping thread, the map's counts are read between frames through map_counts(), under
 // the map's lock, as rba_reconstruct's progress line does (reading map() there races with the
 // mapping thread's appends; scripts/tsan.sh runs this test under ThreadSanitizer): they never
-// decrease and end at the map's own once the mapping is idle.
+// decrease and end at the map's own once the mapping is idle. Each frame's result carries the
+// keyframe count as ProcessFrame left it (only the tracking thread adds keyframes).
 TEST(SlamSystemTest, MapCountsAreReadUnderTheLockBesideTheMappingThread) {
   const RenderedSequence& sequence = RenderedExplore();
   SlamOptions options;
@@ -471,8 +472,9 @@ TEST(SlamSystemTest, MapCountsAreReadUnderTheLockBesideTheMappingThread) {
   SlamSystem slam(sequence.render.camera, options);
   SlamSystem::MapCounts last;
   for (size_t i = 0; i < sequence.images.size(); ++i) {
-    slam.ProcessFrame(sequence.images[i], sequence.truth[i].timestamp);
+    const FrameResult r = slam.ProcessFrame(sequence.images[i], sequence.truth[i].timestamp);
     const SlamSystem::MapCounts counts = slam.map_counts();
+    EXPECT_EQ(r.map_keyframes, counts.keyframes) << i;
     EXPECT_GE(counts.keyframes, last.keyframes) << i;
     EXPECT_GE(counts.landmarks, last.landmarks) << i;
     last = counts;

@@ -2,8 +2,10 @@
 
 #include <glog/logging.h>
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -143,6 +145,13 @@ TEST(ScismMapperTest, OptionsCheck) {
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "local_iterations_before_new_keyframe must be >= 0, got -1");
   options.local_iterations_before_new_keyframe = 0;
+  options.bulk_nice = 20;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "bulk_nice must be in [0, 19], got 20");
+  options.bulk_nice = -1;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_EQ(error, "bulk_nice must be in [0, 19], got -1");
+  options.bulk_nice = 0;
   options.schedule.max_local_keyframes = 13;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_EQ(error, "max_local_keyframes must be >= partition.min_local_keyframes (14), got 13");
@@ -515,6 +524,24 @@ TEST(ScismMapperTest, ANewKeyframeEndsTheLocalAdjustmentAfterItsMinimum) {
       }
     }
   }
+}
+
+// bulk_nice: the bulk thread runs at the process's nice value plus bulk_nice (at most 19), the
+// local thread at the process's own.
+TEST(ScismMapperTest, TheBulkThreadRunsAtALowerPriority) {
+  errno = 0;
+  const int process_nice = getpriority(PRIO_PROCESS, 0);
+  ASSERT_EQ(errno, 0);
+  for (const int bulk_nice : {0, 7}) {
+    RevealedScene scene(SyntheticTrajectory::kLoop, 7, 20);
+    ScismMapperOptions options = TestOptions(true);
+    options.bulk_nice = bulk_nice;
+    ScismStats stats;
+    std::vector<size_t> excluded;
+    RunThreaded(&scene, Pace::kBurst, options, &stats, &excluded);
+    EXPECT_EQ(stats.bulk_thread_nice, std::min(19, process_nice + bulk_nice)) << bulk_nice;
+  }
+  EXPECT_EQ(getpriority(PRIO_PROCESS, 0), process_nice);  // This thread's own, unchanged.
 }
 
 // FlushForCompleteAdjustment ends a bulk that would run long (100 iterations, no tolerance to

@@ -103,6 +103,13 @@ TEST_F(OwnVideoTest, VideoOpenCvCalibrationAndFrameNumberedGroundTruth) {
   EXPECT_NEAR(JsonNumber(report, "wall_over_decode_and_tracking"),
               JsonNumber(report, "wall_seconds") / frames_s, 1e-3)
       << report;
+  // With the tracking's CPU time in place of its wall time: no more than it, and a ratio no less.
+  const double cpu_s = JsonNumber(report, "decode_and_tracking_cpu_seconds");
+  EXPECT_GT(cpu_s, 0.0) << report;
+  EXPECT_LE(cpu_s, frames_s * 1.05) << report;
+  EXPECT_NEAR(JsonNumber(report, "wall_over_decode_and_tracking_cpu"),
+              JsonNumber(report, "wall_seconds") / cpu_s, 1e-3)
+      << report;
 
   // map.ply: the landmarks coloured from their keyframes' frames (grey levels of the render,
   // r = g = b, not the white of a map without images), the keyframe centres red.
