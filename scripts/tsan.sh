@@ -8,9 +8,9 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build-tsan"
 # Each entry: test binary and the gtest filter of its tests that start threads (the others run
 # single-threaded, where ThreadSanitizer has nothing to check).
-runs=("scism_mapper_test:*Threaded*:*ANewKeyframe*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
+runs=("scism_mapper_test:*Threaded*:*ANewKeyframe*:*LowerPriority*" "scism_adjuster_test:*Mutex*:*Behind*" "submap_adjuster_test:*Threaded*"
       "map_adjuster_test:*Mutex*" "ptam_adjuster_test:*Threaded*"
-      "slam_system_test:*MappingThread*:*MapCounts*" "schur_minimizer_test:*Threads*"
+      "slam_system_test:*MappingThread*:*MapCounts*" "schur_minimizer_test:*Threads*:*Sparse*"
       "trajectory_refiner_test:*ReoptimisesFrames*")
 tests=()
 for run in "${runs[@]}"; do tests+=("${run%%:*}"); done
