@@ -118,12 +118,14 @@ void FinalizeSolverOptions(const ceres::Problem& problem,
                            ceres::Solver::Options* options) {
   CHECK(options != nullptr);
   if (automatic) {
-    // A dimension up to kDenseMaxDimension is dense whatever its fill: the pass over every
-    // residual that measures the fill (most of this function's time on a local adjustment's
-    // few cameras) only where the choice depends on it.
+    // The fill decides only between kDenseMaxDimension and kDenseMaxFilledDimension (dense up
+    // to the one whatever it is, never dense beyond the other): the pass over every residual
+    // that measures it (most of this function's time: a local adjustment's few cameras, or
+    // 0.2 s of a 550,000-residual final adjustment) only there.
     std::unordered_map<const double*, int> camera_index;
     ReducedCameraSystem system = CountCameras(problem, camera_blocks, &camera_index);
-    const bool measured = system.dimension > kDenseMaxDimension;
+    const bool measured =
+        system.dimension > kDenseMaxDimension && system.dimension <= kDenseMaxFilledDimension;
     if (measured) system = MeasureReducedCameraSystem(problem, landmark_blocks, camera_blocks);
     const LinearSolverChoice choice = ChooseLinearSolver(system);
     VLOG(1) << "reduced camera system: " << system.num_cameras << " cameras, dimension "
