@@ -26,7 +26,10 @@ set(RBA_SANITIZER "" CACHE STRING "Instrument with a sanitizer: empty, thread or
 set(RBA_SANITIZER_FLAGS "")
 if(RBA_SANITIZER)
   if(RBA_SANITIZER STREQUAL "address")
-    set(RBA_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined)
+    # Every UBSan check but vptr (the dynamic type of each polymorphic object used): it was a
+    # fifth of the instrumented build's compile time (RELIABILITY.md, "CI time").
+    set(RBA_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr
+        -fno-sanitize-recover=undefined)
   elseif(RBA_SANITIZER STREQUAL "thread")
     set(RBA_SANITIZER_FLAGS -fsanitize=thread)
   else()
