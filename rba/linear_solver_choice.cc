@@ -121,7 +121,7 @@ void FinalizeSolverOptions(const ceres::Problem& problem,
     // The fill decides only between kDenseMaxDimension and kDenseMaxFilledDimension (dense up
     // to the one whatever it is, never dense beyond the other): the pass over every residual
     // that measures it (most of this function's time: a local adjustment's few cameras, or
-    // 0.2 s of a 550,000-residual final adjustment) only there.
+    // about 0.1 s of a 550,000-residual final adjustment) only there.
     std::unordered_map<const double*, int> camera_index;
     ReducedCameraSystem system = CountCameras(problem, camera_blocks, &camera_index);
     const bool measured =

@@ -12,7 +12,7 @@ werror=OFF
 # Without use-after-scope poisoning: it poisons and unpoisons every stack temporary as its
 # scope ends, and Eigen's small fixed-size temporaries in the solver's inner loops made it
 # half of the suite's time (RELIABILITY.md, "CI time"). Out-of-bounds accesses on the heap and
-# the stack, use after free, double free, leaks and every UBSan check stay.
+# the stack, use after free, double free, leaks and UBSan (vptr aside: CMakeLists.txt) stay.
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g -fno-sanitize-address-use-after-scope" \
   -DRBA_SANITIZER=address -DRBA_BUILD_BENCHMARKS=OFF -DRBA_WERROR="$werror" \
