@@ -424,28 +424,18 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       options_.jacobian == JacobianType::kAnalytic && !options_.solver.use_inner_iterations;
   PoseCache cache(num_keyframes);
   std::vector<const PoseCache::Entry*> entry_of(num_keyframes, nullptr);
-  // The cost objects are the adjustment's own, declared before the problem so that they
+  // The cost objects are the adjustment's own, declared before any problem so that they
   // outlive it: a problem that owns them keeps a reference count per cost in a std::map, one
   // insertion per residual and one erasure each at its destruction.
   // Per residual: its cost, or null if left out.
   std::vector<std::unique_ptr<ceres::CostFunction>> costs(residuals_.size());
-  ceres::Problem::Options problem_options;
-  if (use_cache) problem_options.evaluation_callback = &cache;
-  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  // Residual blocks are removed only to leave outliers out (outlier_sigma), and never with
-  // Ceres' fast removal: its hash sets, one for the problem and one per parameter block, cost
-  // on every insertion and query and at the problem's destruction (on the long rendered path's
-  // final adjustment of 550,000 residuals, 1.4 s of its 5.3 s). Without them each removal is a
-  // linear search of the residual blocks: up to options_.max_residual_removals of them are
-  // removed so, and beyond that the problem is built again without its outliers.
-  auto problem = std::make_unique<ceres::Problem>(problem_options);
   const std::unique_ptr<ceres::LossFunction> loss = MakeLoss(options_.loss, options_.loss_scale);
+  const auto anchor_manifold = std::make_unique<ScaleAnchorManifold>(block_size_);
 
   keyframe_optimised_.assign(num_keyframes, 0);
   landmark_optimised_.assign(points_.size(), 0);
   outlier_measurements_.clear();
-  std::vector<ceres::ResidualBlockId> block_of(residuals_.size(), nullptr);  // Null: left out.
+  std::vector<char> in_problem(residuals_.size(), 0);  // Per residual: 0 if left out.
   std::vector<double*> blocks;
   const std::vector<double> no_intrinsics;
   ChainLayout layout;
@@ -501,7 +491,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       UsePoseCache(cost, camera.model, std::move(links));
     }
     costs[i].reset(cost);
-    block_of[i] = problem->AddResidualBlock(cost, loss.get(), blocks);
+    in_problem[i] = 1;
     landmark_optimised_[r.landmark] = 1;
   }
   for (size_t k = 0; k < num_keyframes; ++k) {
@@ -512,35 +502,67 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   }
   const bool anchored = scale_anchor_ >= 0 && keyframe_optimised_[scale_anchor_] &&
                         Eigen::Map<const Eigen::Vector3d>(block(scale_anchor_)).norm() > 0.0;
-  // The held blocks constant, the scale anchor's manifold, the blocks of each kind in the
-  // problem, and the solver options for them (automatic: the linear solver chosen).
-  ceres::Solver::Options solver_options = options_.solver;
+
+  // The problem as the Schur minimiser reads it, from the residuals in it: their costs and
+  // blocks, the held blocks constant, the scale anchor's manifold; the blocks of each kind in
+  // it. A ceres::Problem is built from it only for ceres::Solve (the Schur minimiser does not
+  // need one: building and destroying it was about a third of a local adjustment's time).
+  SchurProblem described;
   std::vector<double*> landmark_blocks;
   std::vector<double*> keyframe_blocks;
-  auto finish_problem = [&](bool automatic) {
+  std::vector<double*> free_keyframe_blocks;
+  int dimension = 0;  // Of the reduced camera system.
+  std::vector<char> keyframe_in(num_keyframes), landmark_in(points_.size());
+  auto describe = [&] {
+    described = SchurProblem();
+    keyframe_in.assign(num_keyframes, 0);
+    landmark_in.assign(points_.size(), 0);
+    for (size_t i = 0; i < residuals_.size(); ++i) {
+      if (!in_problem[i]) continue;
+      const Residual& r = residuals_[i];
+      parameter_blocks(r);
+      described.AddResidualBlock(costs[i].get(), loss.get(), blocks);
+      landmark_in[r.landmark] = 1;
+      for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
+        keyframe_in[links_[l].keyframe] = 1;
+      }
+      if (layout.intrinsics_block == r.num_links) keyframe_in[r.observer] = 1;
+    }
     landmark_blocks.clear();
     keyframe_blocks.clear();
+    free_keyframe_blocks.clear();
+    dimension = 0;
     for (size_t k = 0; k < num_keyframes; ++k) {
+      if (!keyframe_in[k]) continue;
       double* b = block(static_cast<int>(k));
-      if (!problem->HasParameterBlock(b)) continue;
-      if (keyframe_held_[k]) problem->SetParameterBlockConstant(b);
       keyframe_blocks.push_back(b);
+      if (keyframe_held_[k]) {
+        described.constant_blocks.push_back(b);
+      } else {
+        free_keyframe_blocks.push_back(b);
+        dimension += block_size_;
+      }
     }
     for (size_t i = 0; i < points_.size(); ++i) {
+      if (!landmark_in[i]) continue;
       double* b = points_[i].data();
-      if (!problem->HasParameterBlock(b)) continue;
-      if (landmark_held_[i]) problem->SetParameterBlockConstant(b);
       landmark_blocks.push_back(b);
+      if (landmark_held_[i]) described.constant_blocks.push_back(b);
     }
-    if (anchored && problem->HasParameterBlock(block(scale_anchor_))) {
-      problem->SetManifold(block(scale_anchor_), new ScaleAnchorManifold(block_size_));
+    if (anchored && keyframe_in[scale_anchor_]) {
+      described.manifolds.emplace_back(block(scale_anchor_), anchor_manifold.get());
     }
-    if (!options_.solver.linear_solver_ordering) solver_options.linear_solver_ordering.reset();
-    FinalizeSolverOptions(*problem, landmark_blocks, keyframe_blocks, automatic, &solver_options);
   };
-  finish_problem(options_.automatic_linear_solver);
+  describe();
+  ceres::Solver::Options solver_options = options_.solver;
+  if (options_.automatic_linear_solver) {
+    const LinearSolverChoice choice =
+        ChooseLinearSolver(described, landmark_blocks, free_keyframe_blocks, dimension);
+    solver_options.linear_solver_type = choice.type;
+    solver_options.preconditioner_type = choice.preconditioner;
+  }
   summary->setup_seconds = prepare_seconds_ + SecondsSince(setup_start);
-  summary->num_residuals = problem->NumResidualBlocks();
+  summary->num_residuals = static_cast<int>(described.residuals.size());
   if (options_.stop != nullptr && options_.min_iterations_before_stop == 0 &&
       options_.stop->load()) {
     // Stopped during the set-up: nothing solved, nothing to write back.
@@ -552,6 +574,39 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     return true;
   }
 
+  // For ceres::Solve only: the problem, built from `described` when first needed.
+  ceres::Problem::Options problem_options;
+  if (use_cache) problem_options.evaluation_callback = &cache;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  // Residual blocks are removed only to leave outliers out (outlier_sigma), and never with
+  // Ceres' fast removal: its hash sets, one for the problem and one per parameter block, cost
+  // on every insertion and query and at the problem's destruction (on the long rendered path's
+  // final adjustment of 550,000 residuals, 1.4 s of its 5.3 s). Without them each removal is a
+  // linear search of the residual blocks: up to options_.max_residual_removals of them are
+  // removed so, and beyond that the problem is built again without its outliers.
+  std::unique_ptr<ceres::Problem> problem;
+  std::vector<ceres::ResidualBlockId> block_of;  // Per residual, in `problem`.
+  auto build_ceres_problem = [&] {
+    problem = std::make_unique<ceres::Problem>(problem_options);
+    block_of.assign(residuals_.size(), nullptr);
+    for (size_t i = 0; i < residuals_.size(); ++i) {
+      if (!in_problem[i]) continue;
+      parameter_blocks(residuals_[i]);
+      block_of[i] = problem->AddResidualBlock(costs[i].get(), loss.get(), blocks);
+    }
+    for (const double* b : described.constant_blocks) {
+      problem->SetParameterBlockConstant(const_cast<double*>(b));
+    }
+    for (const auto& [b, manifold] : described.manifolds) {
+      problem->SetManifold(const_cast<double*>(b), const_cast<ceres::Manifold*>(manifold));
+    }
+    if (!options_.solver.linear_solver_ordering) {
+      solver_options.linear_solver_ordering.reset();
+      SetSchurOrdering(landmark_blocks, keyframe_blocks, &solver_options);
+    }
+  };
   // The cameras at the current values: with optimize_intrinsics each camera's intrinsics as
   // solved, from its keyframe's block.
   std::vector<Camera> solved_cameras;
@@ -582,13 +637,14 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
       SchurMinimizerLimits limits;
       limits.max_dimension = kDenseMaxFilledDimension;
       if (SchurMinimize(solver_options, landmark_blocks, use_cache ? &cache : nullptr, limits,
-                        problem.get(), out, &why_not)) {
+                        described, out, &why_not)) {
         summary->minimizer = MinimizerType::kSchur;
         return;
       }
       VLOG(1) << "Schur minimiser not used: " << why_not;
     }
     summary->minimizer = MinimizerType::kCeres;
+    if (!problem) build_ceres_problem();
     ceres::Solve(solver_options, problem.get(), out);
   };
 
@@ -619,7 +675,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     const std::vector<Camera>& cameras = current_cameras();
     std::vector<size_t> outliers;
     for (size_t i = 0; i < residuals_.size(); ++i) {
-      if (block_of[i] == nullptr) continue;
+      if (!in_problem[i]) continue;
       const Residual& r = residuals_[i];
       Eigen::Vector2d uv;
       if (cameras[r.camera].Project(PointInObserver(r, T, T_inverse), &uv) &&
@@ -631,25 +687,20 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
     }
     summary->outliers = static_cast<int>(outlier_measurements_.size());
     const bool converged = summary->ceres.termination_type == ceres::CONVERGENCE;
-    const int inliers = problem->NumResidualBlocks() - static_cast<int>(outliers.size());
+    const int inliers =
+        static_cast<int>(described.residuals.size()) - static_cast<int>(outliers.size());
     if (!stopped_first && (!outliers.empty() || !converged) && inliers > 0) {
-      if (outliers.size() <= static_cast<size_t>(options_.max_residual_removals)) {
-        for (size_t i : outliers) {
-          problem->RemoveResidualBlock(block_of[i]);
-          block_of[i] = nullptr;
-        }
+      for (size_t i : outliers) in_problem[i] = 0;
+      // The same problem without them, its residuals in the same order, with the linear
+      // solver chosen for the first. A ceres::Problem loses them one by one, or is built again.
+      const bool keep_ceres_problem =
+          problem && outliers.size() <= static_cast<size_t>(options_.max_residual_removals);
+      if (keep_ceres_problem) {
+        for (size_t i : outliers) problem->RemoveResidualBlock(block_of[i]);
       } else {
-        // The same problem without them, its residuals in the same order.
-        for (size_t i : outliers) block_of[i] = nullptr;
         problem.reset();
-        problem = std::make_unique<ceres::Problem>(problem_options);
-        for (size_t i = 0; i < residuals_.size(); ++i) {
-          if (block_of[i] == nullptr) continue;
-          parameter_blocks(residuals_[i]);
-          block_of[i] = problem->AddResidualBlock(costs[i].get(), loss.get(), blocks);
-        }
-        finish_problem(/*automatic=*/false);  // The linear solver chosen for the first.
       }
+      describe();  // A kept ceres::Problem keeps its ordering (all its blocks stay).
       solve(&summary->ceres);
       summary->solves = 2;
       count_iterations(summary->ceres);

@@ -11,9 +11,10 @@
 // With optimize_intrinsics each keyframe block also carries its camera's intrinsics, which needs
 // one camera per keyframe (as in BAL problems); a shared camera is refused with a message.
 //
-// Each call builds its own ceres::Problem on its own copies of the parameters and writes the
-// results back into the map when the solve ends, so a caller may hold other copies meanwhile;
-// PreparedAdjustment splits the call so that the map need not be locked while Ceres runs.
+// Each call builds its own problem on its own copies of the parameters (a SchurProblem for
+// rba's minimiser, a ceres::Problem only where ceres::Solve runs) and writes the results back
+// into the map when the solve ends, so a caller may hold other copies meanwhile;
+// PreparedAdjustment splits the call so that the map need not be locked while it solves.
 #ifndef RBA_BUNDLE_ADJUSTER_H_
 #define RBA_BUNDLE_ADJUSTER_H_
 
@@ -84,10 +85,11 @@ struct BundleAdjusterOptions {
   // adjustment wants (3 is usual). 0 (the default) leaves every selected measurement in and the
   // flags alone.
   double outlier_sigma = 0.0;
-  // The outlier round takes up to this many outliers out of the problem one by one (each a
-  // linear search of Ceres' residual blocks: about 1 ns a residual); more, and it builds the
-  // problem again without them (about 1 us a residual). The same solution either way, to
-  // within rounding (the residuals' order differs). >= 0.
+  // Where ceres::Solve runs (not rba's minimiser, whose problem is a list rebuilt without
+  // the outliers at once), the outlier round takes up to this many outliers out of the
+  // ceres::Problem one by one (each a linear search of its residual blocks: about 1 ns a
+  // residual); more, and it builds the problem again without them (about 1 us a residual). The
+  // same solution either way, to within rounding (the residuals' order differs). >= 0.
   int max_residual_removals = 500;
   // Not owned; null: never. When it reads true at the end of an iteration the solve ends there
   // (AdjustmentSummary::stopped) and keeps the values reached, each step so far having lowered
@@ -133,7 +135,7 @@ struct AdjustmentSummary {
   int iterations = 0;          // Successful and unsuccessful steps.
   double solve_seconds = 0.0;  // Wall time of ceres::Solve, problem construction excluded.
   double setup_seconds = 0.0;  // Building the problem.
-  // CPU time of the calling thread in Solve (building the Ceres problem and solving it): with
+  // CPU time of the calling thread in Solve (building the problem and solving it): with
   // one solver thread, the adjustment's work whatever else the machine runs.
   double solve_cpu_seconds = 0.0;
   double rms_reprojection_px = 0.0;  // Final, over the selected measurements (outliers too), px.
@@ -159,7 +161,8 @@ struct AdjustmentSummary {
 //      its measurements, their landmarks, the keyframes of their chains (each chain's links
 //      with their directions) and the cameras, and numbers the keyframes.
 //   2. Solve, without the lock: numbers the landmarks and orders the residuals by them, builds
-//      the Ceres problem on those copies and solves it.
+//      the problem on those copies (rba/schur_minimizer.h's SchurProblem, and a ceres::Problem
+//      only if ceres::Solve runs) and solves it.
 //   3. WriteBack, under the lock again: stores the optimised twists and positions (and, with
 //      optimize_intrinsics, the intrinsics), and flags the outliers found (outlier_sigma).
 // Between the phases the map may grow (keyframes, landmarks and measurements appended) and

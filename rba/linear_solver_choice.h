@@ -13,6 +13,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "rba/schur_minimizer.h"
+
 namespace rba {
 
 // The shape of a reduced camera system.
@@ -47,6 +49,17 @@ ReducedCameraSystem MeasureReducedCameraSystem(const ceres::Problem& problem,
                                                const std::vector<double*>& landmark_blocks,
                                                const std::vector<double*>& camera_blocks);
 
+// The choice for a problem held as a SchurProblem (rba/schur_minimizer.h), as
+// FinalizeSolverOptions makes it: camera_blocks are its non-constant camera blocks, each once,
+// `dimension` their tangent sizes' sum (the caller knows them); S's fill is measured only where
+// it decides.
+LinearSolverChoice ChooseLinearSolver(const SchurProblem& problem,
+                                      const std::vector<double*>& landmark_blocks,
+                                      const std::vector<double*>& camera_blocks, int dimension);
+// For a Schur solver without an ordering, the ordering that eliminates landmark_blocks (group
+// 0) before camera_blocks (group 1); other options as they are.
+void SetSchurOrdering(const std::vector<double*>& landmark_blocks,
+                      const std::vector<double*>& camera_blocks, ceres::Solver::Options* options);
 // The solver options for a problem whose landmark blocks are eliminated first: with
 // `automatic`, the linear solver and preconditioner from ChooseLinearSolver (options' own are
 // replaced); otherwise options' as given. For a Schur solver without an ordering, the ordering

@@ -274,7 +274,7 @@ class Minimizer {
       : options_(options), callback_(callback) {}
 
   // The structure, from the problem; false with the reason if it does not fit.
-  bool Build(ceres::Problem* problem, const std::vector<double*>& landmark_blocks,
+  bool Build(const SchurProblem& problem, const std::vector<double*>& landmark_blocks,
              const SchurMinimizerLimits& limits, std::string* why_not);
   void Minimize(ceres::Solver::Summary* summary);
 
@@ -377,81 +377,80 @@ class Minimizer {
 };
 
 template <int D>
-bool Minimizer<D>::Build(ceres::Problem* problem, const std::vector<double*>& landmark_blocks,
+bool Minimizer<D>::Build(const SchurProblem& problem, const std::vector<double*>& landmark_blocks,
                          const SchurMinimizerLimits& limits, std::string* why_not) {
   // What each parameter block is, found once per block: a landmark (its index, >= 0), held
   // constant (kConstant) or a camera (kFirstCamera - its index).
   constexpr int kConstant = -1, kFirstCamera = -2;
+  std::vector<const double*> constant = problem.constant_blocks;
+  std::sort(constant.begin(), constant.end());
+  auto is_constant = [&constant](const double* block) {
+    return std::binary_search(constant.begin(), constant.end(), block);
+  };
+  std::vector<std::pair<const double*, const ceres::Manifold*>> manifolds = problem.manifolds;
+  std::sort(manifolds.begin(), manifolds.end());
+  auto manifold_of = [&manifolds](const double* block) -> const ceres::Manifold* {
+    const auto it =
+        std::lower_bound(manifolds.begin(), manifolds.end(), block,
+                         [](const auto& entry, const double* b) { return entry.first < b; });
+    return it != manifolds.end() && it->first == block ? it->second : nullptr;
+  };
   std::unordered_map<const double*, int> kind_of;
   kind_of.reserve(2 * landmark_blocks.size());
-  auto has_bounds = [problem](double* block, int size) {
-    for (int i = 0; i < size; ++i) {
-      if (problem->GetParameterLowerBound(block, i) > -std::numeric_limits<double>::max() ||
-          problem->GetParameterUpperBound(block, i) < std::numeric_limits<double>::max()) {
-        return true;
-      }
-    }
-    return false;
-  };
   for (double* block : landmark_blocks) {
-    if (problem->IsParameterBlockConstant(block)) {
+    if (is_constant(block)) {
       kind_of.emplace(block, kConstant);
       continue;
     }
-    if (problem->ParameterBlockSize(block) != 3 || problem->GetManifold(block) != nullptr) {
+    if (manifold_of(block) != nullptr) {
       *why_not = "a landmark block is not a plain 3-vector";
-      return false;
-    }
-    if (has_bounds(block, 3)) {
-      *why_not = "a landmark block has bounds";
       return false;
     }
     kind_of.emplace(block, static_cast<int>(landmarks_.size()));
     landmarks_.push_back(block);
   }
 
-  std::vector<ceres::ResidualBlockId> ids;
-  problem->GetResidualBlocks(&ids);
-  residuals_.resize(ids.size());
-  std::vector<double*> blocks;
+  residuals_.resize(problem.residuals.size());
   size_t jacobian_size = 0;
-  for (size_t k = 0; k < ids.size(); ++k) {
+  for (size_t k = 0; k < problem.residuals.size(); ++k) {
     Residual& residual = residuals_[k];
+    const SchurProblem::ResidualBlock& block_of = problem.residuals[k];
     residual.index_in_problem = static_cast<int>(k);
-    residual.cost = problem->GetCostFunctionForResidualBlock(ids[k]);
-    residual.loss = problem->GetLossFunctionForResidualBlock(ids[k]);
+    residual.cost = block_of.cost;
+    residual.loss = block_of.loss;
     if (residual.cost->num_residuals() != 2) {
       *why_not = "a residual block is not a 2-vector";
       return false;
     }
-    problem->GetParameterBlocksForResidualBlock(ids[k], &blocks);
+    const std::vector<int32_t>& sizes = residual.cost->parameter_block_sizes();
     residual.first_slot = static_cast<int>(slot_block_.size());
-    residual.num_slots = static_cast<int>(blocks.size());
+    residual.num_slots = static_cast<int>(sizes.size());
     residual.first_camera = static_cast<int>(camera_slot_index_.size());
-    for (size_t s = 0; s < blocks.size(); ++s) {
-      double* block = blocks[s];
+    for (size_t s = 0; s < sizes.size(); ++s) {
+      double* block = problem.blocks[block_of.first_block + s];
       slot_block_.push_back(block);
       auto kind = kind_of.find(block);
       if (kind == kind_of.end()) {  // A block not seen before, not a landmark.
         int code = kConstant;
-        if (!problem->IsParameterBlockConstant(block)) {
-          if (problem->ParameterBlockSize(block) != D ||
-              problem->ParameterBlockTangentSize(block) != D) {
+        if (!is_constant(block)) {
+          const ceres::Manifold* manifold = manifold_of(block);
+          if (sizes[s] != D || (manifold != nullptr &&
+                                (manifold->AmbientSize() != D || manifold->TangentSize() != D))) {
             *why_not = "camera blocks of different sizes";
-            return false;
-          }
-          if (has_bounds(block, D)) {
-            *why_not = "a camera block has bounds";
             return false;
           }
           code = kFirstCamera - static_cast<int>(cameras_.size());
           cameras_.push_back(block);
-          camera_manifold_.push_back(problem->GetManifold(block));
+          camera_manifold_.push_back(manifold);
         }
         kind = kind_of.emplace(block, code).first;
       }
       if (kind->second == kConstant) continue;
       if (kind->second >= 0) {
+        if (sizes[s] != 3) {
+          *why_not = "a landmark block is not a plain 3-vector";
+          return false;
+        }
         if (residual.landmark >= 0) {
           *why_not = "a residual block has two landmark blocks";
           return false;
@@ -1298,7 +1297,7 @@ void Minimizer<D>::Minimize(ceres::Solver::Summary* summary) {
 template <int D>
 bool Run(const ceres::Solver::Options& options, const std::vector<double*>& landmark_blocks,
          ceres::EvaluationCallback* callback, const SchurMinimizerLimits& limits,
-         ceres::Problem* problem, ceres::Solver::Summary* summary, std::string* why_not) {
+         const SchurProblem& problem, ceres::Solver::Summary* summary, std::string* why_not) {
   const auto start = Clock::now();
   auto minimizer = std::make_unique<Minimizer<D>>(options, callback);
   if (!minimizer->Build(problem, landmark_blocks, limits, why_not)) return false;
@@ -1310,11 +1309,61 @@ bool Run(const ceres::Solver::Options& options, const std::vector<double*>& land
 
 }  // namespace
 
+void SchurProblem::AddResidualBlock(const ceres::CostFunction* cost,
+                                    const ceres::LossFunction* loss,
+                                    const std::vector<double*>& parameter_blocks) {
+  CHECK_EQ(parameter_blocks.size(), cost->parameter_block_sizes().size());
+  residuals.push_back({cost, loss, static_cast<int>(blocks.size())});
+  blocks.insert(blocks.end(), parameter_blocks.begin(), parameter_blocks.end());
+}
+
+bool SchurProblem::Read(const ceres::Problem& problem, std::string* why_not) {
+  *this = SchurProblem();
+  std::vector<double*> parameter_blocks;
+  problem.GetParameterBlocks(&parameter_blocks);
+  for (double* block : parameter_blocks) {
+    if (problem.IsParameterBlockConstant(block)) {
+      constant_blocks.push_back(block);
+      continue;
+    }
+    for (int i = 0; i < problem.ParameterBlockSize(block); ++i) {
+      if (problem.GetParameterLowerBound(block, i) > -std::numeric_limits<double>::max() ||
+          problem.GetParameterUpperBound(block, i) < std::numeric_limits<double>::max()) {
+        *why_not = "a parameter block has bounds";
+        return false;
+      }
+    }
+    if (const ceres::Manifold* manifold = problem.GetManifold(block)) {
+      manifolds.emplace_back(block, manifold);
+    }
+  }
+  std::vector<ceres::ResidualBlockId> ids;
+  problem.GetResidualBlocks(&ids);
+  residuals.reserve(ids.size());
+  std::vector<double*> residual_blocks;
+  for (ceres::ResidualBlockId id : ids) {
+    problem.GetParameterBlocksForResidualBlock(id, &residual_blocks);
+    AddResidualBlock(problem.GetCostFunctionForResidualBlock(id),
+                     problem.GetLossFunctionForResidualBlock(id), residual_blocks);
+  }
+  return true;
+}
+
 bool SchurMinimize(const ceres::Solver::Options& options,
                    const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
                    const SchurMinimizerLimits& limits, ceres::Problem* problem,
                    ceres::Solver::Summary* summary, std::string* why_not) {
   CHECK(problem != nullptr);
+  CHECK(why_not != nullptr);
+  SchurProblem read;
+  if (!read.Read(*problem, why_not)) return false;
+  return SchurMinimize(options, landmark_blocks, callback, limits, read, summary, why_not);
+}
+
+bool SchurMinimize(const ceres::Solver::Options& options,
+                   const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
+                   const SchurMinimizerLimits& limits, const SchurProblem& problem,
+                   ceres::Solver::Summary* summary, std::string* why_not) {
   CHECK(summary != nullptr);
   CHECK(why_not != nullptr);
   if (options.minimizer_type != ceres::TRUST_REGION ||
@@ -1337,19 +1386,18 @@ bool SchurMinimize(const ceres::Solver::Options& options,
     *why_not = "SPARSE_SCHUR with SuiteSparse only";
     return false;
   }
-  // The camera block size: that of any non-constant block that is not a landmark.
-  std::vector<double*> blocks;
-  problem->GetParameterBlocks(&blocks);
-  std::vector<double*> sorted_landmarks = landmark_blocks;
-  std::sort(sorted_landmarks.begin(), sorted_landmarks.end());
+  // The camera block size: that of the first non-constant block that is not a landmark.
+  std::vector<const double*> skipped(landmark_blocks.begin(), landmark_blocks.end());
+  skipped.insert(skipped.end(), problem.constant_blocks.begin(), problem.constant_blocks.end());
+  std::sort(skipped.begin(), skipped.end());
   int camera_size = 0;
-  for (double* block : blocks) {
-    if (problem->IsParameterBlockConstant(block) ||
-        std::binary_search(sorted_landmarks.begin(), sorted_landmarks.end(), block)) {
-      continue;
+  for (const SchurProblem::ResidualBlock& residual : problem.residuals) {
+    const std::vector<int32_t>& sizes = residual.cost->parameter_block_sizes();
+    for (size_t s = 0; s < sizes.size() && camera_size == 0; ++s) {
+      const double* block = problem.blocks[residual.first_block + s];
+      if (!std::binary_search(skipped.begin(), skipped.end(), block)) camera_size = sizes[s];
     }
-    camera_size = problem->ParameterBlockSize(block);
-    break;
+    if (camera_size != 0) break;
   }
   switch (camera_size) {
     case 0:  // No camera to solve for: any size serves.

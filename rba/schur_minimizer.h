@@ -28,6 +28,7 @@
 #include <ceres/solver.h>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rba {
@@ -39,6 +40,31 @@ struct SchurMinimizerLimits {
   // Threads: one per this many residual blocks, at most options.num_threads (on smaller
   // problems waking a thread costs more than the part it would take).
   int min_residuals_per_thread = 4000;
+};
+
+// A bundle adjustment problem as the minimiser reads it, without a ceres::Problem, for a
+// caller that holds its costs, losses and parameter blocks itself (rba::PreparedAdjustment):
+// building a ceres::Problem only for the minimiser to read back, and destroying it, cost about
+// a third of a local adjustment's time (BENCHMARKS.md, "Local adjustments without a
+// ceres::Problem"). Residual blocks are evaluated in their order here. A parameter block is a
+// plain vector of the size its costs give it, without bounds, unless it is listed as constant
+// or given a manifold; nothing here is owned.
+struct SchurProblem {
+  struct ResidualBlock {
+    const ceres::CostFunction* cost = nullptr;
+    const ceres::LossFunction* loss = nullptr;  // Null: the squared loss.
+    int first_block = 0;  // Its parameter blocks, in the cost's order, from blocks[first_block].
+  };
+  std::vector<ResidualBlock> residuals;
+  std::vector<double*> blocks;
+  std::vector<const double*> constant_blocks;  // Any order.
+  std::vector<std::pair<const double*, const ceres::Manifold*>> manifolds;
+
+  void AddResidualBlock(const ceres::CostFunction* cost, const ceres::LossFunction* loss,
+                        const std::vector<double*>& parameter_blocks);
+  // The same problem read from `problem` (its residual blocks in its order); false, with the
+  // reason, if a parameter block has bounds.
+  bool Read(const ceres::Problem& problem, std::string* why_not);
 };
 
 // Minimises `problem` with the options that apply to Levenberg-Marquardt (max_num_iterations,
@@ -58,6 +84,12 @@ struct SchurMinimizerLimits {
 bool SchurMinimize(const ceres::Solver::Options& options,
                    const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
                    const SchurMinimizerLimits& limits, ceres::Problem* problem,
+                   ceres::Solver::Summary* summary, std::string* why_not);
+// The same for a problem held as a SchurProblem (the same iterations, bit for bit, as for
+// the ceres::Problem it describes).
+bool SchurMinimize(const ceres::Solver::Options& options,
+                   const std::vector<double*>& landmark_blocks, ceres::EvaluationCallback* callback,
+                   const SchurMinimizerLimits& limits, const SchurProblem& problem,
                    ceres::Solver::Summary* summary, std::string* why_not);
 
 }  // namespace rba

@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -171,6 +172,51 @@ TEST_F(MeasureTest, FinalizeOrdersLandmarksFirstForSchurAndKeepsExplicitChoices)
   EXPECT_EQ(iterative.linear_solver_type, ceres::ITERATIVE_SCHUR);
   EXPECT_EQ(iterative.preconditioner_type, ceres::SCHUR_JACOBI);
   EXPECT_EQ(iterative.linear_solver_ordering, given);
+}
+
+// Between the two dense limits the choice reads S's fill: for a SchurProblem as for the
+// ceres::Problem it describes. 200 cameras of 6 (1,200 rows), each landmark seen by two
+// neighbours (sparse), or one landmark seen by all (filled) unless it is held.
+TEST(LinearSolverChoiceTest, ASchurProblemIsChosenForAsItsCeresProblem) {
+  struct Case {
+    bool filled, held;
+    ceres::LinearSolverType expected;
+  };
+  for (const Case& c :
+       {Case{false, false, ceres::SPARSE_SCHUR}, Case{true, false, ceres::DENSE_SCHUR},
+        Case{true, true, ceres::SPARSE_SCHUR}}) {
+    const int n = 200;
+    std::vector<std::vector<double>> cameras(n, std::vector<double>(6, 0.0));
+    std::vector<std::vector<double>> landmarks(n, std::vector<double>(3, 0.0));
+    std::vector<double*> camera_blocks, landmark_blocks;
+    for (auto& camera : cameras) camera_blocks.push_back(camera.data());
+    for (auto& landmark : landmarks) landmark_blocks.push_back(landmark.data());
+    ceres::Problem::Options problem_options;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(problem_options);
+    SchurProblem described;
+    std::vector<std::unique_ptr<ZeroCost>> costs;
+    auto add = [&](int landmark, int camera) {
+      costs.push_back(std::make_unique<ZeroCost>(std::vector<int32_t>{3, 6}));
+      const std::vector<double*> blocks = {landmark_blocks[landmark], camera_blocks[camera]};
+      problem.AddResidualBlock(costs.back().get(), nullptr, blocks);
+      described.AddResidualBlock(costs.back().get(), nullptr, blocks);
+    };
+    for (int k = 0; k < n; ++k) {
+      add(k, k);
+      add(k, (k + 1) % n);
+      if (c.filled) add(0, k);
+    }
+    if (c.held) {
+      problem.SetParameterBlockConstant(landmark_blocks[0]);
+      described.constant_blocks.push_back(landmark_blocks[0]);
+    }
+    ceres::Solver::Options options;
+    FinalizeSolverOptions(problem, landmark_blocks, camera_blocks, true, &options);
+    EXPECT_EQ(options.linear_solver_type, c.expected);
+    EXPECT_EQ(ChooseLinearSolver(described, landmark_blocks, camera_blocks, 6 * n).type,
+              c.expected);
+  }
 }
 
 // Through Adjust: the automatic choice for a small scene is dense, an explicit one is exact, and

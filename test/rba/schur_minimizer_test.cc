@@ -5,12 +5,14 @@
 #include <ceres/rotation.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <random>
 
 #include "rba/bal_io.h"
 #include "rba/bundle_adjuster.h"
 #include "rba/keyframe_tree.h"
+#include "rba/scale_anchor_manifold.h"
 #include "rba/synthetic_scene.h"
 #include "test/support/data_dir.h"
 
@@ -247,6 +249,61 @@ TEST(SchurMinimizerTest, ThreadsReachTheSameSolution) {
   }
   EXPECT_EQ(first.cameras, second.cameras);
   EXPECT_EQ(first.points, second.points);
+}
+
+// A problem held as a SchurProblem, built by hand from the same costs and blocks: the
+// ceres::Problem's iterations to the bit, with and without a manifold on a camera (rba's scale
+// anchor, which keeps the norm of the block's first three values); and Read gives the same
+// description.
+TEST(SchurMinimizerTest, ASchurProblemSolvesAsTheCeresProblemItDescribes) {
+  for (bool manifold : {false, true}) {
+    SmallProblem<6> through_ceres(Huber), described_side(Huber);
+    ScaleAnchorManifold anchor;
+    if (manifold) {
+      through_ceres.problem.SetManifold(&through_ceres.cameras[12], new ScaleAnchorManifold);
+    }
+    SchurProblem described;
+    std::vector<ceres::ResidualBlockId> ids;
+    described_side.problem.GetResidualBlocks(&ids);
+    std::vector<double*> blocks;
+    for (ceres::ResidualBlockId id : ids) {
+      described_side.problem.GetParameterBlocksForResidualBlock(id, &blocks);
+      described.AddResidualBlock(described_side.problem.GetCostFunctionForResidualBlock(id),
+                                 described_side.problem.GetLossFunctionForResidualBlock(id),
+                                 blocks);
+    }
+    described.constant_blocks = {&described_side.points[0], &described_side.cameras[0]};
+    if (manifold) described.manifolds.emplace_back(&described_side.cameras[12], &anchor);
+
+    SchurProblem read;
+    std::string why_not;
+    ASSERT_TRUE(read.Read(through_ceres.problem, &why_not)) << why_not;
+    EXPECT_EQ(read.residuals.size(), described.residuals.size());
+    EXPECT_EQ(read.blocks.size(), described.blocks.size());
+    EXPECT_EQ(read.constant_blocks.size(), 2u);
+    EXPECT_EQ(read.manifolds.size(), manifold ? 1u : 0u);
+
+    auto norm = [](const double* x) { return std::sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]); };
+    const double held = norm(&described_side.cameras[12]);
+    ceres::Solver::Summary from_problem, from_description;
+    ASSERT_TRUE(SchurMinimize(through_ceres.DenseSchur(), through_ceres.PointBlocks(), nullptr,
+                              SchurMinimizerLimits(), &through_ceres.problem, &from_problem,
+                              &why_not))
+        << why_not;
+    ASSERT_TRUE(SchurMinimize(described_side.DenseSchur(), described_side.PointBlocks(), nullptr,
+                              SchurMinimizerLimits(), described, &from_description, &why_not))
+        << why_not;
+    EXPECT_EQ(from_problem.termination_type, ceres::CONVERGENCE);
+    EXPECT_EQ(from_description.iterations.size(), from_problem.iterations.size());
+    EXPECT_EQ(from_description.final_cost, from_problem.final_cost);
+    EXPECT_EQ(described_side.cameras, through_ceres.cameras);
+    EXPECT_EQ(described_side.points, through_ceres.points);
+    if (manifold) {
+      EXPECT_NEAR(norm(&described_side.cameras[12]), held, 1e-12);  // Held by the manifold.
+    } else {
+      EXPECT_GT(std::abs(norm(&described_side.cameras[12]) - held), 1e-6);
+    }
+  }
 }
 
 class StopAt : public ceres::IterationCallback {
