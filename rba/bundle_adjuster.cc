@@ -53,13 +53,13 @@ ceres::CostFunction* MakeCost(CameraModel model, JacobianType type, const Measur
 }
 
 void UsePoseCache(ceres::CostFunction* cost, CameraModel model,
-                  std::vector<const PoseCache::Entry*> links) {
+                  const std::vector<const PoseCache::Entry*>& links) {
   switch (model) {
     case CameraModel::kPinholeRadTan:
-      static_cast<ChainReprojectionCost<PinholeRadTanModel>*>(cost)->UsePoseCache(std::move(links));
+      static_cast<ChainReprojectionCost<PinholeRadTanModel>*>(cost)->UsePoseCache(links);
       return;
     case CameraModel::kBal:
-      static_cast<ChainReprojectionCost<BalModel>*>(cost)->UsePoseCache(std::move(links));
+      static_cast<ChainReprojectionCost<BalModel>*>(cost)->UsePoseCache(links);
       return;
   }
 }
@@ -437,6 +437,7 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   outlier_measurements_.clear();
   std::vector<char> in_problem(residuals_.size(), 0);  // Per residual: 0 if left out.
   std::vector<double*> blocks;
+  std::vector<const PoseCache::Entry*> cached_links;
   const std::vector<double> no_intrinsics;
   ChainLayout layout;
   layout.block_size = block_size_;
@@ -482,13 +483,13 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
         MakeCost(camera.model, options_.jacobian, z, layout,
                  options_.optimize_intrinsics ? no_intrinsics : camera.params);
     if (use_cache) {
-      std::vector<const PoseCache::Entry*> links;
+      cached_links.clear();
       for (int l = r.first_link; l < r.first_link + r.num_links; ++l) {
         const PoseCache::Entry*& entry = entry_of[links_[l].keyframe];
         if (entry == nullptr) entry = cache.Add(block(links_[l].keyframe));
-        links.push_back(entry);
+        cached_links.push_back(entry);
       }
-      UsePoseCache(cost, camera.model, std::move(links));
+      UsePoseCache(cost, camera.model, cached_links);
     }
     costs[i].reset(cost);
     in_problem[i] = 1;
@@ -515,6 +516,8 @@ bool PreparedAdjustment::Solve(AdjustmentSummary* summary, std::string* error) {
   std::vector<char> keyframe_in(num_keyframes), landmark_in(points_.size());
   auto describe = [&] {
     described = SchurProblem();
+    described.residuals.reserve(residuals_.size());
+    described.blocks.reserve(residuals_.size() + links_.size());
     keyframe_in.assign(num_keyframes, 0);
     landmark_in.assign(points_.size(), 0);
     for (size_t i = 0; i < residuals_.size(); ++i) {

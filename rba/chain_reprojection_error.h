@@ -33,6 +33,8 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
+#include <iterator>
 #include <memory>
 #include <vector>
 
@@ -71,6 +73,31 @@ void CheckLayout(const ChainLayout& layout, const std::vector<double>& constant_
           (layout.intrinsics_block == 0 && layout.num_links() > 0 && layout.inverse[0]));
   }
 }
+
+// A cost's per-link values, fixed at construction: inline for chains of up to N links (an
+// adjustment makes a cost per residual, tens of thousands of them: no heap allocation each),
+// on the heap beyond.
+template <typename T, int N>
+class LinkArray {
+ public:
+  template <typename Iterator>
+  void Assign(Iterator begin, Iterator end) {
+    size_ = static_cast<int>(std::distance(begin, end));
+    if (size_ > N) {
+      heap_.assign(begin, end);
+    } else {
+      std::copy(begin, end, inline_.begin());
+    }
+  }
+  T operator[](int i) const { return size_ > N ? heap_[i] : inline_[i]; }
+  int size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+
+ private:
+  std::array<T, N> inline_{};
+  std::vector<T> heap_;
+  int size_ = 0;
+};
 
 }  // namespace internal
 
@@ -130,17 +157,25 @@ class ChainReprojectionFunctor {
 template <typename Model>
 class ChainReprojectionCost final : public ceres::CostFunction {
  public:
-  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, ChainLayout layout,
-                        std::vector<double> constant_intrinsics)
+  ChainReprojectionCost(const Eigen::Vector2d& pixel, double sigma, const ChainLayout& layout,
+                        const std::vector<double>& constant_intrinsics)
       : pixel_(pixel),
         inv_sigma_(1.0 / sigma),
-        layout_(std::move(layout)),
-        constant_intrinsics_(std::move(constant_intrinsics)) {
-    internal::CheckLayout<Model>(layout_, constant_intrinsics_);
+        num_links_(layout.num_links()),
+        block_size_(layout.block_size),
+        intrinsics_block_(layout.intrinsics_block),
+        reject_behind_camera_(layout.reject_behind_camera) {
+    internal::CheckLayout<Model>(layout, constant_intrinsics);
+    inverse_.Assign(layout.inverse.begin(), layout.inverse.end());
+    if (intrinsics_block_ < 0) {
+      std::copy(constant_intrinsics.begin(), constant_intrinsics.end(),
+                constant_intrinsics_.begin());
+    }
     set_num_residuals(2);
     std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
+    sizes->reserve(1 + num_keyframe_blocks());
     sizes->push_back(3);
-    sizes->insert(sizes->end(), layout_.num_keyframe_blocks(), layout_.block_size);
+    sizes->insert(sizes->end(), num_keyframe_blocks(), block_size_);
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& pixel, double sigma,
@@ -152,9 +187,9 @@ class ChainReprojectionCost final : public ceres::CostFunction {
   // Read each link's exp(xi), inverse and left Jacobian from a PoseCache (one entry per link,
   // for the link's parameter block) instead of computing them per residual. The problem must
   // have the cache as its evaluation callback.
-  void UsePoseCache(std::vector<const PoseCache::Entry*> links) {
-    CHECK_EQ(links.size(), layout_.inverse.size());
-    cached_ = std::move(links);
+  void UsePoseCache(const std::vector<const PoseCache::Entry*>& links) {
+    CHECK_EQ(static_cast<int>(links.size()), num_links_);
+    cached_.Assign(links.begin(), links.end());
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
@@ -164,36 +199,43 @@ class ChainReprojectionCost final : public ceres::CostFunction {
   // Chains of up to this many links are evaluated without heap allocation.
   static constexpr int kInlineLinks = 8;
 
+  int num_keyframe_blocks() const { return std::max(num_links_, intrinsics_block_ + 1); }
+
+  // The ChainLayout, held without allocation.
   Eigen::Vector2d pixel_;
   double inv_sigma_;
-  ChainLayout layout_;
-  std::vector<double> constant_intrinsics_;
-  std::vector<const PoseCache::Entry*> cached_;  // Empty: compute from the parameters.
+  int num_links_;
+  int block_size_;
+  int intrinsics_block_;
+  bool reject_behind_camera_;
+  internal::LinkArray<bool, kInlineLinks> inverse_;
+  internal::LinkArray<const PoseCache::Entry*, kInlineLinks> cached_;  // Empty: from parameters.
+  std::array<double, Model::kNumParams> constant_intrinsics_{};  // Unused with intrinsics_block_.
 };
 
 template <typename Model>
 bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, double* residuals,
                                             double** jacobians) const {
   using RowMajor23 = Eigen::Matrix<double, 2, 3, Eigen::RowMajor>;
-  const int n = layout_.num_links();
-  const int stride = layout_.block_size;
+  const int n = num_links_;
+  const int stride = block_size_;
 
-  const int ib = layout_.intrinsics_block;
+  const int ib = intrinsics_block_;
   const double* intrinsics = ib >= 0 ? parameters[1 + ib] + 6 : constant_intrinsics_.data();
   if (jacobians == nullptr) {
     // Residual only (every trial step): carry the point through the chain, store nothing.
     Eigen::Vector3d p(parameters[0][0], parameters[0][1], parameters[0][2]);
     for (int m = n - 1; m >= 0; --m) {
       if (!cached_.empty()) {
-        const Rigid3d& A = layout_.inverse[m] ? cached_[m]->T_inverse : cached_[m]->T;
+        const Rigid3d& A = inverse_[m] ? cached_[m]->T_inverse : cached_[m]->T;
         p = A.R * p + A.t;
         continue;
       }
       const Rigid3d link = ExpSE3(parameters[1 + m]);
-      p = layout_.inverse[m] ? Eigen::Vector3d(link.R.transpose() * (p - link.t))
-                             : Eigen::Vector3d(link.R * p + link.t);
+      p = inverse_[m] ? Eigen::Vector3d(link.R.transpose() * (p - link.t))
+                      : Eigen::Vector3d(link.R * p + link.t);
     }
-    if (layout_.reject_behind_camera && !Model::InFront(p)) return false;
+    if (reject_behind_camera_ && !Model::InFront(p)) return false;
     double uv[2];
     Model::Project(intrinsics, p, uv);
     residuals[0] = (uv[0] - pixel_(0)) * inv_sigma_;
@@ -219,13 +261,13 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
   q[n] = Eigen::Vector3d(parameters[0][0], parameters[0][1], parameters[0][2]);
   for (int m = n - 1; m >= 0; --m) {
     if (!cached_.empty()) {
-      const Rigid3d& A = layout_.inverse[m] ? cached_[m]->T_inverse : cached_[m]->T;
+      const Rigid3d& A = inverse_[m] ? cached_[m]->T_inverse : cached_[m]->T;
       rotation[m] = A.R;
       q[m] = A.R * q[m + 1] + A.t;
       continue;
     }
     const Rigid3d link = ExpSE3(parameters[1 + m]);
-    if (layout_.inverse[m]) {
+    if (inverse_[m]) {
       rotation[m] = link.R.transpose();
       q[m] = rotation[m] * (q[m + 1] - link.t);
     } else {
@@ -234,7 +276,7 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
     }
   }
 
-  if (layout_.reject_behind_camera && !Model::InFront(q[0])) return false;
+  if (reject_behind_camera_ && !Model::InFront(q[0])) return false;
   double* d_intrinsics_out = ib >= 0 ? jacobians[1 + ib] : nullptr;
   double uv[2];
   RowMajor23 d_uv_d_p;
@@ -246,12 +288,12 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
 
   // Keyframe blocks: twist columns from the chain, intrinsics columns for the observer's block,
   // zero elsewhere.
-  for (int b = 0; b < layout_.num_keyframe_blocks(); ++b) {
+  for (int b = 0; b < num_keyframe_blocks(); ++b) {
     if (jacobians[1 + b] != nullptr && stride > 6) {
       for (int r = 0; r < 2; ++r) std::fill_n(jacobians[1 + b] + r * stride + 6, stride - 6, 0.0);
     }
   }
-  if (n < layout_.num_keyframe_blocks() && jacobians[1 + n] != nullptr) {
+  if (n < num_keyframe_blocks() && jacobians[1 + n] != nullptr) {
     for (int r = 0; r < 2; ++r) std::fill_n(jacobians[1 + n] + r * stride, 6, 0.0);
   }
   if (d_intrinsics_out != nullptr) {
@@ -274,7 +316,7 @@ bool ChainReprojectionCost<Model>::Evaluate(double const* const* parameters, dou
       //   inverse: r(.. A exp(-delta) q_{m+1}):  [-M_next, M_next [q_{m+1}]x]
       RowMajor23 d_rho;
       RowMajor23 d_phi;
-      if (layout_.inverse[m]) {
+      if (inverse_[m]) {
         d_rho = -M_next;
         d_phi = M_next * Hat(q[m + 1]);
       } else {

@@ -195,10 +195,12 @@ TYPED_TEST(ChainReprojectionErrorTest, LongChainsBeyondTheInlineBuffer) {
   }
 }
 
+// Chains within the cost's inline buffer of links and beyond it (11 links).
 TYPED_TEST(ChainReprojectionErrorTest, PoseCacheGivesTheSameResidualAndJacobians) {
   using Model = TypeParam;
-  for (bool optimise_intrinsics : {false, true}) {
-    const ChainCase c = MakeCase<Model>(4, 2, optimise_intrinsics, 21);
+  for (const auto& [optimise_intrinsics, length] :
+       {std::pair{false, 4}, std::pair{true, 4}, std::pair{false, 11}, std::pair{true, 11}}) {
+    const ChainCase c = MakeCase<Model>(length, length / 2, optimise_intrinsics, 21);
     const auto plain = Analytic<Model>(c);
     auto cached = Analytic<Model>(c);
     PoseCache cache(c.keyframe_blocks.size());
