@@ -458,6 +458,10 @@ bool Minimizer<D>::Build(const SchurProblem& problem, const std::vector<double*>
         residual.landmark = kind->second;
         continue;
       }
+      if (sizes[s] != D) {  // A camera block given another size by another cost.
+        *why_not = "camera blocks of different sizes";
+        return false;
+      }
       camera_slot_index_.push_back(static_cast<int>(s));
       camera_slot_camera_.push_back(kFirstCamera - kind->second);
     }

@@ -47,7 +47,8 @@ struct SchurMinimizerLimits {
 // building a ceres::Problem only for the minimiser to read back, and destroying it, cost about
 // a third of a local adjustment's time (BENCHMARKS.md, "Local adjustments without a
 // ceres::Problem"). Residual blocks are evaluated in their order here. A parameter block is a
-// plain vector of the size its costs give it, without bounds, unless it is listed as constant
+// plain vector of the size its costs give it (every cost the same; the minimiser refuses a
+// landmark or camera block given two sizes), without bounds, unless it is listed as constant
 // or given a manifold; nothing here is owned.
 struct SchurProblem {
   struct ResidualBlock {

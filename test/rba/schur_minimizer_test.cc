@@ -409,6 +409,23 @@ TEST(SchurMinimizerTest, RefusesWhatItDoesNotHandleAndChangesNothing) {
   refuses(&other, other_options, SchurMinimizerLimits(), "different sizes");
 }
 
+// A SchurProblem is not checked by Ceres: the minimiser refuses a camera block that two costs
+// give different sizes, and changes nothing.
+TEST(SchurMinimizerTest, RefusesASchurProblemWhoseCostsDisagreeOnABlocksSize) {
+  SmallProblem<6> problem(NoLoss);
+  SchurProblem described;
+  std::string why_not;
+  ASSERT_TRUE(described.Read(problem.problem, &why_not)) << why_not;
+  const ceres::AutoDiffCostFunction<Prior, 2, 7> prior(new Prior);
+  described.AddResidualBlock(&prior, nullptr, {&problem.cameras[6]});  // A 6-value camera.
+  const std::vector<double> cameras = problem.cameras;
+  ceres::Solver::Summary summary;
+  EXPECT_FALSE(SchurMinimize(problem.DenseSchur(), problem.PointBlocks(), nullptr,
+                             SchurMinimizerLimits(), described, &summary, &why_not));
+  EXPECT_NE(why_not.find("different sizes"), std::string::npos) << why_not;
+  EXPECT_EQ(problem.cameras, cameras);
+}
+
 // Through rba::Adjust: the Schur minimiser gives Ceres' solution on synthetic scenes, in
 // both frames, with the scale anchor's manifold, the pose cache, cheirality and the outlier
 // round, and returns a noise-free scene to its ground truth.
