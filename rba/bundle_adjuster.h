@@ -133,7 +133,7 @@ struct AdjustmentSummary {
   double initial_cost = 0.0;  // Ceres cost: 1/2 sum of robustified squared residuals.
   double final_cost = 0.0;
   int iterations = 0;          // Successful and unsuccessful steps.
-  double solve_seconds = 0.0;  // Wall time of the solve (either minimiser), set-up excluded.
+  double solve_seconds = 0.0;  // Wall time of ceres::Solve, problem construction excluded.
   double setup_seconds = 0.0;  // Building the problem.
   // CPU time of the calling thread in Solve (building the problem and solving it): with
   // one solver thread, the adjustment's work whatever else the machine runs.
